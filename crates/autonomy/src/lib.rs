@@ -1,0 +1,1 @@
+//! Closed-loop autonomy: mission, replanning, path following, vehicle interface.

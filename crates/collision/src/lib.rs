@@ -1,0 +1,1 @@
+//! Collision checking of the vehicle box against the occupancy map.

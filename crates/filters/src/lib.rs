@@ -1,0 +1,1 @@
+//! Obstacle-detection filters: crop, voxel grid, statistical outlier removal, ground segmentation.

@@ -1,0 +1,1 @@
+//! Georeferencing: per-point interpolation of attitude and position, frames, misalignment.

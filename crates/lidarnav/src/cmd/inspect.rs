@@ -1,0 +1,9 @@
+//! `lidarnav inspect`.
+use crate::ui::Ctx;
+
+#[derive(clap::Args, Debug)]
+pub struct Args {}
+
+pub fn run(_ctx: &Ctx, _args: Args) -> anyhow::Result<()> {
+    anyhow::bail!("`lidarnav inspect` is not implemented yet")
+}

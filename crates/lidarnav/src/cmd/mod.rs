@@ -1,0 +1,14 @@
+//! One module per subcommand.
+pub mod cloud;
+pub mod collide;
+pub mod convert;
+pub mod decode;
+pub mod demo;
+pub mod experiment;
+pub mod filter;
+pub mod inspect;
+pub mod map;
+pub mod map_info;
+pub mod plan;
+pub mod scenario;
+pub mod simulate;

@@ -1,0 +1,1 @@
+//! Probabilistic occupancy octree, OctoMap-compatible (.bt/.ot/.graph).

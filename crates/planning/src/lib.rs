@@ -1,0 +1,1 @@
+//! Path planning: bypass planner, RRT*, car-like curves.

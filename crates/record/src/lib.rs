@@ -1,0 +1,1 @@
+//! lidarnav recordings: MCAP files of raw wire bytes, read and written.

@@ -1,0 +1,1 @@
+//! Swift Binary Protocol (Piksi) records: positions, baselines, GPS time, fix modes.

@@ -1,0 +1,1 @@
+//! Simulator: worlds, a rover, sensors that emit the real wire bytes.

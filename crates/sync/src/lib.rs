@@ -1,0 +1,1 @@
+//! Time synchronisation: sensor clocks onto the host clock.

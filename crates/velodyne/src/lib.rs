@@ -1,0 +1,1 @@
+//! Velodyne VLP-16 wire format: data and position packets, calibration, pcap/pcapng, UDP.
