@@ -5,12 +5,16 @@
 //! LiDAR and cloud points ([`CloudPoint`], [`ReturnType`]), GNSS fix modes ([`FixMode`]) and the
 //! accounting of skipped input ([`SkipStats`]). The crate does no I/O.
 
+pub mod geodesy;
 pub mod geom;
 pub mod point;
+pub mod rover;
 pub mod skip;
 pub mod time;
 
+pub use geodesy::{EnuFrame, Llh};
 pub use geom::{DQuat, DVec3, Pose2, Pose3, Vec3};
 pub use point::{CloudPoint, FixMode, PointCloud, ReturnType};
+pub use rover::{Extrinsic, Mounts, VehicleParams};
 pub use skip::{SkipReason, SkipStats};
 pub use time::HostTime;

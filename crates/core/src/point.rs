@@ -147,7 +147,10 @@ impl PointCloud {
     /// A cloud with the same attribute flags and the points at `indices`.
     pub fn select(&self, indices: &[usize]) -> PointCloud {
         PointCloud {
-            points: indices.iter().filter_map(|&i| self.points.get(i).copied()).collect(),
+            points: indices
+                .iter()
+                .filter_map(|&i| self.points.get(i).copied())
+                .collect(),
             ..self.clone_flags()
         }
     }

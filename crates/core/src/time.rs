@@ -6,7 +6,9 @@ use std::fmt;
 ///
 /// This is the one common time base of lidarnav: every sensor stream is brought onto it by the
 /// synchronisation stage, and recordings store it as MCAP `log_time`.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize,
+)]
 #[serde(transparent)]
 pub struct HostTime(pub i64);
 
