@@ -379,7 +379,8 @@ impl MipField {
             MipField::ReferenceTime(x) | MipField::ReferenceTimeDelta(x) => {
                 out.extend_from_slice(&x.to_be_bytes())
             }
-            MipField::ExternalTime { ns: x, valid } | MipField::ExternalTimeDelta { dt_ns: x, valid } => {
+            MipField::ExternalTime { ns: x, valid }
+            | MipField::ExternalTimeDelta { dt_ns: x, valid } => {
                 out.extend_from_slice(&x.to_be_bytes());
                 out.extend_from_slice(&valid.to_be_bytes());
             }

@@ -34,6 +34,5 @@ pub use field::{
 pub use packet::{build_packet, fletcher16, EncodeError, FieldRef, Framer, PacketRef};
 pub use parser::{MipParser, MipReader};
 pub use record::{
-    decode_fields, decode_packet, AttitudeSample, ImuSample, MipPacket, MipRecord,
-    STANDARD_GRAVITY,
+    decode_fields, decode_packet, AttitudeSample, ImuSample, MipPacket, MipRecord, STANDARD_GRAVITY,
 };

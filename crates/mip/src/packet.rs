@@ -17,8 +17,13 @@
 //! and the payload length it announces; when the checksum then fails it counts one
 //! `"bad_checksum"` and restarts the search **at the byte right after the failed `0x75`**, not
 //! after the announced packet: a corrupted length byte or a `0x75 0x65` inside a payload
-//! must not swallow the real packets that follow. A packet whose checksum is good but whose
-//! fields do not tile the payload exactly is skipped as `"bad_fields"` (whole packet).
+//! must not swallow the real packets that follow. A candidate whose checksum is good but whose
+//! fields do not tile the payload exactly (every field length ≥ 2, lengths summing to the
+//! payload length) is taken for a false sync too: one `"bad_fields"`, and the search restarts
+//! at the next byte. Fletcher-16 (mod 256) is weak: a random candidate passes one time in
+//! 65 536, and some double errors pass too (two flips of bit 7 an even number of bytes apart
+//! cancel in both sums). The tiling check makes a false packet far less likely; a corrupted
+//! packet that still checks and tiles cannot be told from a good one.
 //!
 //! At the end of the input ([`Framer::finish`]) an incomplete candidate is given up and the
 //! search goes on one byte after its `0x75`; what remains (shorter than the smallest packet) is
@@ -140,7 +145,9 @@ pub enum EncodeError {
     FieldTooLong { descriptor: u8, len: usize },
     #[error("packet payload of {len} bytes, at most {MAX_PAYLOAD_LEN} fit")]
     PayloadTooLong { len: usize },
-    #[error("field 0x{descriptor:02x} belongs to data set 0x{field_set:02x}, not 0x{packet_set:02x}")]
+    #[error(
+        "field 0x{descriptor:02x} belongs to data set 0x{field_set:02x}, not 0x{packet_set:02x}"
+    )]
     WrongDescriptorSet {
         descriptor: u8,
         field_set: u8,
@@ -184,7 +191,8 @@ pub(crate) fn finish_packet(mut v: Vec<u8>) -> Result<Vec<u8>, EncodeError> {
 /// Streaming MIP framer: push bytes as serial reads arrive, take packets out.
 ///
 /// Packets may be split across pushes or several may arrive in one push. Skips are counted in
-/// [`Framer::skips`] (kinds `garbage`, `garbage_bytes`, `bad_checksum`, `truncated`; positions
+/// [`Framer::skips`] (kinds `garbage`, `garbage_bytes`, `bad_checksum`, `bad_fields`,
+/// `truncated`; positions
 /// are byte offsets in the stream). See the module docs for the resync policy.
 #[derive(Debug, Default)]
 pub struct Framer {
@@ -310,6 +318,17 @@ impl Framer {
                         "descriptor set 0x{set:02x} length {len}: checksum 0x{given:04x}, computed 0x{computed:04x}"
                     ),
                 );
+                self.skip_bytes(1);
+                continue;
+            }
+            if let Some(Err(e)) = fields(&avail[HEADER_LEN..body_end]).find(|f| f.is_err()) {
+                // A good checksum but fields that do not tile the payload: taken for a false
+                // sync (Fletcher-16 passes one random candidate in 65 536), resync byte-wise.
+                let set = avail[2];
+                let at = self.position();
+                self.flush_garbage();
+                self.skips
+                    .record("bad_fields", at, format!("descriptor set 0x{set:02x}: {e}"));
                 self.skip_bytes(1);
                 continue;
             }

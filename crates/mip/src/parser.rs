@@ -10,10 +10,10 @@ use std::io::Read;
 /// out ([`MipParser::next_packet`]), call [`MipParser::finish`] at the end of the stream.
 ///
 /// Framing and resynchronisation are those of [`Framer`] (byte-wise resync after a bad
-/// checksum). A packet with a good checksum whose fields do not tile its payload is skipped
-/// as `"bad_fields"`; a modelled field of the wrong length is left out as
-/// `"bad_field_length"`. Fields not modelled are kept raw and counted by
-/// `(descriptor set, descriptor)` in [`MipParser::raw_fields`].
+/// checksum, `"bad_checksum"`, or when the fields do not tile the payload, `"bad_fields"`).
+/// A modelled field of the wrong length is left out as `"bad_field_length"`. Fields not
+/// modelled are kept raw and counted by `(descriptor set, descriptor)` in
+/// [`MipParser::raw_fields`].
 #[derive(Debug, Default)]
 pub struct MipParser {
     framer: Framer,
@@ -69,8 +69,8 @@ impl MipParser {
         std::iter::from_fn(|| self.next_packet()).collect()
     }
 
-    /// All skips: the framer's (`garbage`, `garbage_bytes`, `bad_checksum`, `truncated`) and
-    /// `bad_fields`, `bad_field_length`.
+    /// All skips: the framer's (`garbage`, `garbage_bytes`, `bad_checksum`, `bad_fields`,
+    /// `truncated`) and `bad_field_length`.
     pub fn skips(&self) -> SkipStats {
         let mut s = self.framer.skips().clone();
         s.merge(&self.skips);

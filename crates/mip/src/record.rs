@@ -84,7 +84,10 @@ impl ImuSample {
     pub fn fields(&self) -> Vec<MipField> {
         let mut v = Vec::with_capacity(10 + self.extra.len());
         v.extend(self.reference_time_ns.map(MipField::ReferenceTime));
-        v.extend(self.reference_time_delta_ns.map(MipField::ReferenceTimeDelta));
+        v.extend(
+            self.reference_time_delta_ns
+                .map(MipField::ReferenceTimeDelta),
+        );
         v.extend(self.shared_gps_time.map(MipField::SharedGpsTimestamp));
         v.extend(self.gps_time.map(MipField::GpsCorrelationTimestamp));
         v.extend(self.accel_g.map(MipField::ScaledAccel));
@@ -164,7 +167,10 @@ impl AttitudeSample {
     pub fn fields(&self) -> Vec<MipField> {
         let mut v = Vec::with_capacity(8 + self.extra.len());
         v.extend(self.reference_time_ns.map(MipField::ReferenceTime));
-        v.extend(self.reference_time_delta_ns.map(MipField::ReferenceTimeDelta));
+        v.extend(
+            self.reference_time_delta_ns
+                .map(MipField::ReferenceTimeDelta),
+        );
         v.extend(self.shared_gps_time.map(MipField::SharedGpsTimestamp));
         v.extend(self.gps_time.map(MipField::FilterGpsTimestamp));
         v.extend(self.status.map(MipField::FilterStatus));

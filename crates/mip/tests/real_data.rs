@@ -2,11 +2,10 @@
 //! field, every value) and its packet example's expected bytes and checksums.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use lidarnav_mip::{
-    build_packet, decode_fields, encode_packet, fletcher16, Framer, MipField, MipParser,
-    MipRecord,
-};
 use lidarnav_core::SkipStats;
+use lidarnav_mip::{
+    build_packet, decode_fields, encode_packet, fletcher16, Framer, MipField, MipParser, MipRecord,
+};
 use serde_json::Value;
 use std::io::{BufRead, BufReader};
 
@@ -45,7 +44,11 @@ fn f32v(v: &Value, k: &str) -> f32 {
 fn check_field(ctx: &str, f: &MipField, r: &Value) {
     let mut data = Vec::new();
     f.write_data(&mut data);
-    assert_eq!(u64::from(f.descriptor()), r["desc"].as_u64().unwrap(), "{ctx}");
+    assert_eq!(
+        u64::from(f.descriptor()),
+        r["desc"].as_u64().unwrap(),
+        "{ctx}"
+    );
     assert_eq!(data, hex(r["payload_hex"].as_str().unwrap()), "{ctx}: data");
     let name = r["name"].as_str();
     match (name, f) {
@@ -55,7 +58,11 @@ fn check_field(ctx: &str, f: &MipField, r: &Value) {
             assert_eq!(v.to_vec(), f32s(&r["v"]), "{ctx}");
         }
         (Some("comp_euler_rad"), MipField::CompEuler(v)) => {
-            assert_eq!(*v, [f32v(r, "roll"), f32v(r, "pitch"), f32v(r, "yaw")], "{ctx}");
+            assert_eq!(
+                *v,
+                [f32v(r, "roll"), f32v(r, "pitch"), f32v(r, "yaw")],
+                "{ctx}"
+            );
         }
         (Some("filter_euler_rad"), MipField::FilterEuler(e)) => {
             assert_eq!(
@@ -63,7 +70,11 @@ fn check_field(ctx: &str, f: &MipField, r: &Value) {
                 [f32v(r, "roll"), f32v(r, "pitch"), f32v(r, "yaw")],
                 "{ctx}"
             );
-            assert_eq!(u64::from(e.valid), r["valid_flags"].as_u64().unwrap(), "{ctx}");
+            assert_eq!(
+                u64::from(e.valid),
+                r["valid_flags"].as_u64().unwrap(),
+                "{ctx}"
+            );
         }
         (Some("reference_time_ns"), MipField::ReferenceTime(ns)) => {
             assert_eq!(*ns, r["ns"].as_u64().unwrap(), "{ctx}");
@@ -112,10 +123,18 @@ fn every_packet_and_field_matches_mip_sdk() {
             check_field(&format!("{ctx} field {j}"), f, rfj);
         }
         // The encoder rebuilds the real packet byte for byte from the decoded fields.
-        assert_eq!(encode_packet(*set, fields).unwrap(), rraw, "{ctx}: re-encoded");
+        assert_eq!(
+            encode_packet(*set, fields).unwrap(),
+            rraw,
+            "{ctx}: re-encoded"
+        );
     }
     assert_eq!(offset, bin.len() as u64);
-    assert!(fr.skips().is_empty() && skips.is_empty(), "{:?} {skips:?}", fr.skips());
+    assert!(
+        fr.skips().is_empty() && skips.is_empty(),
+        "{:?} {skips:?}",
+        fr.skips()
+    );
 }
 
 #[test]
@@ -163,9 +182,12 @@ fn records_re_encode_every_real_packet() {
 
 /// `(descriptor set, packet bytes, fields)` of each finished packet (`chk=valid`) in mip_sdk's
 /// packet example output.
-fn cpp_check_packets() -> Vec<(u8, Vec<u8>, Vec<(u8, u8, Vec<u8>)>)> {
+/// `(descriptor set, packet bytes, [(set, descriptor, data)])`.
+type ExamplePacket = (u8, Vec<u8>, Vec<(u8, u8, Vec<u8>)>);
+
+fn cpp_check_packets() -> Vec<ExamplePacket> {
     let text = std::fs::read_to_string(format!("{DIR}packet_example_cpp_check.txt")).unwrap();
-    let mut out: Vec<(u8, Vec<u8>, Vec<(u8, u8, Vec<u8>)>)> = Vec::new();
+    let mut out: Vec<ExamplePacket> = Vec::new();
     let mut current: Option<usize> = None;
     for line in text.lines() {
         if let Some(i) = line.find("desc_set=0x") {
@@ -195,7 +217,10 @@ fn encoder_reproduces_mip_sdk_example_packets() {
     for (set, bytes, fields) in &pk {
         // The checksum as mip_sdk computed it.
         let n = bytes.len();
-        assert_eq!(fletcher16(&bytes[..n - 2]).to_be_bytes(), [bytes[n - 2], bytes[n - 1]]);
+        assert_eq!(
+            fletcher16(&bytes[..n - 2]).to_be_bytes(),
+            [bytes[n - 2], bytes[n - 1]]
+        );
         let raw: Vec<(u8, &[u8])> = fields
             .iter()
             .map(|(s, d, data)| {
@@ -230,6 +255,9 @@ fn example_sensor_packet_values_match_mip_sdk_printout() {
             .all(|(x, y)| (f64::from(*x) - y).abs() <= 0.5e-6 + 1e-9)
     };
     assert!(close(s.accel_g.unwrap(), [0.077592, 0.000061, -0.979233]));
-    assert!(close(s.gyro_rad_s.unwrap(), [-0.002138, -0.003283, -0.005192]));
+    assert!(close(
+        s.gyro_rad_s.unwrap(),
+        [-0.002138, -0.003283, -0.005192]
+    ));
     assert!(s.delta_theta_rad.is_some() && s.delta_velocity_g_s.is_some());
 }

@@ -20,6 +20,10 @@
 //! frame that overlaps real ones; skipping the whole false frame would lose those real frames.
 //! This is the same policy as the reference decode (`shared/tools/sbp_ref.py`).
 //!
+//! A frame of message type 0 (no such message exists) is refused the same way, as
+//! `"bad_type"`: with an initial CRC value of 0, a `0x55` followed by seven zero bytes is a
+//! frame with a "good" CRC, and such runs occur inside real payloads.
+//!
 //! At the end of the input ([`Framer::finish`]) a candidate frame that cannot complete is not a
 //! frame: the search goes on one byte after its preamble, so that real frames after a false
 //! long `length` are still found; what remains is counted as `"truncated"`.
@@ -95,7 +99,7 @@ impl FrameRef<'_> {
 /// Streaming SBP framer: push bytes as serial reads arrive, take frames out.
 ///
 /// Frames may be split across pushes or several may arrive in one push. Skips are counted in
-/// [`Framer::skips`] (kinds `garbage`, `garbage_bytes`, `bad_crc`, `truncated`; positions are
+/// [`Framer::skips`] (kinds `garbage`, `garbage_bytes`, `bad_crc`, `bad_type`, `truncated`; positions are
 /// byte offsets in the stream).
 #[derive(Debug, Default)]
 pub struct Framer {
@@ -230,6 +234,19 @@ impl Framer {
                     ),
                 );
                 // Byte-wise resync: the preamble byte itself is the skipped byte.
+                self.skip_bytes(1);
+                continue;
+            }
+            if avail[1] == 0 && avail[2] == 0 {
+                // Message type 0 does not exist; `55 00 00 00 00 00 00 00` (zeros have CRC 0)
+                // turns up wherever a 0x55 is followed by zeros, e.g. inside payloads.
+                let at = self.position();
+                self.flush_garbage();
+                self.skips.record(
+                    "bad_type",
+                    at,
+                    format!("frame of message type 0, length {len}"),
+                );
                 self.skip_bytes(1);
                 continue;
             }

@@ -75,7 +75,7 @@ impl SbpParser {
         std::iter::from_fn(|| self.next_message()).collect()
     }
 
-    /// All skips: the framer's (`garbage`, `garbage_bytes`, `bad_crc`, `truncated`) and
+    /// All skips: the framer's (`garbage`, `garbage_bytes`, `bad_crc`, `bad_type`, `truncated`) and
     /// `bad_payload`.
     pub fn skips(&self) -> SkipStats {
         let mut s = self.framer.skips().clone();

@@ -3,8 +3,8 @@
 use crate::frame::{build_frame, CRC_LEN, HEADER_LEN};
 use lidarnav_core::FixMode;
 use sbp::messages::navigation::{
-    msg_baseline_ned, msg_baseline_ned_dep_a, msg_pos_llh, msg_pos_llh_dep_a, MsgBaselineNed, MsgBaselineNedDepA, MsgGpsTime, MsgGpsTimeDepA, MsgPosLlh,
-    MsgPosLlhDepA, MsgUtcTime,
+    msg_baseline_ned, msg_baseline_ned_dep_a, msg_pos_llh, msg_pos_llh_dep_a, MsgBaselineNed,
+    MsgBaselineNedDepA, MsgGpsTime, MsgGpsTimeDepA, MsgPosLlh, MsgPosLlhDepA, MsgUtcTime,
 };
 use sbp::messages::ConcreteMessage;
 use sbp::Sbp;
@@ -301,9 +301,8 @@ pub fn pos_llh_fix_code(generation: Generation, fix: FixMode) -> Option<u8> {
 
 /// Flags bits 0–2 that encode `fix` in a BaselineNED message of `generation`.
 pub fn baseline_ned_fix_code(generation: Generation, fix: FixMode) -> Option<u8> {
-    (0u8..8).find(|&c| {
-        baseline_ned_fix(generation, c) == fix && (fix != FixMode::Invalid || c == 0)
-    })
+    (0u8..8)
+        .find(|&c| baseline_ned_fix(generation, c) == fix && (fix != FixMode::Invalid || c == 0))
 }
 
 /// One interpreted SBP message, or the identity of one passed through.
@@ -315,7 +314,11 @@ pub enum SbpRecord {
     GpsTime(GpsTime),
     UtcTime(UtcTime),
     /// A message type this crate does not interpret (counted by type, not an error).
-    Other { msg_type: u16, sender: u16, len: u8 },
+    Other {
+        msg_type: u16,
+        sender: u16,
+        len: u8,
+    },
 }
 
 fn parse_exact<M: ConcreteMessage>(
@@ -540,7 +543,11 @@ impl PosLlh {
 
     /// The SBP frame of this record (MSG_POS_LLH or MSG_POS_LLH_DEP_A by `generation`).
     pub fn encode(&self) -> Result<Vec<u8>, EncodeError> {
-        check_fix(self.flags, pos_llh_fix(self.generation, self.flags), self.fix)?;
+        check_fix(
+            self.flags,
+            pos_llh_fix(self.generation, self.flags),
+            self.fix,
+        )?;
         let h = to_mm_u16("h_acc_m", "h_accuracy", self.h_acc_m)?;
         let v = to_mm_u16("v_acc_m", "v_accuracy", self.v_acc_m)?;
         match self.generation {

@@ -178,7 +178,8 @@ fn records_match_reference_field_for_field_and_re_encode_byte_exactly() {
                     assert_eq!(u64::from(x.tow_ms), u(fl, "tow"), "{ctx}");
                     assert_eq!(i64::from(x.ns_residual), i(fl, "ns_residual"), "{ctx}");
                     assert_eq!(u64::from(x.flags), u(fl, "flags"), "{ctx}");
-                    let secs = u(fl, "wn") as f64 * 604_800.0 + u(fl, "tow") as f64 / 1000.0
+                    let secs = u(fl, "wn") as f64 * 604_800.0
+                        + u(fl, "tow") as f64 / 1000.0
                         + i(fl, "ns_residual") as f64 * 1e-9;
                     assert!((x.gps_seconds() - secs).abs() < 1e-6, "{ctx}");
                 }
@@ -226,7 +227,10 @@ fn records_match_reference_field_for_field_and_re_encode_byte_exactly() {
             &["MsgPosLLHDepA", "MsgBaselineNEDDepA", "MsgGPSTimeDepA"]
         };
         for k in expect_kinds {
-            assert!(interpreted.get(*k).copied().unwrap_or(0) > 100, "{name}: {k}");
+            assert!(
+                interpreted.get(*k).copied().unwrap_or(0) > 100,
+                "{name}: {k}"
+            );
         }
     }
 }
