@@ -117,8 +117,6 @@ impl OccupancyGrid {
             return Err(GridError::BadResolution(res));
         }
         let mut boxes = Vec::new();
-        let mut lo = [i32::MAX; 3];
-        let mut hi = [i32::MIN; 3];
         for (index, leaf) in leaves.into_iter().enumerate() {
             let (start, n) = leaf_cells(&leaf, res).ok_or(GridError::LeafNotAligned {
                 index,
@@ -126,11 +124,30 @@ impl OccupancyGrid {
                 size: leaf.size,
                 res,
             })?;
+            boxes.push((start, n, leaf.occupied));
+        }
+        Self::from_boxes(res, boxes, margin)
+    }
+
+    /// Builds the grid from leaf cubes given as `(first voxel index, voxels per side,
+    /// occupied)` — the exact integer form of an OctoMap leaf (min key − 32768, `2^(16−depth)`).
+    pub fn from_boxes(
+        res: f64,
+        boxes: impl IntoIterator<Item = (VoxelIndex, i32, bool)>,
+        margin: i32,
+    ) -> Result<Self, GridError> {
+        if !(res.is_finite() && res > 0.0) {
+            return Err(GridError::BadResolution(res));
+        }
+        let mut boxes: Vec<(VoxelIndex, i32, bool)> =
+            boxes.into_iter().filter(|b| b.1 > 0).collect();
+        let mut lo = [i32::MAX; 3];
+        let mut hi = [i32::MIN; 3];
+        for (start, n, _) in &boxes {
             for a in 0..3 {
                 lo[a] = lo[a].min(start[a]);
                 hi[a] = hi[a].max(start[a].saturating_add(n - 1));
             }
-            boxes.push((start, n, leaf.occupied));
         }
         if boxes.is_empty() {
             lo = [0; 3];

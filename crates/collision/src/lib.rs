@@ -10,11 +10,14 @@
 //!   shorter arc (conservative swept bounds refined down to exact tests, never missing a
 //!   collision); [`CollisionChecker::clearance`] is the exact 3-D distance to the nearest
 //!   blocked voxel.
+//! - [`octomap`]: the grid of a `lidarnav-octree` tree (occupied leaves at the tree's threshold,
+//!   optionally the known-free ones).
 //! - [`scenes`]: generated test maps (clutter, maze) and the text voxel-list format.
 //!
 //! The crate does no I/O.
 pub mod checker;
 pub mod grid;
+pub mod octomap;
 pub mod scenes;
 
 pub use checker::{CollisionChecker, Segment, Vehicle, VehicleError, SWEEP_TOLERANCE};

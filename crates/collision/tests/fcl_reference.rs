@@ -105,3 +105,28 @@ fn continuous_never_free_where_5mm_sampling_collides() {
     );
     eprintln!("continuous: {ref_hits} collide at 5 mm, FCL's 10 samples miss {fcl10_missed}, we find {extra} more between samples");
 }
+
+/// park.bt read by lidarnav-octree gives exactly the voxels of OctoMap's own expansion, and
+/// the FCL verdicts hold on a sample through that path too.
+#[test]
+fn park_bt_grid_equals_voxel_list() {
+    let f = std::fs::File::open(format!("{DIR}park.bt")).unwrap();
+    let tree = lidarnav_octree::OcTree::read_bt(f).unwrap();
+    let g = lidarnav_collision::octomap::grid_from_octree(&tree, false, 8).unwrap();
+    let text = std::fs::read_to_string(format!("{DIR}park.voxels.txt")).unwrap();
+    let mut want = scenes::parse_voxel_list(&text).unwrap();
+    want.sort_unstable();
+    let mut got: Vec<_> = g.occupied().collect();
+    got.sort_unstable();
+    assert_eq!(got, want);
+    let c = CollisionChecker::new(g, Vehicle::ROVER, UnknownSpace::Free).unwrap();
+    let disc = gz("park_small_discrete.txt.gz");
+    for r in rows(&disc).step_by(10) {
+        assert_eq!(
+            u8::from(c.collides(Pose2::new(r[1], r[2], r[4]))),
+            r[5] as u8,
+            "row {}",
+            r[0]
+        );
+    }
+}
