@@ -153,7 +153,11 @@ impl Calibration {
     /// `<points_>` of `<px>` entries). Units in the file: degrees and centimetres; the first 16
     /// `<px>` entries are used (VeloView's VLP-16 file repeats them to 64).
     pub fn from_veloview_xml(text: &str) -> Result<Self, CalibrationError> {
-        let doc = roxmltree::Document::parse(text)?;
+        let opts = roxmltree::ParsingOptions {
+            allow_dtd: true,
+            ..Default::default()
+        };
+        let doc = roxmltree::Document::parse_with_options(text, opts)?;
         let db = doc
             .descendants()
             .find(|n| n.has_tag_name("DB"))
