@@ -192,6 +192,12 @@ impl<'r> PcapReader<'r> {
                     self.done = true;
                     return None;
                 }
+                Err(PpError::UnexpectedEof) => {
+                    self.done = true;
+                    return Some(Err(PcapError::Truncated {
+                        offset: self.inner.consumed() as u64,
+                    }));
+                }
                 Err(PpError::Incomplete(_)) => {
                     if self.inner.reader_exhausted() {
                         self.done = true;
