@@ -1,0 +1,240 @@
+//! The ground: a plane plus bounded relief (value noise, bumps, kerbs) inside the area, with a
+//! ray marcher that only walks the part of the ray where the relief can be.
+use crate::scenario::{Area, TerrainSpec};
+use lidarnav_core::DVec3;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// The terrain height field of a scenario.
+#[derive(Clone, Debug)]
+pub struct Terrain {
+    base: f64,
+    slope: [f64; 2],
+    area: Area,
+    /// Value-noise lattice (amplitude applied), row-major, `nx × ny`.
+    lattice: Vec<f64>,
+    nx: usize,
+    ny: usize,
+    cell: f64,
+    spec: TerrainSpec,
+    /// Bounds of `height − plane` over the whole plane.
+    rel_min: f64,
+    rel_max: f64,
+}
+
+/// Marching step, m: smaller than the shortest relief feature the scenarios use.
+const MARCH_STEP: f64 = 0.04;
+
+impl Terrain {
+    pub fn new(spec: &TerrainSpec, area: Area) -> Terrain {
+        let cell = spec.roughness_wavelength;
+        let (mut lattice, mut nx, mut ny) = (Vec::new(), 0, 0);
+        if spec.roughness > 0.0 {
+            nx = ((area.max[0] - area.min[0]) / cell).ceil() as usize + 2;
+            ny = ((area.max[1] - area.min[1]) / cell).ceil() as usize + 2;
+            let mut rng = ChaCha8Rng::seed_from_u64(spec.seed ^ 0x7e44_a1e5);
+            lattice = (0..nx * ny)
+                .map(|_| rng.gen_range(-1.0..=1.0) * spec.roughness)
+                .collect();
+        }
+        let mut rel_min = 0.0f64;
+        let mut rel_max = 0.0f64;
+        // features add up where they overlap: bound by the sums
+        rel_min -= spec.roughness;
+        rel_max += spec.roughness;
+        for b in &spec.bumps {
+            if b.height > 0.0 {
+                rel_max += b.height;
+            } else {
+                rel_min += b.height;
+            }
+        }
+        for k in &spec.kerbs {
+            if k.height > 0.0 {
+                rel_max += k.height;
+            } else {
+                rel_min += k.height;
+            }
+        }
+        Terrain {
+            base: spec.height,
+            slope: spec.slope,
+            area,
+            lattice,
+            nx,
+            ny,
+            cell,
+            spec: spec.clone(),
+            rel_min,
+            rel_max,
+        }
+    }
+
+    /// Whether the terrain is a plane (rays are then cut analytically).
+    pub fn is_planar(&self) -> bool {
+        self.rel_min == 0.0 && self.rel_max == 0.0
+    }
+
+    #[inline]
+    fn plane(&self, x: f64, y: f64) -> f64 {
+        self.base + self.slope[0] * x + self.slope[1] * y
+    }
+
+    /// Height of the relief above the plane.
+    fn relief(&self, x: f64, y: f64) -> f64 {
+        let a = &self.area;
+        if x < a.min[0] || x > a.max[0] || y < a.min[1] || y > a.max[1] {
+            return 0.0;
+        }
+        let mut h = 0.0;
+        if !self.lattice.is_empty() {
+            let u = (x - a.min[0]) / self.cell;
+            let v = (y - a.min[1]) / self.cell;
+            let (i, j) = (u.floor() as usize, v.floor() as usize);
+            let (i, j) = (i.min(self.nx - 2), j.min(self.ny - 2));
+            let (fu, fv) = (u - i as f64, v - j as f64);
+            let s = |t: f64| t * t * (3.0 - 2.0 * t);
+            let (su, sv) = (s(fu.clamp(0.0, 1.0)), s(fv.clamp(0.0, 1.0)));
+            let l = |ii: usize, jj: usize| self.lattice[jj * self.nx + ii];
+            let a0 = l(i, j) + (l(i + 1, j) - l(i, j)) * su;
+            let a1 = l(i, j + 1) + (l(i + 1, j + 1) - l(i, j + 1)) * su;
+            h += a0 + (a1 - a0) * sv;
+        }
+        for b in &self.spec.bumps {
+            let d = ((x - b.center[0]).powi(2) + (y - b.center[1]).powi(2)).sqrt();
+            if d < b.radius {
+                h += b.height * 0.5 * (1.0 + (std::f64::consts::PI * d / b.radius).cos());
+            }
+        }
+        for k in &self.spec.kerbs {
+            if seg_dist(x, y, k.from, k.to) <= 0.5 * k.width {
+                h += k.height;
+            }
+        }
+        h
+    }
+
+    /// Terrain height at (x, y).
+    pub fn height(&self, x: f64, y: f64) -> f64 {
+        self.plane(x, y) + self.relief(x, y)
+    }
+
+    /// Upward unit normal at (x, y) (central differences).
+    pub fn normal(&self, x: f64, y: f64) -> DVec3 {
+        let e = 0.01;
+        let dx = (self.height(x + e, y) - self.height(x - e, y)) / (2.0 * e);
+        let dy = (self.height(x, y + e) - self.height(x, y - e)) / (2.0 * e);
+        DVec3::new(-dx, -dy, 1.0).normalize()
+    }
+
+    /// First crossing of the ray `o + t·d` (unit `d`) with the ground within `(tmin, tmax]`.
+    pub fn raycast(&self, o: DVec3, d: DVec3, tmax: f64) -> Option<f64> {
+        // s(t) = ray z − plane(ray xy) is linear in t.
+        let s0 = o.z - self.plane(o.x, o.y);
+        let s1 = d.z - self.slope[0] * d.x - self.slope[1] * d.y;
+        if self.is_planar() {
+            if s1 >= 0.0 || s0 <= 0.0 {
+                return if s0 <= 0.0 && s0 > -1e-9 { Some(0.0) } else { None };
+            }
+            let t = -s0 / s1;
+            return (t <= tmax).then_some(t);
+        }
+        // The ray can meet the ground only where rel_min ≤ s(t) ≤ rel_max.
+        let (ta, tb) = if s1.abs() < 1e-12 {
+            if s0 < self.rel_min || s0 > self.rel_max {
+                return None;
+            }
+            (0.0, tmax)
+        } else {
+            let t1 = (self.rel_max - s0) / s1;
+            let t2 = (self.rel_min - s0) / s1;
+            (t1.min(t2).max(0.0), t1.max(t2).min(tmax))
+        };
+        if ta > tb {
+            return None;
+        }
+        let f = |t: f64| {
+            let p = o + d * t;
+            (s0 + s1 * t) - self.relief(p.x, p.y)
+        };
+        let mut t0 = ta;
+        let mut f0 = f(t0);
+        if f0 <= 0.0 {
+            return Some(t0);
+        }
+        while t0 < tb {
+            let t1 = (t0 + MARCH_STEP).min(tb);
+            let f1 = f(t1);
+            if f1 <= 0.0 {
+                let (mut lo, mut hi) = (t0, t1);
+                for _ in 0..10 {
+                    let m = 0.5 * (lo + hi);
+                    if f(m) > 0.0 {
+                        lo = m;
+                    } else {
+                        hi = m;
+                    }
+                }
+                return Some(0.5 * (lo + hi));
+            }
+            t0 = t1;
+            f0 = f1;
+        }
+        let _ = f0;
+        None
+    }
+}
+
+fn seg_dist(x: f64, y: f64, a: [f64; 2], b: [f64; 2]) -> f64 {
+    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+    let l2 = dx * dx + dy * dy;
+    let t = if l2 > 0.0 {
+        (((x - a[0]) * dx + (y - a[1]) * dy) / l2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    ((x - a[0] - t * dx).powi(2) + (y - a[1] - t * dy).powi(2)).sqrt()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::Bump;
+    use proptest::prelude::*;
+
+    fn area() -> Area {
+        Area {
+            min: [-10.0, -10.0],
+            max: [10.0, 10.0],
+        }
+    }
+
+    proptest! {
+        #[test]
+        fn march_lands_on_the_surface(ox in -5.0f64..5.0, oy in -5.0f64..5.0, az in 0.0f64..6.28,
+                                      el in -1.2f64..-0.05, seed in 0u64..50) {
+            let spec = TerrainSpec { roughness: 0.1, seed, bumps: vec![Bump { center: [1.0, 1.0], radius: 2.0, height: 0.3 }], ..Default::default() };
+            let t = Terrain::new(&spec, area());
+            let o = DVec3::new(ox, oy, 1.0);
+            let d = DVec3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin());
+            if let Some(tt) = t.raycast(o, d, 100.0) {
+                let p = o + d * tt;
+                prop_assert!((p.z - t.height(p.x, p.y)).abs() < 2e-3, "{} vs {}", p.z, t.height(p.x, p.y));
+            }
+        }
+    }
+
+    #[test]
+    fn plane_hit_is_exact() {
+        let spec = TerrainSpec {
+            slope: [0.1, 0.0],
+            ..Default::default()
+        };
+        let t = Terrain::new(&spec, area());
+        let o = DVec3::new(0.0, 0.0, 2.0);
+        let hit = t.raycast(o, DVec3::new(0.0, 0.0, -1.0), 10.0);
+        assert_eq!(hit, Some(2.0));
+        assert!((t.height(5.0, 3.0) - 0.5).abs() < 1e-12);
+        assert!(t.raycast(o, DVec3::new(0.0, 0.0, 1.0), 10.0).is_none());
+    }
+}
