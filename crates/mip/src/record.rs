@@ -1,7 +1,7 @@
 //! Clean records for downstream stages: one [`ImuSample`] per IMU data packet (0x80), one
 //! [`AttitudeSample`] per estimation filter packet (0x82), anything else as its field list.
-use crate::field::{encode_packet, set, Euler, FilterStatus, GpsTimestamp, MipField};
-use crate::packet::{EncodeError, FieldLayoutError, PacketRef};
+use crate::field::{desc, encode_packet, set, Euler, FilterStatus, GpsTimestamp, MipField};
+use crate::packet::{EncodeError, FieldLayoutError, FieldRef, PacketRef};
 use lidarnav_core::SkipStats;
 use serde::{Deserialize, Serialize};
 
@@ -54,6 +54,7 @@ impl ImuSample {
         self.gps_time.or(self.shared_gps_time)
     }
 
+    #[inline]
     fn take(&mut self, f: MipField) {
         macro_rules! slot {
             ($s:expr, $v:expr, $f:expr) => {
@@ -140,6 +141,7 @@ impl AttitudeSample {
         self.gps_time.or(self.shared_gps_time)
     }
 
+    #[inline]
     fn take(&mut self, f: MipField) {
         macro_rules! slot {
             ($s:expr, $v:expr, $f:expr) => {
@@ -244,6 +246,17 @@ pub fn decode_fields(
     Ok(v)
 }
 
+#[inline]
+fn decode_in(p: &PacketRef<'_>, f: FieldRef<'_>, skips: &mut SkipStats) -> Option<MipField> {
+    match MipField::decode(p.descriptor_set, f) {
+        Ok(x) => Some(x),
+        Err(e) => {
+            skips.record("bad_field_length", p.offset, e.to_string());
+            None
+        }
+    }
+}
+
 /// Interprets a packet (see [`decode_fields`] for what is skipped). Fields not modelled are
 /// kept raw ([`MipField::Raw`], in `extra` for IMU and filter packets), not an error.
 pub fn decode_packet(
@@ -251,27 +264,55 @@ pub fn decode_packet(
     skips: &mut SkipStats,
 ) -> Result<MipPacket, FieldLayoutError> {
     let record = match p.descriptor_set {
-        set::IMU | set::FILTER => {
+        set::IMU => {
             let mut imu = ImuSample::default();
-            let mut att = AttitudeSample::default();
             for f in p.fields() {
                 let f = f?;
-                match MipField::decode(p.descriptor_set, f) {
-                    Ok(x) => {
-                        if p.descriptor_set == set::IMU {
-                            imu.take(x)
-                        } else {
-                            att.take(x)
-                        }
+                // Fast path: the common fields straight into their empty slots.
+                let v3 = |d: &[u8]| {
+                    let g = |i: usize| f32::from_be_bytes([d[i], d[i + 1], d[i + 2], d[i + 3]]);
+                    [g(0), g(4), g(8)]
+                };
+                let u64be =
+                    |d: &[u8]| u64::from_be_bytes([d[0], d[1], d[2], d[3], d[4], d[5], d[6], d[7]]);
+                let slot = match (f.descriptor, f.data.len()) {
+                    (desc::SCALED_ACCEL, 12) => &mut imu.accel_g,
+                    (desc::SCALED_GYRO, 12) => &mut imu.gyro_rad_s,
+                    (desc::SCALED_MAG, 12) => &mut imu.mag_gauss,
+                    (desc::COMP_EULER, 12) => &mut imu.comp_euler_rad,
+                    (desc::SHARED_REFERENCE_TIME, 8) if imu.reference_time_ns.is_none() => {
+                        imu.reference_time_ns = Some(u64be(f.data));
+                        continue;
                     }
-                    Err(e) => skips.record("bad_field_length", p.offset, e.to_string()),
+                    (desc::SHARED_REFERENCE_TIME_DELTA, 8)
+                        if imu.reference_time_delta_ns.is_none() =>
+                    {
+                        imu.reference_time_delta_ns = Some(u64be(f.data));
+                        continue;
+                    }
+                    _ => {
+                        if let Some(x) = decode_in(p, f, skips) {
+                            imu.take(x);
+                        }
+                        continue;
+                    }
+                };
+                if slot.is_none() {
+                    *slot = Some(v3(f.data));
+                } else if let Some(x) = decode_in(p, f, skips) {
+                    imu.extra.push(x);
                 }
             }
-            if p.descriptor_set == set::IMU {
-                MipRecord::Imu(imu)
-            } else {
-                MipRecord::Attitude(att)
+            MipRecord::Imu(imu)
+        }
+        set::FILTER => {
+            let mut att = AttitudeSample::default();
+            for f in p.fields() {
+                if let Some(x) = decode_in(p, f?, skips) {
+                    att.take(x);
+                }
             }
+            MipRecord::Attitude(att)
         }
         s => MipRecord::Other {
             descriptor_set: s,
