@@ -187,6 +187,40 @@ impl Default for DecoderConfig {
     }
 }
 
+#[derive(Clone, Copy, Debug, Default)]
+struct ChanTable {
+    dcos: f32,
+    dsin: f32,
+    az_off_deg: f32,
+    t_s: f64,
+}
+
+/// What all echoes of one firing share.
+struct Firing {
+    laser_id: usize,
+    azimuth: f32,
+    time: f64,
+}
+
+impl Firing {
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn point(&self, x: f32, y: f32, z: f32, distance: f32, intensity: u8, ring: u8, rt: ReturnType) -> Point {
+        Point {
+            x,
+            y,
+            z,
+            distance,
+            azimuth: self.azimuth,
+            time: self.time,
+            intensity,
+            ring,
+            laser_id: self.laser_id as u8,
+            return_type: rt,
+        }
+    }
+}
+
 #[derive(Clone, Copy, Debug)]
 struct LaserTable {
     cos_el: f32,
@@ -297,86 +331,63 @@ impl Decoder {
             )
         };
 
-        // per-channel azimuth offsets (0.01°) and their sin/cos, shared by all blocks
-        let mut d_cos = [0f64; CHANNELS_PER_BLOCK];
-        let mut d_sin = [0f64; CHANNELS_PER_BLOCK];
-        let mut d_cdeg = [0f32; CHANNELS_PER_BLOCK];
-        let mut t_us = [0f64; CHANNELS_PER_BLOCK];
-        for ch in 0..CHANNELS_PER_BLOCK {
+        // per-channel azimuth offsets and their sin/cos, shared by all blocks of the packet
+        let mut chan = [ChanTable::default(); CHANNELS_PER_BLOCK];
+        for (ch, c) in chan.iter_mut().enumerate() {
             let laser = &self.config.calibration.lasers[ch % VLP16_LASERS];
-            let off = rate * self.firing_us[ch];
-            d_cdeg[ch] = off as f32;
+            let off_cdeg = rate * self.firing_us[ch];
             // the beam direction angle is (azimuth − rot_correction)
-            let ang = (off * 0.01).to_radians() - laser.rot_correction;
-            let (s, c) = ang.sin_cos();
-            d_sin[ch] = s;
-            d_cos[ch] = c;
-            t_us[ch] = self.firing_us[ch];
+            let (s, co) = ((off_cdeg * 0.01).to_radians() - laser.rot_correction).sin_cos();
+            *c = ChanTable {
+                dcos: co as f32,
+                dsin: s as f32,
+                az_off_deg: (off_cdeg * 0.01) as f32,
+                t_s: self.firing_us[ch] * 1e-6,
+            };
         }
 
         let start_len = out.len();
-        out.reserve(if dual { 2 * 6 * 32 } else { BLOCKS * 32 });
+        out.reserve(BLOCKS * CHANNELS_PER_BLOCK);
         let mut no_return = 0usize;
         let mut out_of_range = 0usize;
         let base_time = hour_start + toh_us as f64 * 1e-6;
         let res = self.config.calibration.distance_resolution as f32;
         let (min_r, max_r) = (self.config.min_range, self.config.max_range);
+        let single_type = if mode == ReturnMode::Last {
+            ReturnType::Last
+        } else {
+            ReturnType::Strongest
+        };
 
-        let columns = if dual { BLOCKS / 2 } else { BLOCKS };
-        for col in 0..columns {
-            let blk = if dual { 2 * col } else { col };
-            let block_az = az(blk);
-            let (sa, ca) = ((block_az as f64) * 0.01).to_radians().sin_cos();
-            let col_time = base_time + col as f64 * block_time_us * 1e-6;
-            let base = blk * BLOCK_SIZE + 4;
-            for ch in 0..CHANNELS_PER_BLOCK {
-                let laser_id = ch % VLP16_LASERS;
-                let off = base + 3 * ch;
-                let raw_a = u16::from_le_bytes([payload[off], payload[off + 1]]);
-                let refl_a = payload[off + 2];
-                // in dual mode, block 2k holds the last echo, block 2k+1 the strongest
-                let (raw_b, refl_b) = if dual {
-                    let o2 = off + BLOCK_SIZE;
-                    (u16::from_le_bytes([payload[o2], payload[o2 + 1]]), payload[o2 + 2])
-                } else {
-                    (0, 0)
-                };
-                if raw_a == 0 && raw_b == 0 {
-                    no_return += 1;
-                    continue;
-                }
-                let cos_phi = (ca * d_cos[ch] - sa * d_sin[ch]) as f32;
-                let sin_phi = (sa * d_cos[ch] + ca * d_sin[ch]) as f32;
-                let mut azimuth = (block_az as f32 + d_cdeg[ch]) * 0.01;
-                if azimuth >= 360.0 {
-                    azimuth -= 360.0;
-                }
-                let time = col_time + t_us[ch] * 1e-6;
-                let mut emit = |raw: u16, refl: u8, rt: ReturnType| {
-                    let dist = raw as f32 * res;
-                    if self.advanced {
-                        match self.advanced_point(laser_id, raw, dist, refl, cos_phi, sin_phi) {
-                            Some((x, y, z, d, i)) => out.push(Point {
-                                x,
-                                y,
-                                z,
-                                distance: d,
-                                azimuth,
-                                time,
-                                intensity: i,
-                                ring: self.lasers[laser_id].ring,
-                                laser_id: laser_id as u8,
-                                return_type: rt,
-                            }),
-                            None => out_of_range += 1,
-                        }
-                        return;
+        if !dual && !self.advanced {
+            // the common case, kept tight: single return, simple calibration
+            for blk in 0..BLOCKS {
+                let block_az = az(blk);
+                let (sa, ca) = ((block_az as f64) * 0.01).to_radians().sin_cos();
+                let (sa, ca) = (sa as f32, ca as f32);
+                let az_deg = block_az as f32 * 0.01;
+                let col_time = base_time + blk as f64 * block_time_us * 1e-6;
+                let o = blk * BLOCK_SIZE + 4;
+                let data = &payload[o..o + 3 * CHANNELS_PER_BLOCK];
+                for (ch, (m, c)) in data.chunks_exact(3).zip(chan.iter()).enumerate() {
+                    let raw = u16::from_le_bytes([m[0], m[1]]);
+                    if raw == 0 {
+                        no_return += 1;
+                        continue;
                     }
+                    let dist = raw as f32 * res;
                     if !(dist >= min_r && dist <= max_r) {
                         out_of_range += 1;
-                        return;
+                        continue;
                     }
+                    let laser_id = ch & (VLP16_LASERS - 1);
                     let l = &self.lasers[laser_id];
+                    let cos_phi = ca * c.dcos - sa * c.dsin;
+                    let sin_phi = sa * c.dcos + ca * c.dsin;
+                    let mut azimuth = az_deg + c.az_off_deg;
+                    if azimuth >= 360.0 {
+                        azimuth -= 360.0;
+                    }
                     let xy = dist * l.cos_el;
                     out.push(Point {
                         x: xy * cos_phi,
@@ -384,29 +395,117 @@ impl Decoder {
                         z: dist * l.sin_el + l.vert_offset,
                         distance: dist,
                         azimuth,
-                        time,
-                        intensity: refl,
+                        time: col_time + c.t_s,
+                        intensity: m[2],
                         ring: l.ring,
                         laser_id: laser_id as u8,
-                        return_type: rt,
+                        return_type: single_type,
                     });
-                };
-                if !dual {
-                    let rt = if mode == ReturnMode::Last {
-                        ReturnType::Last
-                    } else {
-                        ReturnType::Strongest
-                    };
-                    emit(raw_a, refl_a, rt);
-                } else if raw_a == raw_b {
-                    emit(raw_b, refl_b, ReturnType::Both);
+                }
+            }
+            return Ok(PacketInfo {
+                toh_us,
+                return_mode: mode,
+                model,
+                points: out.len() - start_len,
+                no_return,
+                out_of_range,
+                rate_deg_per_s: rate * 0.01 * 1e6,
+                rate_measured: measured,
+            });
+        }
+
+        let columns = if dual { BLOCKS / 2 } else { BLOCKS };
+        for col in 0..columns {
+            let blk = if dual { 2 * col } else { col };
+            let block_az = az(blk);
+            let (sa, ca) = ((block_az as f64) * 0.01).to_radians().sin_cos();
+            let (sa, ca) = (sa as f32, ca as f32);
+            let az_deg = block_az as f32 * 0.01;
+            let col_time = base_time + col as f64 * block_time_us * 1e-6;
+            let o = blk * BLOCK_SIZE + 4;
+            let data = &payload[o..o + 3 * CHANNELS_PER_BLOCK];
+            // the strongest block of a dual pair (block 2k+1); unused in single-return mode
+            let other = if dual {
+                &payload[o + BLOCK_SIZE..o + BLOCK_SIZE + 3 * CHANNELS_PER_BLOCK]
+            } else {
+                data
+            };
+            for (ch, ((m, m2), c)) in data
+                .chunks_exact(3)
+                .zip(other.chunks_exact(3))
+                .zip(chan.iter())
+                .enumerate()
+            {
+                let laser_id = ch & (VLP16_LASERS - 1);
+                let raw_a = u16::from_le_bytes([m[0], m[1]]);
+                let (raw_b, refl_b) = if dual {
+                    (u16::from_le_bytes([m2[0], m2[1]]), m2[2])
                 } else {
-                    if raw_a != 0 {
-                        emit(raw_a, refl_a, ReturnType::Last);
+                    (0, 0)
+                };
+                if raw_a == 0 && raw_b == 0 {
+                    no_return += 1;
+                    continue;
+                }
+                let cos_phi = ca * c.dcos - sa * c.dsin;
+                let sin_phi = sa * c.dcos + ca * c.dsin;
+                let mut azimuth = az_deg + c.az_off_deg;
+                if azimuth >= 360.0 {
+                    azimuth -= 360.0;
+                }
+                let geo = Firing {
+                    laser_id,
+                    azimuth,
+                    time: col_time + c.t_s,
+                };
+                // in dual mode, block 2k holds the last echo, block 2k+1 the strongest
+                let (first, second) = if !dual {
+                    ((raw_a, m[2], single_type), None)
+                } else if raw_a == raw_b {
+                    ((raw_b, refl_b, ReturnType::Both), None)
+                } else if raw_a == 0 {
+                    ((raw_b, refl_b, ReturnType::Strongest), None)
+                } else if raw_b == 0 {
+                    ((raw_a, m[2], ReturnType::Last), None)
+                } else {
+                    (
+                        (raw_a, m[2], ReturnType::Last),
+                        Some((raw_b, refl_b, ReturnType::Strongest)),
+                    )
+                };
+                for (raw, refl, rt) in std::iter::once(first).chain(second) {
+                    let dist = raw as f32 * res;
+                    if self.advanced {
+                        match self.advanced_point(laser_id, raw, dist, refl, cos_phi, sin_phi) {
+                            Some((x, y, z, d, i)) => out.push(geo.point(
+                                x,
+                                y,
+                                z,
+                                d,
+                                i,
+                                self.lasers[laser_id].ring,
+                                rt,
+                            )),
+                            None => out_of_range += 1,
+                        }
+                        continue;
                     }
-                    if raw_b != 0 {
-                        emit(raw_b, refl_b, ReturnType::Strongest);
+                    if !(dist >= min_r && dist <= max_r) {
+                        out_of_range += 1;
+                        continue;
                     }
+                    let l = &self.lasers[laser_id];
+                    let xy = dist * l.cos_el;
+                    out.push(geo.point(
+                        xy * cos_phi,
+                        -xy * sin_phi,
+                        dist * l.sin_el + l.vert_offset,
+                        dist,
+                        refl,
+                        l.ring,
+                        rt,
+                    ));
                 }
             }
         }
