@@ -21,6 +21,7 @@ pub mod key;
 pub mod math;
 pub mod ray;
 pub mod tree;
+pub mod vlp16;
 
 pub use error::{OctreeError, Result};
 pub use graph::{ScanEdge, ScanGraph, ScanNode};

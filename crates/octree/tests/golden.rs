@@ -201,3 +201,36 @@ fn geb079_read_write_identical() {
     tree.write_bt(&mut bt).unwrap();
     common::assert_bytes_eq(&bt, &raw, "geb079 .bt rewritten");
 }
+
+#[test]
+fn truncated_files_are_errors_that_say_where() {
+    let raw = common::read("golden/sph__ref_r0.2/tree.bt.gz");
+    let data_start = raw.windows(5).position(|w| w == b"data\n").unwrap() + 5;
+    for cut in (0..raw.len()).step_by(7) {
+        let r = OcTree::read_bt(&raw[..cut]);
+        assert!(r.is_err(), "a .bt cut at {cut} of {} was accepted", raw.len());
+        if cut > data_start {
+            let msg = r.unwrap_err().to_string();
+            assert!(msg.contains("byte"), "{msg}");
+        }
+    }
+    let ot = common::read("golden/sph__ref_r0.2/tree.ot.gz");
+    for cut in (0..ot.len()).step_by(13) {
+        assert!(OcTree::read_ot(&ot[..cut]).is_err(), ".ot cut at {cut} accepted");
+    }
+    let g = common::read(SPH);
+    for cut in [0, 3, 4, 100, g.len() / 2, g.len() - 70, g.len() - 1] {
+        assert!(ScanGraph::parse(&g[..cut]).is_err(), ".graph cut at {cut} accepted");
+    }
+}
+
+#[test]
+fn graph_round_trip_is_byte_identical() {
+    for f in [SPH, DAT] {
+        let raw = common::read(f);
+        let g = ScanGraph::parse(&raw).unwrap();
+        let mut out = Vec::new();
+        g.write(&mut out).unwrap();
+        common::assert_bytes_eq(&out, &raw, f);
+    }
+}
