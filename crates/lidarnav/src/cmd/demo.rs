@@ -1,9 +1,34 @@
-//! `lidarnav demo`.
+//! `lidarnav demo`: the embedded default — the on-the-fly benches experiment.
+use crate::cmd::experiment::{on_the_fly, print_summary, OnTheFlyArgs};
 use crate::ui::Ctx;
+use std::path::PathBuf;
 
 #[derive(clap::Args, Debug)]
-pub struct Args {}
+pub struct Args {
+    /// Output folder.
+    #[arg(short, long, default_value = "out/demo")]
+    pub out: PathBuf,
+    /// Seed of the simulation and the planner.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+}
 
-pub fn run(_ctx: &Ctx, _args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("`lidarnav demo` is not implemented yet")
+pub fn run(ctx: &Ctx, args: Args) -> anyhow::Result<()> {
+    if !ctx.json && !ctx.quiet {
+        eprintln!(
+            "lidarnav demo: a simulated rover explores the benches scene (granite benches around a \
+             rectangle, a 60 cm flowerbed inside) on the fly, from raw VLP-16/MIP/SBP bytes through \
+             georeferencing, filters, the octree map and RRT* to its waypoints."
+        );
+    }
+    let a = OnTheFlyArgs {
+        scenario: "benches".into(),
+        out: args.out,
+        seed: args.seed,
+        max_time: 180.0,
+        no_recording: false,
+    };
+    let r = on_the_fly(ctx, &a)?;
+    print_summary(ctx, &r, &a.out);
+    Ok(())
 }

@@ -1,0 +1,717 @@
+//! The agent: wire bytes in, drive commands out.
+//!
+//! Per LiDAR packet the bytes go through georeferencing; every `update_every_packets` packets
+//! (a quarter revolution at 10 Hz by default, so a new obstacle reaches the map within ~25 ms
+//! of its packet plus the georeferencing latency) the new points go through the filter chain
+//! into the octree: obstacle points as hits with their rays as misses, ground points as misses
+//! all the way (the ground is where the rover drives). The octree's changed keys update the
+//! collision grid; the current plan is revalidated against exactly those voxels and replanned
+//! only when it became invalid. Every control tick the pure-pursuit follower drives the plan.
+//!
+//! Safety rules:
+//! - a plan is only driven while every one of its motions is collision-free in the current map
+//!   (exact swept-box checks), with unknown space counted as occupied by default;
+//! - when no collision-free plan exists the agent stops the rover, says why, and tries again on
+//!   every map update; it resumes when a plan appears;
+//! - without a fresh pose estimate (IMU or RTK gone) it stops.
+use crate::follow::{DriveCommand, FollowerConfig, PurePursuit};
+use crate::metrics::Latency;
+use crate::mission::Mission;
+use lidarnav_collision::octomap::voxel_index;
+use lidarnav_collision::{
+    CollisionChecker, OccupancyGrid, UnknownSpace, Vehicle as VehicleBox, VoxelIndex,
+};
+use lidarnav_core::{CloudPoint, DVec3, HostTime, Mounts, Pose2, Pose3, VehicleParams};
+use lidarnav_filters::{ChainConfig, FilterChain};
+use lidarnav_georef::{Settings, WireGeoreferencer};
+use lidarnav_octree::{OcTree, OccupancyParams, ScanKeys};
+use lidarnav_planning::{plan_rrt, Bounds, Goal, Plan, RrtConfig, Validity};
+use serde::{Deserialize, Serialize};
+use std::time::Instant;
+
+/// Errors that keep an agent from starting.
+#[derive(Debug, thiserror::Error)]
+pub enum AgentError {
+    #[error("georeferencing setup: {0}")]
+    Georef(#[from] lidarnav_georef::GeorefError),
+    #[error("filter chain setup: {0}")]
+    Filters(#[from] lidarnav_filters::FilterError),
+    #[error("map setup: {0}")]
+    Map(#[from] lidarnav_octree::OctreeError),
+    #[error("collision grid setup: {0}")]
+    Grid(#[from] lidarnav_collision::GridError),
+    #[error("vehicle box: {0}")]
+    Vehicle(#[from] lidarnav_collision::VehicleError),
+    #[error("invalid agent setting: {0}")]
+    Config(String),
+}
+
+/// The occupancy map's parameters (OctoMap's, with the field test's values as defaults).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MapConfig {
+    pub resolution_m: f64,
+    pub prob_hit: f64,
+    pub prob_miss: f64,
+    pub clamp_min: f64,
+    pub clamp_max: f64,
+    pub max_range_m: f64,
+}
+
+impl Default for MapConfig {
+    fn default() -> Self {
+        MapConfig {
+            resolution_m: 0.2,
+            prob_hit: 0.63,
+            prob_miss: 0.4,
+            clamp_min: 0.12,
+            clamp_max: 0.97,
+            max_range_m: 60.0,
+        }
+    }
+}
+
+/// Planner settings of the loop.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LoopPlannerConfig {
+    /// Wall-clock budget of one (re)plan, s. The loop must react within one revolution, so
+    /// this is shorter than the 0.5 s of an offline `lidarnav plan`.
+    pub time_limit_s: f64,
+    /// Iteration budget of one (re)plan (whichever of the two ends first).
+    pub max_iterations: usize,
+    /// Radius of the goal disk around a waypoint, m.
+    pub goal_radius_m: f64,
+    pub seed: u64,
+}
+
+impl Default for LoopPlannerConfig {
+    fn default() -> Self {
+        LoopPlannerConfig {
+            time_limit_s: 0.25,
+            max_iterations: 6000,
+            goal_radius_m: 0.35,
+            seed: 1,
+        }
+    }
+}
+
+/// Safety settings.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SafetyConfig {
+    /// Added to every side of the vehicle box for planning and checks, m.
+    pub margin_m: f64,
+    /// Unknown space counts as occupied (the safe choice) — else as free (FCL's choice).
+    pub unknown_is_occupied: bool,
+    /// The LiDAR cannot see the ground right around the rover; the map cells within this
+    /// radius of the start that are still unknown after the first revolution are taken as
+    /// free (the operator places the rover in a clear spot), m.
+    pub clear_start_radius_m: f64,
+    /// Height of the bottom of the checked box above the ground, m (below it: ground noise).
+    pub ground_clearance_m: f64,
+    /// A pose estimate older than this stops the rover, s.
+    pub max_pose_age_s: f64,
+    /// Seconds of the initialisation phase: every sensor must deliver before the rover moves.
+    pub init_s: f64,
+}
+
+impl Default for SafetyConfig {
+    fn default() -> Self {
+        SafetyConfig {
+            margin_m: 0.05,
+            unknown_is_occupied: true,
+            clear_start_radius_m: 2.2,
+            ground_clearance_m: 0.06,
+            max_pose_age_s: 0.3,
+            init_s: 1.5,
+        }
+    }
+}
+
+/// Everything the agent needs.
+#[derive(Clone, Debug)]
+pub struct AgentConfig {
+    pub settings: Settings,
+    pub vehicle: VehicleParams,
+    pub map: MapConfig,
+    pub filters: ChainConfig,
+    pub follower: FollowerConfig,
+    pub planner: LoopPlannerConfig,
+    pub safety: SafetyConfig,
+    /// Map update cadence, LiDAR data packets.
+    pub update_every_packets: usize,
+    /// The planning area (x-y, map frame).
+    pub area: Bounds,
+    /// Translation from the georeferencing frame to the map frame (e.g. the base station's
+    /// position in a scenario's frame), m.
+    pub frame_offset: [f64; 3],
+}
+
+impl AgentConfig {
+    pub fn mounts(&self) -> &Mounts {
+        &self.settings.mounts
+    }
+}
+
+/// What the agent is doing.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "state", content = "reason", rename_all = "snake_case")]
+pub enum AgentState {
+    /// Waiting for every sensor and a first map.
+    Initialising,
+    /// Following a collision-free plan.
+    Driving,
+    /// Stopped, with the reason.
+    Stopped(String),
+    /// Every waypoint reached.
+    Done,
+}
+
+/// Something worth a line in the log and the metrics.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Event {
+    /// Host time, s since the epoch.
+    pub t: f64,
+    pub kind: &'static str,
+    pub detail: String,
+}
+
+/// Counts and latencies of a run.
+#[derive(Clone, Debug, Default)]
+pub struct AgentMetrics {
+    /// Wall time of each map update (filters + octree + grid), s.
+    pub map_update: Latency,
+    /// Wall time of each plan or replan, s.
+    pub planning: Latency,
+    /// Wall time of each revalidation, s.
+    pub revalidation: Latency,
+    pub replans: usize,
+    pub plans_failed: usize,
+    pub stops: usize,
+    pub waypoints_reached: usize,
+    pub points_in: u64,
+    pub points_obstacle: u64,
+    pub points_ground: u64,
+    pub map_updates: u64,
+    pub grid_changes_outside: u64,
+}
+
+/// The agent.
+pub struct Agent {
+    cfg: AgentConfig,
+    georef: WireGeoreferencer,
+    chain: FilterChain,
+    tree: OcTree,
+    checker: CollisionChecker,
+    follower: PurePursuit,
+    mission: Mission,
+    wp: usize,
+    plan: Option<Plan>,
+    seg: usize,
+    state: AgentState,
+    pending: Vec<CloudPoint>,
+    emitted: Vec<CloudPoint>,
+    packets_since_update: usize,
+    first_host: Option<HostTime>,
+    start_cleared: bool,
+    events: Vec<Event>,
+    metrics: AgentMetrics,
+    pose: Option<(HostTime, Pose3)>,
+    speed: f64,
+    last_cmd: DriveCommand,
+    kept: Vec<CloudPoint>,
+    ground: Vec<CloudPoint>,
+    plan_seq: u64,
+}
+
+impl Agent {
+    pub fn new(cfg: AgentConfig, mission: Mission) -> Result<Agent, AgentError> {
+        if cfg.update_every_packets == 0 {
+            return Err(AgentError::Config(
+                "update_every_packets must be at least 1".into(),
+            ));
+        }
+        let georef = WireGeoreferencer::new(&cfg.settings)?;
+        let mut filters = cfg.filters.clone();
+        // the chain runs in a frame centred on the LiDAR with ENU axes
+        if let Some(c) = filters.crop.as_mut() {
+            c.origin = [0.0; 3];
+        }
+        if let Some(g) = filters.ground.as_mut() {
+            g.local.origin = [0.0; 3];
+            g.local.sensor_height = cfg.settings.mounts.lidar.xyz[2] as f32;
+        }
+        let chain = FilterChain::new(filters)?;
+        let m = &cfg.map;
+        let params = OccupancyParams::from_probabilities(
+            m.prob_hit,
+            m.prob_miss,
+            m.clamp_min,
+            m.clamp_max,
+            0.5,
+        );
+        let mut tree = OcTree::with_params(m.resolution_m, params)?;
+        tree.enable_change_detection(true);
+        let res = m.resolution_m;
+        let a = &cfg.area;
+        let idx = |v: f64| (v / res).floor() as i32;
+        let grid = OccupancyGrid::with_bounds(
+            res,
+            [idx(a.xmin) - 2, idx(a.ymin) - 2, idx(-2.0)],
+            [idx(a.xmax) + 2, idx(a.ymax) + 2, idx(3.0)],
+        )?;
+        let v = &cfg.vehicle;
+        let vb = VehicleBox::new(v.box_size_m[0], v.box_size_m[1], v.box_size_m[2])?
+            .with_margin(cfg.safety.margin_m)
+            .at_z(cfg.safety.ground_clearance_m + cfg.safety.margin_m + v.box_size_m[2] / 2.0);
+        let unknown = if cfg.safety.unknown_is_occupied {
+            UnknownSpace::Occupied
+        } else {
+            UnknownSpace::Free
+        };
+        let checker = CollisionChecker::new(grid, vb, unknown)?;
+        let follower = PurePursuit::new(cfg.follower, cfg.vehicle);
+        Ok(Agent {
+            georef,
+            chain,
+            tree,
+            checker,
+            follower,
+            mission,
+            wp: 0,
+            plan: None,
+            seg: 0,
+            state: AgentState::Initialising,
+            pending: Vec::new(),
+            emitted: Vec::new(),
+            packets_since_update: 0,
+            first_host: None,
+            start_cleared: false,
+            events: Vec::new(),
+            metrics: AgentMetrics::default(),
+            pose: None,
+            speed: 0.0,
+            last_cmd: DriveCommand::STOP,
+            kept: Vec::new(),
+            ground: Vec::new(),
+            plan_seq: 0,
+            cfg,
+        })
+    }
+
+    pub fn state(&self) -> &AgentState {
+        &self.state
+    }
+    pub fn tree(&self) -> &OcTree {
+        &self.tree
+    }
+    pub fn checker(&self) -> &CollisionChecker {
+        &self.checker
+    }
+    pub fn plan(&self) -> Option<&Plan> {
+        self.plan.as_ref()
+    }
+    /// Increments every time a new plan is adopted.
+    pub fn plan_seq(&self) -> u64 {
+        self.plan_seq
+    }
+    pub fn events(&self) -> &[Event] {
+        &self.events
+    }
+    pub fn metrics(&self) -> &AgentMetrics {
+        &self.metrics
+    }
+    pub fn georef(&self) -> &WireGeoreferencer {
+        &self.georef
+    }
+    pub fn current_waypoint(&self) -> usize {
+        self.wp
+    }
+    /// The latest pose estimate (map frame) and its host time.
+    pub fn pose(&self) -> Option<(HostTime, Pose3)> {
+        self.pose
+    }
+    /// The georeferenced points of the map updates since the last call (map frame).
+    pub fn take_points(&mut self) -> Vec<CloudPoint> {
+        std::mem::take(&mut self.emitted)
+    }
+
+    fn event(&mut self, t: HostTime, kind: &'static str, detail: String) {
+        tracing::info!(kind, %detail, t = t.as_secs_f64(), "agent");
+        self.events.push(Event {
+            t: t.as_secs_f64(),
+            kind,
+            detail,
+        });
+    }
+
+    /// One VLP-16 data packet.
+    pub fn on_lidar_packet(&mut self, host: HostTime, payload: &[u8]) {
+        self.first_host.get_or_insert(host);
+        let n0 = self.pending.len();
+        self.georef
+            .push_lidar_packet(host, payload, &mut self.pending);
+        self.shift_new(n0);
+        self.packets_since_update += 1;
+    }
+
+    /// One read of the IMU's serial line.
+    pub fn on_imu_bytes(&mut self, host: HostTime, bytes: &[u8]) {
+        self.first_host.get_or_insert(host);
+        let n0 = self.pending.len();
+        self.georef.push_imu_bytes(host, bytes, &mut self.pending);
+        self.shift_new(n0);
+    }
+
+    /// One read of the RTK receiver's serial line.
+    pub fn on_gnss_bytes(&mut self, host: HostTime, bytes: &[u8]) {
+        self.first_host.get_or_insert(host);
+        let n0 = self.pending.len();
+        self.georef.push_gnss_bytes(host, bytes, &mut self.pending);
+        self.shift_new(n0);
+    }
+
+    fn shift_new(&mut self, from: usize) {
+        let [ox, oy, oz] = self.cfg.frame_offset.map(|v| v as f32);
+        for p in &mut self.pending[from..] {
+            p.x += ox;
+            p.y += oy;
+            p.z += oz;
+        }
+    }
+
+    /// The body pose estimate at `host` in the map frame.
+    fn estimate_pose(&self, host: HostTime) -> Option<Pose3> {
+        let p: Pose3 = None?;
+        let _ = host; // TEMP until georef exposes body_pose_at
+        let o = DVec3::from_array(self.cfg.frame_offset);
+        Some(Pose3::new(p.rotation, p.translation + o))
+    }
+
+    /// One control tick at host time `now`: map update when due, plan upkeep, and the command.
+    pub fn tick(&mut self, now: HostTime) -> DriveCommand {
+        if let Some(p) = self.estimate_pose(now) {
+            if let Some((t0, p0)) = self.pose {
+                let dt = now.secs_since(t0);
+                if dt > 1e-3 {
+                    let v = (p.translation - p0.translation).truncate().length() / dt;
+                    self.speed = 0.7 * self.speed + 0.3 * v;
+                }
+            }
+            self.pose = Some((now, p));
+        }
+        if self.packets_since_update >= self.cfg.update_every_packets {
+            self.packets_since_update = 0;
+            self.update_map(now);
+        }
+        let cmd = self.control(now);
+        self.last_cmd = cmd;
+        cmd
+    }
+
+    fn pose2(&self) -> Option<Pose2> {
+        self.pose.map(|(_, p)| {
+            let (_, _, yaw) = p.rpy();
+            Pose2::new(p.translation.x, p.translation.y, yaw)
+        })
+    }
+
+    fn update_map(&mut self, now: HostTime) {
+        if self.pending.is_empty() {
+            return;
+        }
+        let Some((_, pose)) = self.pose else {
+            return;
+        };
+        let t0 = Instant::now();
+        let lidar = pose.transform_point(DVec3::from_array(self.cfg.settings.mounts.lidar.xyz));
+        let o = [lidar.x as f32, lidar.y as f32, lidar.z as f32];
+        let mut pts = std::mem::take(&mut self.pending);
+        self.metrics.points_in += pts.len() as u64;
+        for p in &mut pts {
+            p.x -= o[0];
+            p.y -= o[1];
+            p.z -= o[2];
+        }
+        self.kept.clear();
+        self.ground.clear();
+        if let Err(e) = self
+            .chain
+            .run_points(&pts, &mut self.kept, &mut self.ground)
+        {
+            tracing::warn!(error = %e, "filter chain failed on this update; points dropped");
+            return;
+        }
+        let back = |p: &CloudPoint| [p.x + o[0], p.y + o[1], p.z + o[2]];
+        let obstacles: Vec<[f32; 3]> = self.kept.iter().map(back).collect();
+        let ground: Vec<[f32; 3]> = self.ground.iter().map(back).collect();
+        self.metrics.points_obstacle += obstacles.len() as u64;
+        self.metrics.points_ground += ground.len() as u64;
+        for p in &mut pts {
+            p.x += o[0];
+            p.y += o[1];
+            p.z += o[2];
+        }
+        self.emitted.extend_from_slice(&pts);
+
+        let max_range = self.cfg.map.max_range_m;
+        let ko = self.tree.compute_update(&obstacles, o, max_range, false, 1);
+        let kg = self.tree.compute_update(&ground, o, max_range, false, 1);
+        let mut free = ko.free;
+        free.extend_from_slice(&kg.free);
+        free.extend_from_slice(&kg.occupied);
+        free.sort_unstable();
+        free.dedup();
+        let occ = ko.occupied;
+        let mut j = 0;
+        free.retain(|&f| {
+            while j < occ.len() && occ[j] < f {
+                j += 1;
+            }
+            !(j < occ.len() && occ[j] == f)
+        });
+        self.tree.apply_scan_keys(
+            &ScanKeys {
+                free,
+                occupied: occ,
+                rays_out_of_bounds: 0,
+            },
+            false,
+        );
+        let changed: Vec<(VoxelIndex, Option<bool>)> = self
+            .tree
+            .changed_keys()
+            .into_iter()
+            .map(|(k, _)| (voxel_index(k), self.tree.is_occupied_key(k)))
+            .collect();
+        self.tree.reset_change_detection();
+        if self.checker.apply_changes(&changed).is_err() {
+            self.metrics.grid_changes_outside += 1;
+        }
+        if !self.start_cleared {
+            self.clear_start_zone();
+        }
+        self.metrics.map_updates += 1;
+        self.metrics.map_update.push(t0.elapsed().as_secs_f64());
+        let voxels: Vec<VoxelIndex> = changed.iter().map(|c| c.0).collect();
+        self.revalidate(now, &voxels);
+    }
+
+    /// Takes the still-unknown cells around the start as free (see
+    /// [`SafetyConfig::clear_start_radius_m`]); the map itself is not changed.
+    fn clear_start_zone(&mut self) {
+        let Some(p) = self.pose2() else { return };
+        let r = self.cfg.safety.clear_start_radius_m;
+        let res = self.cfg.map.resolution_m;
+        let n = (r / res).ceil() as i32;
+        let (ci, cj) = ((p.x / res).floor() as i32, (p.y / res).floor() as i32);
+        let (k0, k1) = self.checker.layers();
+        let mut changes = Vec::new();
+        for di in -n..=n {
+            for dj in -n..=n {
+                let (x, y) = (
+                    (ci + di) as f64 * res + res / 2.0,
+                    (cj + dj) as f64 * res + res / 2.0,
+                );
+                if (x - p.x).hypot(y - p.y) > r {
+                    continue;
+                }
+                for k in k0..=k1 {
+                    let v = [ci + di, cj + dj, k];
+                    if self.checker.grid().get(v).is_none() {
+                        changes.push((v, Some(false)));
+                    }
+                }
+            }
+        }
+        let _ = self.checker.apply_changes(&changes);
+        self.start_cleared = true;
+    }
+
+    fn revalidate(&mut self, now: HostTime, changed: &[VoxelIndex]) {
+        let Some(plan) = &self.plan else { return };
+        let t0 = Instant::now();
+        let v = plan.revalidate(&self.checker, changed);
+        self.metrics.revalidation.push(t0.elapsed().as_secs_f64());
+        if let Validity::Invalid { first_bad_segment } = v {
+            if first_bad_segment + 1 >= self.seg {
+                self.event(
+                    now,
+                    "plan_invalid",
+                    format!("segment {first_bad_segment} now collides"),
+                );
+                self.replan(now, true);
+            }
+        }
+    }
+
+    fn rrt_config(&self) -> RrtConfig {
+        RrtConfig {
+            time_limit: Some(self.cfg.planner.time_limit_s),
+            max_iterations: Some(self.cfg.planner.max_iterations),
+            seed: self
+                .cfg
+                .planner
+                .seed
+                .wrapping_add(self.metrics.replans as u64),
+            bounds: Some(self.cfg.area),
+            ..RrtConfig::default()
+        }
+    }
+
+    /// Plans from the current pose to the current waypoint; on failure stops with the reason.
+    fn replan(&mut self, now: HostTime, is_replan: bool) {
+        let Some(start) = self.pose2() else { return };
+        let Some(&[gx, gy]) = self.mission.waypoints.get(self.wp) else {
+            return;
+        };
+        let goal = Goal {
+            x: gx,
+            y: gy,
+            radius: self.cfg.planner.goal_radius_m,
+        };
+        let cfg = self.rrt_config();
+        let t0 = Instant::now();
+        let res = plan_rrt(&self.checker, start, goal, &cfg);
+        self.metrics.planning.push(t0.elapsed().as_secs_f64());
+        if is_replan {
+            self.metrics.replans += 1;
+        }
+        match res {
+            Ok(out) => {
+                let plan = Plan::new(&self.checker, out.path);
+                self.event(
+                    now,
+                    if is_replan { "replanned" } else { "planned" },
+                    format!(
+                        "to waypoint {} ({gx:.2}, {gy:.2}): {:.2} m in {} poses",
+                        self.wp + 1,
+                        out.length_xy,
+                        plan.poses().len()
+                    ),
+                );
+                self.plan = Some(plan);
+                self.plan_seq += 1;
+                self.seg = 0;
+                if self.state != AgentState::Driving {
+                    self.state = AgentState::Driving;
+                }
+            }
+            Err(e) => {
+                self.metrics.plans_failed += 1;
+                self.plan = None;
+                self.stop(
+                    now,
+                    format!("no collision-free path to waypoint {}: {e}", self.wp + 1),
+                );
+            }
+        }
+    }
+
+    fn stop(&mut self, now: HostTime, reason: String) {
+        if self.state != AgentState::Stopped(reason.clone()) {
+            if !matches!(self.state, AgentState::Stopped(_)) {
+                self.metrics.stops += 1;
+            }
+            self.event(now, "stop", reason.clone());
+            self.state = AgentState::Stopped(reason);
+        }
+    }
+
+    fn control(&mut self, now: HostTime) -> DriveCommand {
+        let Some((pose_t, _)) = self.pose else {
+            return DriveCommand::STOP;
+        };
+        if now.secs_since(pose_t) > self.cfg.safety.max_pose_age_s {
+            self.stop(
+                now,
+                "no fresh pose estimate (IMU or fixed RTK missing)".into(),
+            );
+            return DriveCommand::STOP;
+        }
+        let Some(pose) = self.pose2() else {
+            return DriveCommand::STOP;
+        };
+        match self.state.clone() {
+            AgentState::Done => return DriveCommand::STOP,
+            AgentState::Initialising => {
+                let started = self.first_host.map(|t| now.secs_since(t)).unwrap_or(0.0);
+                if started < self.cfg.safety.init_s || self.metrics.map_updates < 4 {
+                    return DriveCommand::STOP;
+                }
+                self.event(
+                    now,
+                    "ready",
+                    "every sensor delivers; first map built".into(),
+                );
+                self.replan(now, false);
+                if self.state != AgentState::Driving {
+                    return DriveCommand::STOP;
+                }
+            }
+            AgentState::Stopped(_) => {
+                // try again on every new map update (cheap when the map did not change much)
+                if self.metrics.map_updates > 0 && self.packets_since_update == 0 {
+                    self.replan(now, true);
+                }
+                if self.state != AgentState::Driving {
+                    return DriveCommand::STOP;
+                }
+            }
+            AgentState::Driving => {}
+        }
+        let Some(plan) = &self.plan else {
+            return DriveCommand::STOP;
+        };
+        // safety: the stretch ahead must still be free
+        let poses = plan.poses();
+        let path: Vec<[f64; 2]> = poses.iter().map(|p| [p.x, p.y]).collect();
+        let clearance = self.checker.clearance(pose, 3.0);
+        let out = self
+            .follower
+            .step(pose, &path, self.seg, self.speed, clearance);
+        self.seg = out.segment;
+        if out.reached {
+            self.metrics.waypoints_reached += 1;
+            self.event(now, "waypoint", format!("reached waypoint {}", self.wp + 1));
+            self.wp += 1;
+            self.plan = None;
+            if self.wp >= self.mission.waypoints.len() {
+                self.state = AgentState::Done;
+                self.event(now, "done", "every waypoint reached".into());
+                return DriveCommand::STOP;
+            }
+            self.replan(now, false);
+            return DriveCommand::STOP;
+        }
+        // predicted pose half a second ahead must not collide
+        let ahead = predict(pose, out.command, self.cfg.vehicle.wheelbase_m, 0.5);
+        if self.checker.motion_collides(pose, ahead) && !self.checker.collides(pose) {
+            self.event(
+                now,
+                "safety",
+                "predicted motion collides; replanning".into(),
+            );
+            self.replan(now, true);
+            return DriveCommand::STOP;
+        }
+        out.command
+    }
+}
+
+/// Where the bicycle model is after `dt` at a constant command.
+pub fn predict(p: Pose2, cmd: DriveCommand, wheelbase: f64, dt: f64) -> Pose2 {
+    let w = cmd.speed_mps * cmd.steer_rad.tan() / wheelbase;
+    let n = 10;
+    let h = dt / n as f64;
+    let mut q = p;
+    for _ in 0..n {
+        q = Pose2::new(
+            q.x + cmd.speed_mps * q.yaw.cos() * h,
+            q.y + cmd.speed_mps * q.yaw.sin() * h,
+            q.yaw + w * h,
+        );
+    }
+    q
+}

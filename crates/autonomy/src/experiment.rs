@@ -1,0 +1,486 @@
+//! The experiments of the original work, in simulation: the whole loop on wire bytes.
+//!
+//! simulator → bytes → decode → synchronise → georeference → filter → octree →
+//! collision/plan → follow → simulator. The agent sees only the bytes; the runner keeps the
+//! ground truth (true poses, true obstacles, per-return labels) to judge the run: collisions
+//! are decided by the world, never by the map.
+use crate::agent::{Agent, AgentConfig, AgentError, AgentState, Event};
+use crate::follow::DriveCommand;
+use crate::metrics::{Latency, LatencySummary};
+use crate::mission::{Mission, MissionError};
+use crate::truth::TrueBox;
+use lidarnav_core::{CloudPoint, Pose2};
+use lidarnav_sim::{Channel, Payload, Scenario, SensorOutput, Sim, SimOptions};
+use lidarnav_topview::{Canvas, Color, TopviewError};
+use serde::Serialize;
+use std::collections::HashMap;
+use std::time::Instant;
+
+/// Errors of an experiment run.
+#[derive(Debug, thiserror::Error)]
+pub enum ExperimentError {
+    #[error("simulator: {0}")]
+    Sim(#[from] lidarnav_sim::SimError),
+    #[error("agent: {0}")]
+    Agent(#[from] AgentError),
+    #[error("mission: {0}")]
+    Mission(#[from] MissionError),
+    #[error("figure: {0}")]
+    Figure(#[from] TopviewError),
+    #[error("output: {0}")]
+    Output(String),
+}
+
+/// What the runner does besides driving.
+#[derive(Clone, Debug)]
+pub struct RunOptions {
+    pub seed: u64,
+    /// Give up after this much simulated time, s.
+    pub max_time_s: f64,
+}
+
+impl Default for RunOptions {
+    fn default() -> Self {
+        RunOptions {
+            seed: 1,
+            max_time_s: 240.0,
+        }
+    }
+}
+
+/// The summary written to `metrics.json`.
+#[derive(Clone, Debug, Serialize)]
+pub struct RunMetrics {
+    pub scenario: String,
+    pub seed: u64,
+    /// Every waypoint reached without a collision.
+    pub success: bool,
+    pub final_state: AgentState,
+    pub waypoints_total: usize,
+    pub waypoints_reached: usize,
+    /// Ground-truth contacts of the vehicle box with an obstacle (rising edges).
+    pub collisions: usize,
+    /// Smallest ground-truth distance from the vehicle box to any obstacle, m.
+    pub min_clearance_m: f64,
+    /// Simulated time from the first command to the last waypoint (or the end), s.
+    pub mission_time_s: f64,
+    /// Driven distance (true trajectory), m.
+    pub path_length_m: f64,
+    pub replans: usize,
+    pub plans_failed: usize,
+    pub stops: usize,
+    pub map_update_ms: LatencySummary,
+    pub planning_ms: LatencySummary,
+    pub revalidation_ms: LatencySummary,
+    /// From the LiDAR packet that first shows an obstacle in the way of the current plan to
+    /// the adoption of a plan that avoids it: simulated time plus the wall time spent.
+    pub reaction_ms: LatencySummary,
+    pub map_updates: u64,
+    pub points_in: u64,
+    pub points_obstacle: u64,
+    pub points_ground: u64,
+    pub sim_time_s: f64,
+    pub wall_time_s: f64,
+    pub events: Vec<Event>,
+}
+
+/// Everything a run produced, for the output files.
+pub struct RunResult {
+    pub metrics: RunMetrics,
+    pub agent: Agent,
+    /// (sim time, true pose, estimated pose).
+    pub trajectory: Vec<(f64, Pose2, Option<Pose2>)>,
+    /// Every plan adopted: (sim time, poses).
+    pub plans: Vec<(f64, Vec<Pose2>)>,
+    /// Occupied map columns in the vehicle's height range, with the sim time they appeared.
+    pub discovered: Vec<([f64; 2], f64)>,
+    pub scenario: Scenario,
+}
+
+/// The agent's configuration for a scenario: the scenario's rover (mounts, vehicle), the
+/// base station where the scenario puts it, the scenario's area (plus a metre) for planning,
+/// and lidarnav's defaults for everything else.
+pub fn agent_config_for(sc: &Scenario) -> AgentConfig {
+    let frame = lidarnav_core::EnuFrame::new(sc.origin);
+    let base = frame.to_llh(sc.base_station_enu);
+    let settings = lidarnav_georef::Settings {
+        mounts: sc.rover.mounts,
+        base: lidarnav_georef::BaseConfig {
+            origin: lidarnav_georef::OriginMode::Base,
+            llh: Some(base),
+        },
+        ..Default::default()
+    };
+    AgentConfig {
+        settings,
+        vehicle: sc.rover.vehicle,
+        map: crate::agent::MapConfig::default(),
+        filters: lidarnav_filters::ChainConfig::default(),
+        follower: crate::follow::FollowerConfig {
+            cruise_speed_mps: sc.mission.speed_mps,
+            ..Default::default()
+        },
+        planner: crate::agent::LoopPlannerConfig::default(),
+        safety: crate::agent::SafetyConfig::default(),
+        update_every_packets: 19,
+        area: lidarnav_planning::Bounds {
+            xmin: sc.area.min[0] - 1.0,
+            xmax: sc.area.max[0] + 1.0,
+            ymin: sc.area.min[1] - 1.0,
+            ymax: sc.area.max[1] + 1.0,
+        },
+        frame_offset: sc.base_station_enu,
+    }
+}
+
+/// Obstacle ids whose first sighting still waits for a plan that avoids them.
+struct Reaction {
+    seen: HashMap<u16, f64>,
+    waiting: Vec<(u16, f64)>,
+    latency: Latency,
+}
+
+/// Runs the on-the-fly experiment on a scenario: mapping runs while the rover drives.
+///
+/// `sink` gets every simulator output (the recording); `points` gets the georeferenced
+/// points after every map update (the cloud).
+pub fn run_on_the_fly(
+    sc: &Scenario,
+    cfg: AgentConfig,
+    opts: &RunOptions,
+    sink: &mut dyn FnMut(&SensorOutput) -> Result<(), ExperimentError>,
+    points: &mut dyn FnMut(&[CloudPoint]) -> Result<(), ExperimentError>,
+    progress: &mut dyn FnMut(f64, &AgentState),
+) -> Result<RunResult, ExperimentError> {
+    let wall0 = Instant::now();
+    let mission = Mission::new(sc.mission.waypoints.clone(), 0.35)?;
+    let waypoints_total = mission.waypoints.len();
+    let size = cfg.vehicle.box_size_m;
+    let center = cfg.vehicle.box_center_m;
+    let mut agent = Agent::new(cfg, mission)?;
+    let mut sim = Sim::new(
+        sc,
+        SimOptions {
+            seed: opts.seed,
+            ..SimOptions::default()
+        },
+    )?;
+    let world = sim.world().clone();
+    let statics: Vec<_> = (1..=world.object_count() as u16)
+        .flat_map(|id| world.object_prims(id).iter().map(move |p| (id, *p)))
+        .collect();
+    let mut cmd = DriveCommand::STOP;
+    let mut trajectory = Vec::new();
+    let mut plans: Vec<(f64, Vec<Pose2>)> = Vec::new();
+    let mut last_seq = 0;
+    let mut collisions = 0;
+    let mut in_contact = false;
+    let mut min_clear = f64::INFINITY;
+    let mut path_len = 0.0;
+    let mut last_true: Option<Pose2> = None;
+    let mut first_move: Option<f64> = None;
+    let mut end_time = 0.0;
+    let mut reaction = Reaction {
+        seen: HashMap::new(),
+        waiting: Vec::new(),
+        latency: Latency::new(),
+    };
+    let mut discovered: HashMap<(i32, i32), f64> = HashMap::new();
+    while sim.time() < opts.max_time_s {
+        let outs = sim.step(lidarnav_sim::DriveCommand {
+            steer_rad: cmd.steer_rad,
+            speed_mps: cmd.speed_mps,
+        })?;
+        let t = sim.time();
+        for o in &outs {
+            sink(o)?;
+            match (&o.channel, &o.payload) {
+                (Channel::LidarData, Payload::Raw(b)) => agent.on_lidar_packet(o.log_time, b),
+                (Channel::ImuSerial, Payload::Raw(b)) => agent.on_imu_bytes(o.log_time, b),
+                (Channel::GnssSerial, Payload::Raw(b)) => agent.on_gnss_bytes(o.log_time, b),
+                (Channel::TruthLabels, Payload::Json(v)) => {
+                    if let Some(ids) = v.get("ids").and_then(|i| i.as_array()) {
+                        for id in ids.iter().filter_map(|i| i.as_i64()) {
+                            if id > 0 {
+                                let id = id as u16;
+                                if let std::collections::hash_map::Entry::Vacant(e) =
+                                    reaction.seen.entry(id)
+                                {
+                                    e.insert(t);
+                                    // is the current plan in this obstacle's way?
+                                    if let Some(plan) = agent.plan() {
+                                        let prims: Vec<_> = statics
+                                            .iter()
+                                            .filter(|(i, _)| *i == id)
+                                            .map(|(_, p)| *p)
+                                            .collect();
+                                        if plan_hits(plan.poses(), &prims, size, center) {
+                                            reaction.waiting.push((id, t));
+                                        }
+                                    }
+                                }
+                            }
+                        }
+                    }
+                }
+                _ => {}
+            }
+        }
+        let now = sim.host_time(t);
+        let wall_tick = Instant::now();
+        cmd = agent.tick(now);
+        let tick_wall = wall_tick.elapsed().as_secs_f64();
+        let new_pts = agent.take_points();
+        if !new_pts.is_empty() {
+            points(&new_pts)?;
+            // newly occupied columns in the vehicle's height range, for the figure
+            let (k0, k1) = agent.checker().layers();
+            let grid = agent.checker().grid();
+            let res = grid.resolution();
+            for v in grid.occupied() {
+                if v[2] >= k0 && v[2] <= k1 {
+                    discovered.entry((v[0], v[1])).or_insert(t);
+                }
+            }
+            let _ = res;
+        }
+        if agent.plan_seq() != last_seq {
+            last_seq = agent.plan_seq();
+            if let Some(plan) = agent.plan() {
+                plans.push((t, plan.poses().to_vec()));
+                // obstacles waiting for an avoiding plan
+                let poses = plan.poses().to_vec();
+                reaction.waiting.retain(|(id, t_seen)| {
+                    let prims: Vec<_> = statics
+                        .iter()
+                        .filter(|(i, _)| i == id)
+                        .map(|(_, p)| *p)
+                        .collect();
+                    if plan_hits(&poses, &prims, size, center) {
+                        true
+                    } else {
+                        reaction.latency.push(t - t_seen + tick_wall);
+                        false
+                    }
+                });
+            }
+        }
+        // ground truth
+        let tp = sim.true_pose();
+        let (_, _, yaw) = tp.rpy();
+        let p2 = Pose2::new(tp.translation.x, tp.translation.y, yaw);
+        let tb = TrueBox::at(p2, tp.translation.z, size, center);
+        let movers = world.movers_at(t);
+        let mut touching = false;
+        for prim in statics
+            .iter()
+            .map(|(_, p)| p)
+            .chain(movers.iter().map(|(_, p, _)| p))
+        {
+            let d = tb.distance(prim);
+            min_clear = min_clear.min(d);
+            if d == 0.0 {
+                touching = true;
+            }
+        }
+        if touching && !in_contact {
+            collisions += 1;
+            tracing::error!(
+                t,
+                x = p2.x,
+                y = p2.y,
+                "ground truth: the vehicle touches an obstacle"
+            );
+        }
+        in_contact = touching;
+        if let Some(l) = last_true {
+            path_len += l.distance(&p2);
+        }
+        last_true = Some(p2);
+        if first_move.is_none() && cmd.speed_mps > 0.0 {
+            first_move = Some(t);
+        }
+        let est = agent.pose().map(|(_, p)| {
+            let (_, _, y) = p.rpy();
+            Pose2::new(p.translation.x, p.translation.y, y)
+        });
+        if trajectory.is_empty()
+            || t - trajectory
+                .last()
+                .map_or(0.0, |x: &(f64, Pose2, Option<Pose2>)| x.0)
+                >= 0.05
+        {
+            trajectory.push((t, p2, est));
+        }
+        progress(t, agent.state());
+        end_time = t;
+        if *agent.state() == AgentState::Done {
+            break;
+        }
+    }
+    let rest = agent.take_points();
+    if !rest.is_empty() {
+        points(&rest)?;
+    }
+    let m = agent.metrics();
+    let waypoints_reached = m.waypoints_reached;
+    let metrics = RunMetrics {
+        scenario: sc.name.clone(),
+        seed: opts.seed,
+        success: waypoints_reached == waypoints_total && collisions == 0,
+        final_state: agent.state().clone(),
+        waypoints_total,
+        waypoints_reached,
+        collisions,
+        min_clearance_m: if min_clear.is_finite() {
+            min_clear
+        } else {
+            -1.0
+        },
+        mission_time_s: end_time - first_move.unwrap_or(end_time),
+        path_length_m: path_len,
+        replans: m.replans,
+        plans_failed: m.plans_failed,
+        stops: m.stops,
+        map_update_ms: m.map_update.summary(),
+        planning_ms: m.planning.summary(),
+        revalidation_ms: m.revalidation.summary(),
+        reaction_ms: reaction.latency.summary(),
+        map_updates: m.map_updates,
+        points_in: m.points_in,
+        points_obstacle: m.points_obstacle,
+        points_ground: m.points_ground,
+        sim_time_s: end_time,
+        wall_time_s: wall0.elapsed().as_secs_f64(),
+        events: agent.events().to_vec(),
+    };
+    let res = agent.checker().grid().resolution();
+    let discovered = discovered
+        .into_iter()
+        .map(|((i, j), t)| ([(i as f64 + 0.5) * res, (j as f64 + 0.5) * res], t))
+        .collect();
+    Ok(RunResult {
+        metrics,
+        agent,
+        trajectory,
+        plans,
+        discovered,
+        scenario: sc.clone(),
+    })
+}
+
+/// Whether the vehicle box swept along `poses` (sampled every 5 cm) touches any primitive.
+fn plan_hits(
+    poses: &[Pose2],
+    prims: &[lidarnav_sim::world::Prim],
+    size: [f64; 3],
+    center: [f64; 3],
+) -> bool {
+    for w in poses.windows(2) {
+        let d = w[0].distance(&w[1]);
+        let n = (d / 0.05).ceil().max(1.0) as usize;
+        let dyaw = lidarnav_core::geom::wrap_angle(w[1].yaw - w[0].yaw);
+        for s in 0..=n {
+            let f = s as f64 / n as f64;
+            let p = Pose2::new(
+                w[0].x + f * (w[1].x - w[0].x),
+                w[0].y + f * (w[1].y - w[0].y),
+                w[0].yaw + f * dyaw,
+            );
+            let b = TrueBox::at(p, 0.0, size, center);
+            if prims.iter().any(|q| b.touches(q)) {
+                return true;
+            }
+        }
+    }
+    false
+}
+
+/// The top-down figure of a run: occupied map columns coloured by when they were discovered,
+/// the true obstacles' outlines, waypoints, every plan (faint) and the last one, the driven
+/// trajectory.
+pub fn figure(r: &RunResult) -> Result<Vec<u8>, ExperimentError> {
+    let a = r.scenario.area;
+    let mut c = Canvas::new(
+        [a.min[0] - 1.0, a.min[1] - 1.0],
+        [a.max[0] + 1.0, a.max[1] + 1.0],
+        40.0,
+    )?;
+    c.grid(2.0);
+    let res = r.agent.checker().grid().resolution();
+    let t_end = r.metrics.sim_time_s.max(1e-3);
+    for (p, t) in &r.discovered {
+        c.rect(
+            [p[0] - res / 2.0, p[1] - res / 2.0],
+            [p[0] + res / 2.0, p[1] + res / 2.0],
+            Color::ramp(t / t_end).with_alpha(200),
+        );
+    }
+    // true obstacles: outlines
+    let world = lidarnav_sim::World::new(&r.scenario);
+    for id in 1..=world.object_count() as u16 {
+        for p in world.object_prims(id) {
+            match *p {
+                lidarnav_sim::world::Prim::Box {
+                    c: ctr,
+                    half,
+                    cos,
+                    sin,
+                } => {
+                    let yaw = sin.atan2(cos);
+                    c.oriented_box(
+                        [ctr.x, ctr.y],
+                        [2.0 * half.x, 2.0 * half.y],
+                        yaw,
+                        Color::BLACK.with_alpha(0),
+                        Some(Color::BLACK),
+                    );
+                }
+                lidarnav_sim::world::Prim::Cylinder { x, y, r, .. } => {
+                    c.ring([x, y], r, Color::BLACK, 1.5)
+                }
+                lidarnav_sim::world::Prim::Sphere { c: ctr, r } => {
+                    c.ring([ctr.x, ctr.y], r, Color::BLACK, 1.5)
+                }
+            }
+        }
+    }
+    for (_, plan) in &r.plans {
+        let pts: Vec<[f64; 2]> = plan.iter().map(|p| [p.x, p.y]).collect();
+        c.polyline(&pts, Color::PURPLE.with_alpha(70), 1.5);
+    }
+    if let Some((_, plan)) = r.plans.last() {
+        let pts: Vec<[f64; 2]> = plan.iter().map(|p| [p.x, p.y]).collect();
+        c.polyline(&pts, Color::PURPLE, 2.5);
+    }
+    let traj: Vec<[f64; 2]> = r.trajectory.iter().map(|(_, p, _)| [p.x, p.y]).collect();
+    c.polyline(&traj, Color::BLUE, 2.5);
+    for (i, w) in r.scenario.mission.waypoints.iter().enumerate() {
+        c.waypoint(*w, &format!("{}", i + 1), Color::RED);
+    }
+    let s = r.scenario.mission.start;
+    c.arrow([s[0], s[1]], s[2].to_radians(), 0.6, Color::GREEN);
+    if let Some((_, p, _)) = r.trajectory.last() {
+        c.arrow([p.x, p.y], p.yaw, 0.5, Color::BLUE);
+    }
+    c.title(&format!(
+        "{}: {} of {} waypoints, {} collisions, {:.1} m driven in {:.1} s, {} replans",
+        r.metrics.scenario,
+        r.metrics.waypoints_reached,
+        r.metrics.waypoints_total,
+        r.metrics.collisions,
+        r.metrics.path_length_m,
+        r.metrics.mission_time_s,
+        r.metrics.replans
+    ));
+    c.legend(&[
+        ("map: obstacle (early)", Color::ramp(0.0)),
+        ("map: obstacle (late)", Color::ramp(1.0)),
+        ("true obstacle outline", Color::BLACK),
+        ("plans (last bold)", Color::PURPLE),
+        ("driven trajectory", Color::BLUE),
+        ("waypoints", Color::RED),
+        ("start", Color::GREEN),
+    ]);
+    Ok(c.encode_png()?)
+}
