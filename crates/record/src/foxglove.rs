@@ -1,0 +1,254 @@
+//! JSON-encoded Foxglove schemas, so a recorded run replays in Foxglove: `foxglove.PointCloud`,
+//! `foxglove.PoseInFrame` and `foxglove.FrameTransform`, as JSON messages with their JSON
+//! schemas (the field layout of Foxglove's published schemas; `bytes` fields are base64).
+use crate::{RecordWriter, Result};
+use base64::Engine as _;
+use lidarnav_core::{CloudPoint, HostTime, Pose3};
+use serde::Serialize;
+use std::io::{Seek, Write};
+
+/// Foxglove time stamp.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+pub struct Time {
+    pub sec: u32,
+    pub nsec: u32,
+}
+
+impl From<HostTime> for Time {
+    /// Times before 1970 or after 2106 saturate.
+    fn from(t: HostTime) -> Self {
+        let ns = t.as_nanos().max(0);
+        let sec = (ns / 1_000_000_000).min(u32::MAX as i64) as u32;
+        Time {
+            sec,
+            nsec: (ns % 1_000_000_000) as u32,
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Vector3 {
+    pub x: f64,
+    pub y: f64,
+    pub z: f64,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Quaternion {
+    pub x: f64,
+    pub y: f64,
+    pub z: f64,
+    pub w: f64,
+}
+
+/// `foxglove.Pose`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Pose {
+    pub position: Vector3,
+    pub orientation: Quaternion,
+}
+
+impl From<&Pose3> for Pose {
+    fn from(p: &Pose3) -> Self {
+        let (t, q) = (p.translation, p.rotation);
+        Pose {
+            position: Vector3 {
+                x: t.x,
+                y: t.y,
+                z: t.z,
+            },
+            orientation: Quaternion {
+                x: q.x,
+                y: q.y,
+                z: q.z,
+                w: q.w,
+            },
+        }
+    }
+}
+
+/// `foxglove.PoseInFrame`.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct PoseInFrame {
+    pub timestamp: Time,
+    pub frame_id: String,
+    pub pose: Pose,
+}
+
+/// `foxglove.FrameTransform`: the pose of `child_frame_id` in `parent_frame_id`.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct FrameTransform {
+    pub timestamp: Time,
+    pub parent_frame_id: String,
+    pub child_frame_id: String,
+    pub translation: Vector3,
+    pub rotation: Quaternion,
+}
+
+/// `foxglove.PackedElementField`.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize)]
+pub struct PackedElementField {
+    pub name: String,
+    pub offset: u32,
+    /// `foxglove.NumericType`: 1 UINT8, 2 INT8, 3 UINT16, 4 INT16, 5 UINT32, 6 INT32,
+    /// 7 FLOAT32, 8 FLOAT64.
+    #[serde(rename = "type")]
+    pub ty: u8,
+}
+
+/// `foxglove.PointCloud`.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct PointCloud {
+    pub timestamp: Time,
+    pub frame_id: String,
+    pub pose: Pose,
+    pub point_stride: u32,
+    pub fields: Vec<PackedElementField>,
+    /// base64 of the packed points.
+    pub data: String,
+}
+
+/// Bytes per point of [`point_cloud`]: x y z intensity as FLOAT32, ring UINT16, return type
+/// UINT8, one pad byte.
+pub const POINT_STRIDE: u32 = 20;
+
+/// Packs points as x y z intensity (FLOAT32), ring (UINT16), return_type (UINT8); the pose is
+/// the cloud frame's origin in `frame_id` (identity for points already in `frame_id`).
+pub fn point_cloud(
+    time: HostTime,
+    frame_id: &str,
+    pose: &Pose3,
+    points: &[CloudPoint],
+) -> PointCloud {
+    let mut data = Vec::with_capacity(points.len() * POINT_STRIDE as usize);
+    for p in points {
+        data.extend_from_slice(&p.x.to_le_bytes());
+        data.extend_from_slice(&p.y.to_le_bytes());
+        data.extend_from_slice(&p.z.to_le_bytes());
+        data.extend_from_slice(&(p.intensity as f32).to_le_bytes());
+        data.extend_from_slice(&(p.ring as u16).to_le_bytes());
+        data.push(p.return_type.code());
+        data.push(0);
+    }
+    let f = |name: &str, offset, ty| PackedElementField {
+        name: name.into(),
+        offset,
+        ty,
+    };
+    PointCloud {
+        timestamp: time.into(),
+        frame_id: frame_id.into(),
+        pose: pose.into(),
+        point_stride: POINT_STRIDE,
+        fields: vec![
+            f("x", 0, 7),
+            f("y", 4, 7),
+            f("z", 8, 7),
+            f("intensity", 12, 7),
+            f("ring", 16, 3),
+            f("return_type", 18, 1),
+        ],
+        data: base64::engine::general_purpose::STANDARD.encode(&data),
+    }
+}
+
+const TIME: &str = r#"{"type":"object","properties":{"sec":{"type":"integer","minimum":0},"nsec":{"type":"integer","minimum":0,"maximum":999999999}}}"#;
+const VEC3: &str = r#"{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"}}}"#;
+const QUAT: &str = r#"{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"},"w":{"type":"number"}}}"#;
+
+fn pose_schema() -> String {
+    format!(r#"{{"type":"object","properties":{{"position":{VEC3},"orientation":{QUAT}}}}}"#)
+}
+
+/// JSON schema of `foxglove.PoseInFrame`.
+pub fn pose_in_frame_schema() -> String {
+    format!(
+        r#"{{"title":"foxglove.PoseInFrame","type":"object","properties":{{"timestamp":{TIME},"frame_id":{{"type":"string"}},"pose":{}}}}}"#,
+        pose_schema()
+    )
+}
+
+/// JSON schema of `foxglove.FrameTransform`.
+pub fn frame_transform_schema() -> String {
+    format!(
+        r#"{{"title":"foxglove.FrameTransform","type":"object","properties":{{"timestamp":{TIME},"parent_frame_id":{{"type":"string"}},"child_frame_id":{{"type":"string"}},"translation":{VEC3},"rotation":{QUAT}}}}}"#
+    )
+}
+
+/// JSON schema of `foxglove.PointCloud`.
+pub fn point_cloud_schema() -> String {
+    format!(
+        r#"{{"title":"foxglove.PointCloud","type":"object","properties":{{"timestamp":{TIME},"frame_id":{{"type":"string"}},"pose":{},"point_stride":{{"type":"integer","minimum":0}},"fields":{{"type":"array","items":{{"type":"object","properties":{{"name":{{"type":"string"}},"offset":{{"type":"integer","minimum":0}},"type":{{"type":"integer","enum":[0,1,2,3,4,5,6,7,8]}}}}}}}},"data":{{"type":"string","contentEncoding":"base64"}}}}}}"#,
+        pose_schema()
+    )
+}
+
+impl<W: Write + Seek> RecordWriter<W> {
+    /// Writes a `foxglove.PointCloud` on `topic` (see [`point_cloud`]).
+    pub fn write_point_cloud(
+        &mut self,
+        topic: &str,
+        log_time: HostTime,
+        frame_id: &str,
+        pose: &Pose3,
+        points: &[CloudPoint],
+    ) -> Result<()> {
+        let msg = point_cloud(log_time, frame_id, pose, points);
+        self.write_json_with_schema(
+            topic,
+            "foxglove.PointCloud",
+            &point_cloud_schema(),
+            log_time,
+            &msg,
+        )
+    }
+
+    /// Writes a `foxglove.PoseInFrame` on `topic`.
+    pub fn write_pose(
+        &mut self,
+        topic: &str,
+        log_time: HostTime,
+        frame_id: &str,
+        pose: &Pose3,
+    ) -> Result<()> {
+        let msg = PoseInFrame {
+            timestamp: log_time.into(),
+            frame_id: frame_id.into(),
+            pose: pose.into(),
+        };
+        self.write_json_with_schema(
+            topic,
+            "foxglove.PoseInFrame",
+            &pose_in_frame_schema(),
+            log_time,
+            &msg,
+        )
+    }
+
+    /// Writes a `foxglove.FrameTransform` (`child` in `parent`, i.e. the [`Pose3`] mapping child
+    /// to parent) on `topic` (Foxglove's convention is `/tf`).
+    pub fn write_frame_transform(
+        &mut self,
+        topic: &str,
+        log_time: HostTime,
+        parent: &str,
+        child: &str,
+        pose: &Pose3,
+    ) -> Result<()> {
+        let p: Pose = pose.into();
+        let msg = FrameTransform {
+            timestamp: log_time.into(),
+            parent_frame_id: parent.into(),
+            child_frame_id: child.into(),
+            translation: p.position,
+            rotation: p.orientation,
+        };
+        self.write_json_with_schema(
+            topic,
+            "foxglove.FrameTransform",
+            &frame_transform_schema(),
+            log_time,
+            &msg,
+        )
+    }
+}
