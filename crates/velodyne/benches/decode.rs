@@ -7,9 +7,14 @@ use lidarnav_velodyne::{Decoder, DecoderConfig, PcapReader, RevolutionAssembler}
 use std::io::Read;
 
 fn payloads() -> Vec<Vec<u8>> {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../test-data/velodyne/sample_velodyne_vlp16_gps.pcap.gz");
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../test-data/velodyne/sample_velodyne_vlp16_gps.pcap.gz"
+    );
     let mut bytes = Vec::new();
-    GzDecoder::new(std::fs::File::open(path).unwrap()).read_to_end(&mut bytes).unwrap();
+    GzDecoder::new(std::fs::File::open(path).unwrap())
+        .read_to_end(&mut bytes)
+        .unwrap();
     PcapReader::new(&bytes[..])
         .unwrap()
         .velodyne_only()
@@ -23,7 +28,10 @@ fn bench(c: &mut Criterion) {
     let pkts = payloads();
     let mut dec = Decoder::new(DecoderConfig::default());
     let mut out = Vec::with_capacity(400 * pkts.len());
-    let points: usize = pkts.iter().map(|p| dec.decode(p, 0.0, &mut out).unwrap().points).sum();
+    let points: usize = pkts
+        .iter()
+        .map(|p| dec.decode(p, 0.0, &mut out).unwrap().points)
+        .sum();
     let mut g = c.benchmark_group("velodyne");
     g.throughput(Throughput::Elements(points as u64));
     g.bench_function("decode_mrpt_pcap_points", |b| {
@@ -49,12 +57,22 @@ fn bench(c: &mut Criterion) {
     });
     g.finish();
     let mut bytes = Vec::new();
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../test-data/velodyne/sample_velodyne_vlp16_gps.pcap.gz");
-    GzDecoder::new(std::fs::File::open(path).unwrap()).read_to_end(&mut bytes).unwrap();
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../test-data/velodyne/sample_velodyne_vlp16_gps.pcap.gz"
+    );
+    GzDecoder::new(std::fs::File::open(path).unwrap())
+        .read_to_end(&mut bytes)
+        .unwrap();
     let mut g = c.benchmark_group("velodyne_pcap");
     g.throughput(Throughput::Bytes(bytes.len() as u64));
     g.bench_function("read_mrpt_pcap_datagrams", |b| {
-        b.iter(|| PcapReader::new(&bytes[..]).unwrap().filter_map(Result::ok).count())
+        b.iter(|| {
+            PcapReader::new(&bytes[..])
+                .unwrap()
+                .filter_map(Result::ok)
+                .count()
+        })
     });
     g.finish();
 }

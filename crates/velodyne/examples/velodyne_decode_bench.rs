@@ -7,7 +7,9 @@ use std::time::Instant;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut args = std::env::args().skip(1);
-    let path = args.next().ok_or("usage: velodyne_decode_bench FILE.pcap [REPEAT]")?;
+    let path = args
+        .next()
+        .ok_or("usage: velodyne_decode_bench FILE.pcap [REPEAT]")?;
     let repeat: usize = args.next().map(|s| s.parse()).transpose()?.unwrap_or(20);
     let t_read = Instant::now();
     let file = std::fs::File::open(&path)?;

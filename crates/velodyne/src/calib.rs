@@ -245,22 +245,20 @@ impl Calibration {
                     });
                 }
             }
-            let intensity = |list: &[String], name: &'static str, dflt: u8| {
-                match list.get(i) {
-                    Some(s) => {
-                        let v = num(i, name, s.clone())?;
-                        if (0.0..=255.0).contains(&v) {
-                            Ok(v as u8)
-                        } else {
-                            Err(CalibrationError::OutOfRange {
-                                laser: i,
-                                field: name,
-                                value: v,
-                            })
-                        }
+            let intensity = |list: &[String], name: &'static str, dflt: u8| match list.get(i) {
+                Some(s) => {
+                    let v = num(i, name, s.clone())?;
+                    if (0.0..=255.0).contains(&v) {
+                        Ok(v as u8)
+                    } else {
+                        Err(CalibrationError::OutOfRange {
+                            laser: i,
+                            field: name,
+                            value: v,
+                        })
                     }
-                    None => Ok(dflt),
                 }
+                None => Ok(dflt),
             };
             lasers[i] = LaserCalibration {
                 rot_correction: rot.to_radians(),

@@ -50,7 +50,9 @@ pub enum EncodeError {
     },
     #[error("timestamp {0} µs past the hour is not below 3.6e9")]
     BadTimestamp(u32),
-    #[error("NMEA sentence is {len} bytes, at most {NMEA_LEN} fit; or it holds a NUL/non-ASCII byte")]
+    #[error(
+        "NMEA sentence is {len} bytes, at most {NMEA_LEN} fit; or it holds a NUL/non-ASCII byte"
+    )]
     BadNmea { len: usize },
 }
 

@@ -205,7 +205,16 @@ struct Firing {
 impl Firing {
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
-    fn point(&self, x: f32, y: f32, z: f32, distance: f32, intensity: u8, ring: u8, rt: ReturnType) -> Point {
+    fn point(
+        &self,
+        x: f32,
+        y: f32,
+        z: f32,
+        distance: f32,
+        intensity: u8,
+        ring: u8,
+        rt: ReturnType,
+    ) -> Point {
         Point {
             x,
             y,
@@ -304,7 +313,9 @@ impl Decoder {
     ) -> Result<PacketInfo, PacketError> {
         let (mode, model, toh_us) = self.validate(payload)?;
         let dual = mode == ReturnMode::Dual;
-        let az = |b: usize| u16::from_le_bytes([payload[b * BLOCK_SIZE + 2], payload[b * BLOCK_SIZE + 3]]);
+        let az = |b: usize| {
+            u16::from_le_bytes([payload[b * BLOCK_SIZE + 2], payload[b * BLOCK_SIZE + 3]])
+        };
         // distinct azimuth columns: every block, or every block pair in dual mode
         let step_blocks = if dual { 2 } else { 1 };
         let mut sum = 0.0;
@@ -478,15 +489,9 @@ impl Decoder {
                     let dist = raw as f32 * res;
                     if self.advanced {
                         match self.advanced_point(laser_id, raw, dist, refl, cos_phi, sin_phi) {
-                            Some((x, y, z, d, i)) => out.push(geo.point(
-                                x,
-                                y,
-                                z,
-                                d,
-                                i,
-                                self.lasers[laser_id].ring,
-                                rt,
-                            )),
+                            Some((x, y, z, d, i)) => {
+                                out.push(geo.point(x, y, z, d, i, self.lasers[laser_id].ring, rt))
+                            }
                             None => out_of_range += 1,
                         }
                         continue;

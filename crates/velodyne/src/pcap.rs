@@ -140,7 +140,15 @@ impl<'r> PcapReader<'r> {
                             });
                             let ns = b.ts_sec as i64 * 1_000_000_000
                                 + b.ts_usec as i64 * (1_000_000_000 / iface.ts_units as i64);
-                            Some(parse_frame(&mut self.stats, &mut self.frame_index, self.velodyne_only, iface, HostTime(ns), b.data, b.caplen < b.origlen))
+                            Some(parse_frame(
+                                &mut self.stats,
+                                &mut self.frame_index,
+                                self.velodyne_only,
+                                iface,
+                                HostTime(ns),
+                                b.data,
+                                b.caplen < b.origlen,
+                            ))
                         }
                         PcapBlockOwned::NG(pcap_parser::Block::SectionHeader(_)) => {
                             self.ifaces.clear();
@@ -161,14 +169,26 @@ impl<'r> PcapReader<'r> {
                                     let ns = (raw as i128 * 1_000_000_000 / iface.ts_units as i128)
                                         as i64
                                         + iface.ts_offset.saturating_mul(1_000_000_000);
-                                    let data = &epb.data[..(epb.caplen as usize).min(epb.data.len())];
-                                    Some(parse_frame(&mut self.stats, &mut self.frame_index, self.velodyne_only, iface, HostTime(ns), data, epb.caplen < epb.origlen))
+                                    let data =
+                                        &epb.data[..(epb.caplen as usize).min(epb.data.len())];
+                                    Some(parse_frame(
+                                        &mut self.stats,
+                                        &mut self.frame_index,
+                                        self.velodyne_only,
+                                        iface,
+                                        HostTime(ns),
+                                        data,
+                                        epb.caplen < epb.origlen,
+                                    ))
                                 }
                                 None => {
                                     self.stats.record(
                                         "unknown_interface",
                                         self.frame_index,
-                                        format!("enhanced packet for interface {} not described", epb.if_id),
+                                        format!(
+                                            "enhanced packet for interface {} not described",
+                                            epb.if_id
+                                        ),
                                     );
                                     self.frame_index += 1;
                                     None
@@ -179,7 +199,15 @@ impl<'r> PcapReader<'r> {
                             match self.ifaces.first().copied() {
                                 Some(iface) => {
                                     let len = (spb.origlen as usize).min(spb.data.len());
-                                    Some(parse_frame(&mut self.stats, &mut self.frame_index, self.velodyne_only, iface, HostTime(0), &spb.data[..len], false))
+                                    Some(parse_frame(
+                                        &mut self.stats,
+                                        &mut self.frame_index,
+                                        self.velodyne_only,
+                                        iface,
+                                        HostTime(0),
+                                        &spb.data[..len],
+                                        false,
+                                    ))
                                 }
                                 None => None,
                             }
@@ -205,7 +233,10 @@ impl<'r> PcapReader<'r> {
                             offset: self.inner.consumed() as u64,
                         }));
                     }
-                    let refill = self.inner.refill().map_err(|e| matches!(e, PpError::BufferTooSmall));
+                    let refill = self
+                        .inner
+                        .refill()
+                        .map_err(|e| matches!(e, PpError::BufferTooSmall));
                     if let Err(too_small) = refill {
                         self.done = true;
                         let offset = self.inner.consumed() as u64;
@@ -258,7 +289,7 @@ impl<'r> PcapReader<'r> {
     }
 }
 
-    /// Parses one link-layer frame; counts and returns `None` when it is not a usable datagram.
+/// Parses one link-layer frame; counts and returns `None` when it is not a usable datagram.
 fn parse_frame(
     stats: &mut SkipStats,
     frame_index: &mut u64,
@@ -268,75 +299,100 @@ fn parse_frame(
     data: &[u8],
     truncated: bool,
 ) -> Option<Datagram> {
-        let idx = *frame_index;
-        *frame_index += 1;
-        if truncated {
-            stats.record("truncated_frame", idx, "frame captured shorter than on the wire");
-            return None;
-        }
-        let sliced = match iface.linktype {
-            Linktype::ETHERNET => SlicedPacket::from_ethernet(data),
-            Linktype::LINUX_SLL => SlicedPacket::from_linux_sll(data),
-            Linktype::RAW | Linktype::IPV4 | Linktype::IPV6 => SlicedPacket::from_ip(data),
-            Linktype::NULL | Linktype::LOOP => match data.get(4..) {
-                Some(rest) => SlicedPacket::from_ip(rest),
-                None => {
-                    stats.record("malformed_frame", idx, "loopback frame shorter than 4 bytes");
-                    return None;
-                }
-            },
-            other => {
-                stats.record("unsupported_linktype", idx, format!("link type {}", other.0));
-                return None;
-            }
-        };
-        let p = match sliced {
-            Ok(p) => p,
-            Err(e) => {
-                stats.record("malformed_frame", idx, e.to_string());
-                return None;
-            }
-        };
-        let (src, fragmented) = match &p.net {
-            Some(NetSlice::Ipv4(v4)) => (IpAddr::V4(v4.header().source_addr()), v4.is_payload_fragmented()),
-            Some(NetSlice::Ipv6(v6)) => (IpAddr::V6(v6.header().source_addr()), v6.is_payload_fragmented()),
+    let idx = *frame_index;
+    *frame_index += 1;
+    if truncated {
+        stats.record(
+            "truncated_frame",
+            idx,
+            "frame captured shorter than on the wire",
+        );
+        return None;
+    }
+    let sliced = match iface.linktype {
+        Linktype::ETHERNET => SlicedPacket::from_ethernet(data),
+        Linktype::LINUX_SLL => SlicedPacket::from_linux_sll(data),
+        Linktype::RAW | Linktype::IPV4 | Linktype::IPV6 => SlicedPacket::from_ip(data),
+        Linktype::NULL | Linktype::LOOP => match data.get(4..) {
+            Some(rest) => SlicedPacket::from_ip(rest),
             None => {
-                stats.record("not_udp", idx, "no IP header");
+                stats.record(
+                    "malformed_frame",
+                    idx,
+                    "loopback frame shorter than 4 bytes",
+                );
                 return None;
             }
-        };
-        if fragmented {
-            stats.record("ip_fragment", idx, "IP fragment (reassembly is not supported)");
-            return None;
-        }
-        let udp = match &p.transport {
-            Some(TransportSlice::Udp(u)) => u,
-            _ => {
-                stats.record("not_udp", idx, "IP payload is not UDP");
-                return None;
-            }
-        };
-        let payload = udp.payload();
-        if payload.is_empty() {
-            stats.record("zero_length_udp", idx, "UDP datagram without payload");
-            return None;
-        }
-        if velodyne_only && payload.len() != DATA_PACKET_SIZE && payload.len() != POSITION_PACKET_SIZE {
+        },
+        other => {
             stats.record(
-                "odd_size_udp",
+                "unsupported_linktype",
                 idx,
-                format!("UDP payload of {} bytes is neither 1206 nor 512", payload.len()),
+                format!("link type {}", other.0),
             );
             return None;
         }
-        Some(Datagram {
-            time,
-            src,
-            src_port: udp.source_port(),
-            dst_port: udp.destination_port(),
-            payload: payload.to_vec(),
-        })
+    };
+    let p = match sliced {
+        Ok(p) => p,
+        Err(e) => {
+            stats.record("malformed_frame", idx, e.to_string());
+            return None;
+        }
+    };
+    let (src, fragmented) = match &p.net {
+        Some(NetSlice::Ipv4(v4)) => (
+            IpAddr::V4(v4.header().source_addr()),
+            v4.is_payload_fragmented(),
+        ),
+        Some(NetSlice::Ipv6(v6)) => (
+            IpAddr::V6(v6.header().source_addr()),
+            v6.is_payload_fragmented(),
+        ),
+        None => {
+            stats.record("not_udp", idx, "no IP header");
+            return None;
+        }
+    };
+    if fragmented {
+        stats.record(
+            "ip_fragment",
+            idx,
+            "IP fragment (reassembly is not supported)",
+        );
+        return None;
     }
+    let udp = match &p.transport {
+        Some(TransportSlice::Udp(u)) => u,
+        _ => {
+            stats.record("not_udp", idx, "IP payload is not UDP");
+            return None;
+        }
+    };
+    let payload = udp.payload();
+    if payload.is_empty() {
+        stats.record("zero_length_udp", idx, "UDP datagram without payload");
+        return None;
+    }
+    if velodyne_only && payload.len() != DATA_PACKET_SIZE && payload.len() != POSITION_PACKET_SIZE {
+        stats.record(
+            "odd_size_udp",
+            idx,
+            format!(
+                "UDP payload of {} bytes is neither 1206 nor 512",
+                payload.len()
+            ),
+        );
+        return None;
+    }
+    Some(Datagram {
+        time,
+        src,
+        src_port: udp.source_port(),
+        dst_port: udp.destination_port(),
+        payload: payload.to_vec(),
+    })
+}
 
 impl Iterator for PcapReader<'_> {
     type Item = Result<Datagram, PcapError>;

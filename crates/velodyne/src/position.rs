@@ -84,7 +84,8 @@ pub fn decode_position_packet(payload: &[u8]) -> Result<PositionPacket, Position
     if toh_us >= MICROS_PER_HOUR {
         return Err(PositionError::BadTimestamp(toh_us));
     }
-    let pps = PpsStatus::from_byte(payload[PPS_OFFSET]).ok_or(PositionError::BadPps(payload[PPS_OFFSET]))?;
+    let pps = PpsStatus::from_byte(payload[PPS_OFFSET])
+        .ok_or(PositionError::BadPps(payload[PPS_OFFSET]))?;
     let field = &payload[NMEA_OFFSET..NMEA_OFFSET + NMEA_LEN];
     let end = field.iter().position(|&b| b == 0).unwrap_or(NMEA_LEN);
     if let Some(i) = field[..end].iter().position(|b| !b.is_ascii()) {
@@ -207,7 +208,9 @@ impl Gprmc {
         if !s.starts_with("$GPRMC,") && !s.starts_with("$GNRMC,") {
             return Err(NmeaError::NotGprmc(s.chars().take(40).collect()));
         }
-        let star = s.rfind('*').ok_or_else(|| NmeaError::NoChecksum(s.to_string()))?;
+        let star = s
+            .rfind('*')
+            .ok_or_else(|| NmeaError::NoChecksum(s.to_string()))?;
         let body = &s[1..star];
         let cs = &s[star + 1..];
         let stated = if cs.len() == 2 {
@@ -227,12 +230,19 @@ impl Gprmc {
             value: get(i).to_string(),
         };
         let digits = |s: &str, a: usize, b: usize| -> Option<u32> {
-            s.get(a..b).filter(|x| x.bytes().all(|c| c.is_ascii_digit()))?.parse().ok()
+            s.get(a..b)
+                .filter(|x| x.bytes().all(|c| c.is_ascii_digit()))?
+                .parse()
+                .ok()
         };
         // 1: hhmmss.ss
         let t = get(1);
-        let hour = digits(t, 0, 2).filter(|&h| h < 24).ok_or_else(|| bad(1, "time"))?;
-        let minute = digits(t, 2, 4).filter(|&m| m < 60).ok_or_else(|| bad(1, "time"))?;
+        let hour = digits(t, 0, 2)
+            .filter(|&h| h < 24)
+            .ok_or_else(|| bad(1, "time"))?;
+        let minute = digits(t, 2, 4)
+            .filter(|&m| m < 60)
+            .ok_or_else(|| bad(1, "time"))?;
         let second: f64 = t
             .get(4..)
             .and_then(|x| x.parse().ok())
@@ -243,24 +253,25 @@ impl Gprmc {
             "V" => false,
             _ => return Err(bad(2, "status")),
         };
-        let angle = |i: usize, deg_digits: usize, pos: &str, neg: &str, name: &'static str, lim: f64| {
-            let v = get(i);
-            let deg = digits(v, 0, deg_digits).ok_or_else(|| bad(i, name))? as f64;
-            let min: f64 = v
-                .get(deg_digits..)
-                .and_then(|x| x.parse().ok())
-                .filter(|m: &f64| (0.0..60.0).contains(m))
-                .ok_or_else(|| bad(i, name))?;
-            let a = deg + min / 60.0;
-            if a > lim {
-                return Err(bad(i, name));
-            }
-            match get(i + 1) {
-                x if x == pos => Ok(a),
-                x if x == neg => Ok(-a),
-                _ => Err(bad(i + 1, "hemisphere")),
-            }
-        };
+        let angle =
+            |i: usize, deg_digits: usize, pos: &str, neg: &str, name: &'static str, lim: f64| {
+                let v = get(i);
+                let deg = digits(v, 0, deg_digits).ok_or_else(|| bad(i, name))? as f64;
+                let min: f64 = v
+                    .get(deg_digits..)
+                    .and_then(|x| x.parse().ok())
+                    .filter(|m: &f64| (0.0..60.0).contains(m))
+                    .ok_or_else(|| bad(i, name))?;
+                let a = deg + min / 60.0;
+                if a > lim {
+                    return Err(bad(i, name));
+                }
+                match get(i + 1) {
+                    x if x == pos => Ok(a),
+                    x if x == neg => Ok(-a),
+                    _ => Err(bad(i + 1, "hemisphere")),
+                }
+            };
         let latitude_deg = angle(3, 2, "N", "S", "latitude", 90.0)?;
         let longitude_deg = angle(5, 3, "E", "W", "longitude", 180.0)?;
         let num = |i: usize, name: &'static str| -> Result<f64, NmeaError> {
@@ -276,9 +287,15 @@ impl Gprmc {
         let speed_knots = num(7, "speed")?;
         let course_deg = num(8, "course")?;
         let d = get(9);
-        let day = digits(d, 0, 2).filter(|&x| (1..=31).contains(&x)).ok_or_else(|| bad(9, "date"))?;
-        let month = digits(d, 2, 4).filter(|&x| (1..=12).contains(&x)).ok_or_else(|| bad(9, "date"))?;
-        let yy = digits(d, 4, 6).filter(|_| d.len() == 6).ok_or_else(|| bad(9, "date"))?;
+        let day = digits(d, 0, 2)
+            .filter(|&x| (1..=31).contains(&x))
+            .ok_or_else(|| bad(9, "date"))?;
+        let month = digits(d, 2, 4)
+            .filter(|&x| (1..=12).contains(&x))
+            .ok_or_else(|| bad(9, "date"))?;
+        let yy = digits(d, 4, 6)
+            .filter(|_| d.len() == 6)
+            .ok_or_else(|| bad(9, "date"))?;
         // NMEA two-digit years: 80–99 → 19xx, else 20xx
         let year = if yy >= 80 { 1900 + yy } else { 2000 + yy } as i32;
         Ok(Gprmc {
@@ -350,9 +367,13 @@ mod tests {
 
     #[test]
     fn checksum_is_checked() {
-        let good = "$GPRMC,081802.00,A,3649.7478558,N,00224.4542928,W,0.034,212.5,210116,0.0,E,A*2E";
+        let good =
+            "$GPRMC,081802.00,A,3649.7478558,N,00224.4542928,W,0.034,212.5,210116,0.0,E,A*2E";
         assert!(Gprmc::parse(good).is_ok());
         let bad = good.replace("*2E", "*2F");
-        assert!(matches!(Gprmc::parse(&bad), Err(NmeaError::BadChecksum { .. })));
+        assert!(matches!(
+            Gprmc::parse(&bad),
+            Err(NmeaError::BadChecksum { .. })
+        ));
     }
 }

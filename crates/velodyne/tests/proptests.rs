@@ -7,7 +7,10 @@ use proptest::prelude::*;
 
 fn channels() -> impl Strategy<Value = Vec<(u16, u8)>> {
     // raw ranges: 0 (no return) or 50..65535 (≥ 0.1 m, the default minimum range)
-    prop::collection::vec((prop_oneof![Just(0u16), 50u16..=65535], any::<u8>()), 12 * 32)
+    prop::collection::vec(
+        (prop_oneof![Just(0u16), 50u16..=65535], any::<u8>()),
+        12 * 32,
+    )
 }
 
 fn blocks_from(start_cdeg: u32, step_cdeg: u32, ch: &[(u16, u8)], dual: bool) -> [EncodeBlock; 12] {

@@ -40,7 +40,12 @@ fn summary(name: &str) -> Summary {
             .as_array()
             .unwrap()
             .iter()
-            .map(|r| (r[0].as_u64().unwrap() as usize, r[1].as_u64().unwrap() as usize))
+            .map(|r| {
+                (
+                    r[0].as_u64().unwrap() as usize,
+                    r[1].as_u64().unwrap() as usize,
+                )
+            })
             .collect(),
         scan_device: v["scan_device"]
             .as_array()
@@ -77,20 +82,43 @@ fn compare_with_vd(pcap: &str, csv: &str, summ: &str) -> (usize, f64, f64) {
         assert_eq!(pts.len(), refs.len(), "packet {i}: point count");
         for (p, r) in pts.iter().zip(&refs) {
             assert_eq!(r.toh_us, info.toh_us, "packet {i}");
-            assert!((d.time.as_secs_f64() - r.host_ts).abs() < 2e-6, "packet {i}: host time");
+            assert!(
+                (d.time.as_secs_f64() - r.host_ts).abs() < 2e-6,
+                "packet {i}: host time"
+            );
             assert_eq!(p.ring, r.ring, "packet {i}: ring");
-            assert_eq!(p.return_type.code(), r.return_type, "packet {i}: return type");
+            assert_eq!(
+                p.return_type.code(),
+                r.return_type,
+                "packet {i}: return type"
+            );
             assert_eq!(p.intensity, r.intensity, "packet {i}: intensity");
             let dt = p.time - info.toh_us as f64 * 1e-6 - r.time;
-            assert!(dt.abs() < 1e-7, "packet {i}: firing time {} vs {}", p.time, r.time);
-            let e = ((p.x as f64 - r.x).powi(2) + (p.y as f64 - r.y).powi(2) + (p.z as f64 - r.z).powi(2)).sqrt();
-            assert!(e <= XYZ_TOL_M, "packet {i}: xyz differ by {e} m: {p:?} vs {r:?}");
+            assert!(
+                dt.abs() < 1e-7,
+                "packet {i}: firing time {} vs {}",
+                p.time,
+                r.time
+            );
+            let e = ((p.x as f64 - r.x).powi(2)
+                + (p.y as f64 - r.y).powi(2)
+                + (p.z as f64 - r.z).powi(2))
+            .sqrt();
+            assert!(
+                e <= XYZ_TOL_M,
+                "packet {i}: xyz differ by {e} m: {p:?} vs {r:?}"
+            );
             max_xyz = max_xyz.max(e);
             if r.x.hypot(r.y) > 0.3 {
                 // the sensor's azimuth is clockwise: az = atan2(−y, x)
                 let vd_az = (-r.y).atan2(r.x).to_degrees();
                 let a = ang_diff_deg(p.azimuth as f64, vd_az);
-                assert!(a <= AZ_TOL_DEG, "packet {i}: azimuth {} vs {}", p.azimuth, vd_az);
+                assert!(
+                    a <= AZ_TOL_DEG,
+                    "packet {i}: azimuth {} vs {}",
+                    p.azimuth,
+                    vd_az
+                );
                 max_az = max_az.max(a);
             }
             n += 1;
@@ -108,7 +136,10 @@ fn mrpt_strongest_matches_velodyne_decoder() {
         "sample_velodyne_vlp16_gps.vd_summary.json",
     );
     assert_eq!(n, 73486);
-    eprintln!("mrpt: {n} points, max azimuth diff {az:.4}°, max xyz diff {:.2} mm", xyz * 1e3);
+    eprintln!(
+        "mrpt: {n} points, max azimuth diff {az:.4}°, max xyz diff {:.2} mm",
+        xyz * 1e3
+    );
 }
 
 #[test]
@@ -119,7 +150,10 @@ fn nebula_dual_matches_velodyne_decoder() {
         "nebula_vlp16_dual.vd_summary.json",
     );
     assert_eq!(n, 59414);
-    eprintln!("nebula: {n} points, max azimuth diff {az:.4}°, max xyz diff {:.2} mm", xyz * 1e3);
+    eprintln!(
+        "nebula: {n} points, max azimuth diff {az:.4}°, max xyz diff {:.2} mm",
+        xyz * 1e3
+    );
 }
 
 #[test]
@@ -127,7 +161,10 @@ fn position_packets_match_velodyne_decoder_and_reencode_byte_for_byte() {
     let dgs = datagrams("sample_velodyne_vlp16_gps.pcap.gz");
     let text = String::from_utf8(gunzip("sample_velodyne_vlp16_gps.vd_telemetry.csv.gz")).unwrap();
     let mut lines = text.lines();
-    assert_eq!(lines.next().unwrap(), "i,host_ts,usec_since_toh,pps_status,nmea_sentence");
+    assert_eq!(
+        lines.next().unwrap(),
+        "i,host_ts,usec_since_toh,pps_status,nmea_sentence"
+    );
     let pos: Vec<&Datagram> = dgs.iter().filter(|d| d.is_position_packet()).collect();
     let mut n = 0;
     for (d, line) in pos.iter().zip(lines) {
@@ -152,7 +189,11 @@ fn position_packets_match_velodyne_decoder_and_reencode_byte_for_byte() {
         assert!((rmc.latitude_deg - (36.0 + 49.7478558 / 60.0)).abs() < 1e-9);
         assert!((rmc.longitude_deg + (2.0 + 24.4542928 / 60.0)).abs() < 1e-9);
         let again = encode_position_packet(p.toh_us, p.pps, &p.nmea).unwrap();
-        assert_eq!(&again[..], &d.payload[..], "position packet {n} re-encodes byte for byte");
+        assert_eq!(
+            &again[..],
+            &d.payload[..],
+            "position packet {n} re-encodes byte for byte"
+        );
         n += 1;
     }
     assert_eq!(n, 57);
@@ -182,7 +223,10 @@ fn check_scan_times(pcap: &str, summ: &str, expect: TimeSource) {
     }
     for (&(_, end), &dev) in s.ranges.iter().zip(&s.scan_device) {
         let ours = abs[end - 1];
-        assert!((ours - dev).abs() < 2e-6, "scan ending at packet {end}: {ours} vs {dev}");
+        assert!(
+            (ours - dev).abs() < 2e-6,
+            "scan ending at packet {end}: {ours} vs {dev}"
+        );
     }
 }
 
@@ -211,8 +255,14 @@ fn hour_from_host_clock_matches_velodyne_decoder() {
 #[test]
 fn revolutions_cut_at_the_azimuth_wrap() {
     for (pcap, csv) in [
-        ("sample_velodyne_vlp16_gps.pcap.gz", "sample_velodyne_vlp16_gps.vd_packets.csv.gz"),
-        ("nebula_vlp16_dual.pcap.gz", "nebula_vlp16_dual.vd_packets.csv.gz"),
+        (
+            "sample_velodyne_vlp16_gps.pcap.gz",
+            "sample_velodyne_vlp16_gps.vd_packets.csv.gz",
+        ),
+        (
+            "nebula_vlp16_dual.pcap.gz",
+            "nebula_vlp16_dual.vd_packets.csv.gz",
+        ),
     ] {
         let rows = vd_rows(csv);
         let mut expect = vec![0usize];
@@ -245,7 +295,10 @@ fn revolutions_cut_at_the_azimuth_wrap() {
         assert_eq!(sizes.len(), expect.len(), "{pcap}: {sizes:?} vs {expect:?}");
         assert_eq!(sizes.iter().sum::<usize>(), rows.len());
         for (a, b) in sizes.iter().zip(&expect) {
-            assert!(a.abs_diff(*b) <= near_zero, "{pcap}: {sizes:?} vs {expect:?}");
+            assert!(
+                a.abs_diff(*b) <= near_zero,
+                "{pcap}: {sizes:?} vs {expect:?}"
+            );
         }
         assert!(!revs[0].complete && !revs.last().unwrap().complete);
         assert!(revs[1..revs.len() - 1].iter().all(|r| r.complete));
@@ -308,7 +361,11 @@ fn nebula_golden_pcd_last_scan() {
             let o = 2 * col * 100 + 2;
             let az = u16::from_le_bytes([d.payload[o], d.payload[o + 1]]) as f64 * 0.01;
             // the other block of the pair holds no echo for this firing
-            let other = if p.return_type == ReturnType::Last { 2 * col + 1 } else { 2 * col };
+            let other = if p.return_type == ReturnType::Last {
+                2 * col + 1
+            } else {
+                2 * col
+            };
             let q = other * 100 + 4 + 3 * ch;
             let partner_zero = u16::from_le_bytes([d.payload[q], d.payload[q + 1]]) == 0;
             block_az.push((az, col == 5, partner_zero));
@@ -352,11 +409,17 @@ fn nebula_golden_pcd_last_scan() {
             })
             .collect();
         let close = |i: usize| ang_diff_deg(pts[i].azimuth as f64, az);
-        let best = cands.iter().copied().min_by(|&a, &b| close(a).total_cmp(&close(b)));
-        let best = best.unwrap_or_else(|| panic!("nebula point {k} (ring {ring}, {dist} m, {rt:?}) has no match"));
+        let best = cands
+            .iter()
+            .copied()
+            .min_by(|&a, &b| close(a).total_cmp(&close(b)));
+        let best = best.unwrap_or_else(|| {
+            panic!("nebula point {k} (ring {ring}, {dist} m, {rt:?}) has no match")
+        });
         let p = &pts[best];
         let a = close(best);
-        let e = ((p.x as f64 - x).powi(2) + (p.y as f64 - y).powi(2) + (p.z as f64 - z).powi(2)).sqrt();
+        let e =
+            ((p.x as f64 - x).powi(2) + (p.y as f64 - y).powi(2) + (p.z as f64 - z).powi(2)).sqrt();
         if a <= AZ_TOL_DEG && e <= XYZ_TOL_M {
             max_az = max_az.max(a);
             max_xyz = max_xyz.max(e);
@@ -368,7 +431,11 @@ fn nebula_golden_pcd_last_scan() {
             // manual: a block pair is one firing. Such a point must still be ours up to that
             // azimuth: same ring, return type and range, and ours rotated about z to nebula's
             // azimuth gives nebula's xyz.
-            assert!(a <= 0.5, "nebula point {k}: azimuth {az} vs ours {}", p.azimuth);
+            assert!(
+                a <= 0.5,
+                "nebula point {k}: azimuth {az} vs ours {}",
+                p.azimuth
+            );
             if block_az[best].1 {
                 held += 1;
             } else {
@@ -378,10 +445,16 @@ fn nebula_golden_pcd_last_scan() {
         let xy = (p.x as f64).hypot(p.y as f64);
         let (ex, ey) = (xy * az.to_radians().cos(), -xy * az.to_radians().sin());
         let e = ((ex - x).powi(2) + (ey - y).powi(2) + (p.z as f64 - z).powi(2)).sqrt();
-        assert!(e <= XYZ_TOL_M, "nebula point {k}: ours rotated to nebula's azimuth differs by {e} m");
+        assert!(
+            e <= XYZ_TOL_M,
+            "nebula point {k}: ours rotated to nebula's azimuth differs by {e} m"
+        );
     }
     let direct = n - held - shifted;
-    assert!(direct * 10 >= n * 8, "only {direct} of {n} points agree within the tolerances");
+    assert!(
+        direct * 10 >= n * 8,
+        "only {direct} of {n} points agree within the tolerances"
+    );
     eprintln!(
         "nebula golden: {n} points, max azimuth diff {max_az:.4}°, max xyz diff {:.2} mm, {held} in held last pairs, {shifted} shifted",
         max_xyz * 1e3
@@ -435,10 +508,15 @@ fn veloview_xml_calibration_matches_the_manual_table() {
     let d = dgs.iter().find(|d| d.is_data_packet()).unwrap();
     let mut a = Vec::new();
     let mut b = Vec::new();
-    Decoder::new(DecoderConfig { calibration: cal, ..Default::default() })
-        .decode(&d.payload, 0.0, &mut a)
+    Decoder::new(DecoderConfig {
+        calibration: cal,
+        ..Default::default()
+    })
+    .decode(&d.payload, 0.0, &mut a)
+    .unwrap();
+    Decoder::new(DecoderConfig::default())
+        .decode(&d.payload, 0.0, &mut b)
         .unwrap();
-    Decoder::new(DecoderConfig::default()).decode(&d.payload, 0.0, &mut b).unwrap();
     assert_eq!(a.len(), b.len());
     for (p, q) in a.iter().zip(&b) {
         assert_eq!((p.x, p.y), (q.x, q.y));
@@ -456,10 +534,19 @@ fn model_byte_mismatch_is_an_error_unless_overridden() {
     let mut dec = Decoder::new(DecoderConfig::default());
     let mut pts = Vec::new();
     let err = dec.decode(&patched, 0.0, &mut pts).unwrap_err();
-    assert_eq!(err, PacketError::ModelMismatch { found: 0x21, expected: MODEL_VLP16 });
+    assert_eq!(
+        err,
+        PacketError::ModelMismatch {
+            found: 0x21,
+            expected: MODEL_VLP16
+        }
+    );
     assert_eq!(err.kind(), "model_mismatch");
     assert!(pts.is_empty());
-    let mut over = Decoder::new(DecoderConfig { allow_model_mismatch: true, ..Default::default() });
+    let mut over = Decoder::new(DecoderConfig {
+        allow_model_mismatch: true,
+        ..Default::default()
+    });
     let info = over.decode(&patched, 0.0, &mut pts).unwrap();
     assert_eq!(info.model, 0x21);
     let mut ok = Vec::new();

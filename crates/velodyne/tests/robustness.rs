@@ -20,7 +20,13 @@ fn real_data_packets() -> Vec<Vec<u8>> {
 }
 
 /// Decodes like a pipeline would: an error is a counted skip and adds no point.
-fn decode_counting(dec: &mut Decoder, payload: &[u8], out: &mut Vec<Point>, skips: &mut SkipStats, i: u64) {
+fn decode_counting(
+    dec: &mut Decoder,
+    payload: &[u8],
+    out: &mut Vec<Point>,
+    skips: &mut SkipStats,
+    i: u64,
+) {
     let before = out.len();
     match dec.decode(payload, 0.0, out) {
         Ok(info) => assert_eq!(out.len() - before, info.points),
@@ -55,7 +61,11 @@ fn random_bytes_never_decode() {
     let mut out = Vec::new();
     let mut skips = SkipStats::new();
     for i in 0..2000u64 {
-        let len = if i % 2 == 0 { DATA_PACKET_SIZE } else { rng.gen_range(0..1400) };
+        let len = if i % 2 == 0 {
+            DATA_PACKET_SIZE
+        } else {
+            rng.gen_range(0..1400)
+        };
         let buf: Vec<u8> = (0..len).map(|_| rng.gen()).collect();
         decode_counting(&mut dec, &buf, &mut out, &mut skips, i);
         let _ = decode_position_packet(&buf);
@@ -83,16 +93,21 @@ fn bit_flips_in_structure_are_errors() {
         let bit = rng.gen_range(0..8);
         p[byte] ^= 1 << bit;
         let in_block = byte < 1200 && byte % 100 < 4;
-        let must_fail = (in_block && byte % 100 < 2)               // flag
-            || (in_block && u16::from_le_bytes([p[byte - byte % 100 + 2], p[byte - byte % 100 + 3]]) >= 36000)
-            || byte == 1204                                          // return mode
-            || byte == 1205                                          // model
-            || packet_toh_us(&p).unwrap() >= 3_600_000_000; // timestamp beyond the hour
+        let blk = byte - byte % 100;
+        let flag = in_block && byte % 100 < 2;
+        let bad_azimuth = in_block && u16::from_le_bytes([p[blk + 2], p[blk + 3]]) >= 36000;
+        let factory = byte == 1204 || byte == 1205;
+        let bad_time = packet_toh_us(&p).unwrap() >= 3_600_000_000;
+        let must_fail = flag || bad_azimuth || factory || bad_time;
         let before = out.len();
         decode_counting(&mut dec, &p, &mut out, &mut skips, i);
         if must_fail {
             structural += 1;
-            assert_eq!(out.len(), before, "flip of byte {byte} bit {bit} was not detected");
+            assert_eq!(
+                out.len(),
+                before,
+                "flip of byte {byte} bit {bit} was not detected"
+            );
         }
         out.clear();
     }
@@ -117,7 +132,10 @@ fn corrupt_capture_files_are_errors_not_panics() {
     assert_eq!(n, 349);
     assert!(matches!(err, Some(PcapError::Truncated { .. })), "{err:?}");
     // not a capture at all
-    assert!(matches!(PcapReader::new(&b"hello world, this is not a pcap file"[..]), Err(PcapError::NotACapture)));
+    assert!(matches!(
+        PcapReader::new(&b"hello world, this is not a pcap file"[..]),
+        Err(PcapError::NotACapture)
+    ));
     assert!(PcapReader::new(&b""[..]).is_err());
     // bit flips and random garbage after a valid header: no panic, bounded
     let mut rng = ChaCha8Rng::seed_from_u64(3);
@@ -142,7 +160,7 @@ fn corrupt_capture_files_are_errors_not_panics() {
 // ---- a pcapng written by hand, with traffic a Velodyne reader must skip ----
 
 fn pad4(v: &mut Vec<u8>) {
-    while v.len() % 4 != 0 {
+    while v.len() & 3 != 0 {
         v.push(0);
     }
 }
@@ -211,7 +229,12 @@ fn udp_frame(vlan: bool, sport: u16, dport: u16, payload: &[u8]) -> Vec<u8> {
 #[test]
 fn pcapng_with_vlan_fragments_and_foreign_traffic() {
     let pkt = real_data_packets().remove(0);
-    let pos = encode_position_packet(5, PpsStatus::Locked, "$GPRMC,000000.00,V,,,,,,,010120,,,N*4E").unwrap();
+    let pos = encode_position_packet(
+        5,
+        PpsStatus::Locked,
+        "$GPRMC,000000.00,V,,,,,,,010120,,,N*4E",
+    )
+    .unwrap();
     let t0 = 1_700_000_000_123_456_789u64;
     let mut frames = vec![
         (t0, udp_frame(false, 2368, 2368, &pkt)),
@@ -235,7 +258,10 @@ fn pcapng_with_vlan_fragments_and_foreign_traffic() {
         frag[14 + 10] = 0;
         frag[14 + 11] = 0;
         let h = &frag[14..34];
-        let mut s: u32 = h.chunks(2).map(|c| u16::from_be_bytes([c[0], c[1]]) as u32).sum();
+        let mut s: u32 = h
+            .chunks(2)
+            .map(|c| u16::from_be_bytes([c[0], c[1]]) as u32)
+            .sum();
         while s > 0xFFFF {
             s = (s & 0xFFFF) + (s >> 16);
         }
@@ -268,7 +294,10 @@ fn pcapng_with_vlan_fragments_and_foreign_traffic() {
     assert_eq!(s.total(), 5);
     assert_eq!(r.frames(), 8);
     // without the Velodyne filter the 3-byte datagram is yielded
-    let all = PcapReader::new(&file[..]).unwrap().filter_map(Result::ok).count();
+    let all = PcapReader::new(&file[..])
+        .unwrap()
+        .filter_map(Result::ok)
+        .count();
     assert_eq!(all, 4);
 }
 
@@ -307,7 +336,10 @@ fn udp_source_on_loopback() {
     for d in &got {
         assert!(d.time >= before && d.time <= after);
     }
-    assert!(src.recv_timeout(Duration::from_millis(10)).unwrap().is_none());
+    assert!(src
+        .recv_timeout(Duration::from_millis(10))
+        .unwrap()
+        .is_none());
     drop(src);
 }
 
@@ -319,7 +351,11 @@ fn udp_source_on_loopback() {
 fn fov_gap_uses_measured_rate() {
     let mut blocks = [EncodeBlock::uniform(0.0, 10.0, 50); 12];
     for (i, b) in blocks.iter_mut().enumerate() {
-        b.azimuth_deg = if i < 6 { 100.0 + 0.4 * i as f64 } else { 160.0 + 0.4 * i as f64 };
+        b.azimuth_deg = if i < 6 {
+            100.0 + 0.4 * i as f64
+        } else {
+            160.0 + 0.4 * i as f64
+        };
     }
     let bytes = encode_data_packet(&blocks, 1000, ReturnMode::Strongest, MODEL_VLP16).unwrap();
     let mut dec = Decoder::new(DecoderConfig::default());
@@ -327,13 +363,21 @@ fn fov_gap_uses_measured_rate() {
     let info = dec.decode(&bytes, 0.0, &mut pts).unwrap();
     assert!(info.rate_measured);
     // 0.40° per 110.592 µs
-    assert!((info.rate_deg_per_s - 0.4 / 110.592e-6).abs() < 1.0, "{}", info.rate_deg_per_s);
+    assert!(
+        (info.rate_deg_per_s - 0.4 / 110.592e-6).abs() < 1.0,
+        "{}",
+        info.rate_deg_per_s
+    );
     for b in 0..12 {
         for ch in 0..32 {
             let p = &pts[b * 32 + ch];
             let t_us = 55.296 * (ch / 16) as f64 + 2.304 * (ch % 16) as f64;
             let expect = blocks[b].azimuth_deg + 0.4 * t_us / 110.592;
-            assert!((p.azimuth as f64 - expect).abs() < 1e-3, "block {b} ch {ch}: {} vs {expect}", p.azimuth);
+            assert!(
+                (p.azimuth as f64 - expect).abs() < 1e-3,
+                "block {b} ch {ch}: {} vs {expect}",
+                p.azimuth
+            );
         }
     }
     // the 359.99° → 0° wrap is an ordinary step
@@ -365,23 +409,59 @@ fn dual_mode_rules() {
     }
     // pair 0, laser 0: last 20 m, strongest 10 m → two points; laser 1: equal → one "both";
     // laser 2: only a last echo; laser 3: nothing
-    blocks[0].channels[0] = EncodeChannel { distance_m: 20.0, reflectivity: 5 };
-    blocks[1].channels[0] = EncodeChannel { distance_m: 10.0, reflectivity: 90 };
-    blocks[0].channels[1] = EncodeChannel { distance_m: 7.0, reflectivity: 30 };
-    blocks[1].channels[1] = EncodeChannel { distance_m: 7.0, reflectivity: 30 };
-    blocks[0].channels[2] = EncodeChannel { distance_m: 3.0, reflectivity: 1 };
+    blocks[0].channels[0] = EncodeChannel {
+        distance_m: 20.0,
+        reflectivity: 5,
+    };
+    blocks[1].channels[0] = EncodeChannel {
+        distance_m: 10.0,
+        reflectivity: 90,
+    };
+    blocks[0].channels[1] = EncodeChannel {
+        distance_m: 7.0,
+        reflectivity: 30,
+    };
+    blocks[1].channels[1] = EncodeChannel {
+        distance_m: 7.0,
+        reflectivity: 30,
+    };
+    blocks[0].channels[2] = EncodeChannel {
+        distance_m: 3.0,
+        reflectivity: 1,
+    };
     let bytes = encode_data_packet(&blocks, 0, ReturnMode::Dual, MODEL_VLP16).unwrap();
     let mut dec = Decoder::new(DecoderConfig::default());
     let mut pts = Vec::new();
     let info = dec.decode(&bytes, 0.0, &mut pts).unwrap();
     use lidarnav_core::ReturnType as R;
-    let got: Vec<(u8, f32, R, u8)> = pts.iter().map(|p| (p.laser_id, (p.distance * 1000.0).round(), p.return_type, p.intensity)).collect();
-    assert_eq!(got, vec![(0, 20000.0, R::Last, 5), (0, 10000.0, R::Strongest, 90), (1, 7000.0, R::Both, 30), (2, 3000.0, R::Last, 1)]);
+    let got: Vec<(u8, f32, R, u8)> = pts
+        .iter()
+        .map(|p| {
+            (
+                p.laser_id,
+                (p.distance * 1000.0).round(),
+                p.return_type,
+                p.intensity,
+            )
+        })
+        .collect();
+    assert_eq!(
+        got,
+        vec![
+            (0, 20000.0, R::Last, 5),
+            (0, 10000.0, R::Strongest, 90),
+            (1, 7000.0, R::Both, 30),
+            (2, 3000.0, R::Last, 1)
+        ]
+    );
     assert_eq!(info.no_return, 6 * 32 - 3);
     // the pair shares a time: laser 0 of pair 0 fires at the packet time
     assert_eq!(pts[0].time, pts[1].time);
     // mismatched pair azimuths are an error
     let mut bad = bytes;
     bad[103] ^= 0x01;
-    assert!(matches!(dec.decode(&bad, 0.0, &mut pts), Err(PacketError::DualAzimuthMismatch { even: 0, .. })));
+    assert!(matches!(
+        dec.decode(&bad, 0.0, &mut pts),
+        Err(PacketError::DualAzimuthMismatch { even: 0, .. })
+    ));
 }
