@@ -15,7 +15,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             z: 2.0 + ((i * 7) % 13) as f32 * 0.01,
             intensity: (i % 256) as u8,
             ring: (i % 16) as u8,
-            return_type: if i % 3 == 0 { ReturnType::Last } else { ReturnType::Strongest },
+            return_type: if i % 3 == 0 {
+                ReturnType::Last
+            } else {
+                ReturnType::Strongest
+            },
             time: 1.5e8 + i as f64 * 1e-3,
         })
         .collect();

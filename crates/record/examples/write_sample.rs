@@ -6,7 +6,9 @@ use lidarnav_core::{CloudPoint, HostTime, Pose3};
 use lidarnav_record::{RecordWriter, Stream};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let path = std::env::args().nth(1).ok_or("usage: write_sample FILE.mcap")?;
+    let path = std::env::args()
+        .nth(1)
+        .ok_or("usage: write_sample FILE.mcap")?;
     let mut w = RecordWriter::create(&path)?;
     let t0 = 1_700_000_000_000_000_000i64;
     let mut raw = 0;
@@ -21,7 +23,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             raw += 2;
             w.write_pose("/pose", t, "map", &Pose3::IDENTITY)?;
             w.write_frame_transform("/tf", t, "map", "base_link", &Pose3::IDENTITY)?;
-            let pts: Vec<CloudPoint> = (0..10).map(|k| CloudPoint::xyz(k as f32, 0.0, 1.0)).collect();
+            let pts: Vec<CloudPoint> = (0..10)
+                .map(|k| CloudPoint::xyz(k as f32, 0.0, 1.0))
+                .collect();
             w.write_point_cloud("/cloud", t, "map", &Pose3::IDENTITY, &pts)?;
         }
     }

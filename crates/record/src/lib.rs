@@ -45,6 +45,8 @@ mod reader;
 mod source;
 mod writer;
 
+/// Chunk compression of [`WriterOptions`] (re-exported from the `mcap` crate).
+pub use mcap::Compression;
 pub use reader::{ChannelInfo, Loss, McapMessage, McapReader, ReadReport};
 pub use source::{open_source, RawFileSource, Source, SourceInfo, SourceKind};
 pub use writer::{RecordWriter, WriterOptions};
