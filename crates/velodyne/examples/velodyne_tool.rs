@@ -53,13 +53,20 @@ fn synth(path: &str) -> Result<(), Box<dyn std::error::Error>> {
                 if dual && b % 2 == 1 && c % 3 == 0 {
                     d *= 0.5; // a nearer strongest echo
                 }
-                blk.channels[c] = EncodeChannel { distance_m: d, reflectivity: (c * 7 + b) as u8 };
+                blk.channels[c] = EncodeChannel {
+                    distance_m: d,
+                    reflectivity: (c * 7 + b) as u8,
+                };
             }
             blk
         });
         let cols = if dual { 6.0 } else { 12.0 };
         let toh = 1_000_000 + k;
-        let mode = if dual { ReturnMode::Dual } else { ReturnMode::Strongest };
+        let mode = if dual {
+            ReturnMode::Dual
+        } else {
+            ReturnMode::Strongest
+        };
         let pkt = encode_data_packet(&blocks, toh, mode, MODEL_VLP16)?;
         let t = t0 + k as f64 * 1e-6;
         rec(t, &udp_frame(DATA_PORT, &pkt)?)?;
@@ -85,7 +92,10 @@ fn dump(path: &str) -> Result<(), Box<dyn std::error::Error>> {
     let file = std::fs::File::open(path)?;
     let out = std::io::stdout();
     let mut w = std::io::BufWriter::new(out.lock());
-    writeln!(w, "pkt,toh_us,x,y,z,intensity,time,ring,return_type,azimuth")?;
+    writeln!(
+        w,
+        "pkt,toh_us,x,y,z,intensity,time,ring,return_type,azimuth"
+    )?;
     let mut dec = Decoder::new(DecoderConfig::default());
     let mut pts = Vec::new();
     let mut i = 0;

@@ -141,6 +141,21 @@ pub struct Point {
     pub return_type: ReturnType,
 }
 
+impl Point {
+    /// As the workspace's common point type (time as decoded: sensor time).
+    pub fn to_cloud_point(&self) -> lidarnav_core::CloudPoint {
+        lidarnav_core::CloudPoint {
+            x: self.x,
+            y: self.y,
+            z: self.z,
+            intensity: self.intensity,
+            ring: self.ring,
+            return_type: self.return_type,
+            time: self.time,
+        }
+    }
+}
+
 /// What one packet held, besides its points.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PacketInfo {
@@ -524,6 +539,25 @@ impl Decoder {
             rate_deg_per_s: rate * 0.01 * 1e6,
             rate_measured: measured,
         })
+    }
+
+    /// [`Decoder::decode`] for pipelines: a bad packet is counted in `skips` under
+    /// [`PacketError::kind`] at `position` (e.g. the packet index) and gives `None`.
+    pub fn decode_or_skip(
+        &mut self,
+        payload: &[u8],
+        hour_start: f64,
+        out: &mut Vec<Point>,
+        skips: &mut lidarnav_core::SkipStats,
+        position: u64,
+    ) -> Option<PacketInfo> {
+        match self.decode(payload, hour_start, out) {
+            Ok(info) => Some(info),
+            Err(e) => {
+                skips.record(e.kind(), position, e.to_string());
+                None
+            }
+        }
     }
 
     /// VeloView / HDL-64E-manual formula with distance, two-point, offset and intensity

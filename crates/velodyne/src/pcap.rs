@@ -166,9 +166,12 @@ impl<'r> PcapReader<'r> {
                             match self.ifaces.get(epb.if_id as usize).copied() {
                                 Some(iface) => {
                                     let raw = ((epb.ts_high as u64) << 32) | epb.ts_low as u64;
-                                    let ns = (raw as i128 * 1_000_000_000 / iface.ts_units as i128)
-                                        as i64
-                                        + iface.ts_offset.saturating_mul(1_000_000_000);
+                                    let ns =
+                                        ((raw as i128 * 1_000_000_000 / iface.ts_units as i128)
+                                            as i64)
+                                            .saturating_add(
+                                                iface.ts_offset.saturating_mul(1_000_000_000),
+                                            );
                                     let data =
                                         &epb.data[..(epb.caplen as usize).min(epb.data.len())];
                                     Some(parse_frame(

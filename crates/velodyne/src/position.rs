@@ -136,7 +136,13 @@ impl UtcDateTime {
     }
 
     /// The calendar time of a Unix time.
+    /// Times outside ±10¹³ s (about ±300 000 years) are clamped to that range.
     pub fn from_unix_seconds(t: f64) -> Self {
+        let t = if t.is_nan() {
+            0.0
+        } else {
+            t.clamp(-1e13, 1e13)
+        };
         let days = (t / 86400.0).floor();
         let mut sod = t - days * 86400.0;
         if sod >= 86400.0 {

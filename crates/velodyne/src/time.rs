@@ -82,15 +82,17 @@ impl TimeResolver {
     pub fn hour_start(&mut self, toh_us: u32, host: Option<HostTime>) -> (f64, TimeSource) {
         let toh_s = toh_us as f64 * 1e-6;
         let (expected, source) = match (self.anchor, host, self.last) {
-            (Some(a), Some(h), _) if a.host.is_some() => {
-                let ah = a.host.unwrap_or(h);
-                (a.sensor + h.secs_since(ah), TimeSource::Gps)
-            }
-            (Some(a), _, Some((t, _))) => {
-                // no host clock: continue from the previous packet, anchored to GPS
-                let _ = a;
-                (t, TimeSource::Gps)
-            }
+            // GPS anchor extrapolated with the host clock
+            (
+                Some(Anchor {
+                    sensor,
+                    host: Some(ah),
+                }),
+                Some(h),
+                _,
+            ) => (sensor + h.secs_since(ah), TimeSource::Gps),
+            // GPS anchor without a host clock: continue from the previous packet
+            (Some(_), _, Some((t, _))) => (t, TimeSource::Gps),
             (Some(a), _, None) => (a.sensor, TimeSource::Gps),
             (None, Some(h), _) => (h.as_secs_f64(), TimeSource::Host),
             (None, None, Some((t, _))) => (t, TimeSource::Continued),

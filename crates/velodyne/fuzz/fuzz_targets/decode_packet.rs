@@ -19,7 +19,10 @@ fuzz_target!(|data: &[u8]| {
         pkt[b * 100 + 1] = 0xEE;
     }
     pkt[1205] = MODEL_VLP16;
-    let mut lax = Decoder::new(DecoderConfig { allow_model_mismatch: true, ..Default::default() });
+    let mut lax = Decoder::new(DecoderConfig {
+        allow_model_mismatch: true,
+        ..Default::default()
+    });
     let before = out.len();
     if let Ok(info) = lax.decode(&pkt, 1.7e9, &mut out) {
         assert_eq!(out.len() - before, info.points);
