@@ -3,6 +3,7 @@
 //! Each subcommand lives in its own module under `cmd/` with its clap arguments and its `run`.
 //! Libraries return typed errors; here they are reported with context through `anyhow`.
 
+mod acquire;
 mod cmd;
 mod ui;
 
