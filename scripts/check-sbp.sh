@@ -16,8 +16,9 @@ if ! python3 -c 'import sbp.table' 2>/dev/null; then
   exit 0
 fi
 
-cargo build -q --release -p lidarnav-sbp --example sbp_decode
-bin="$CARGO_TARGET_DIR/release/examples/sbp_decode"
+# Dev profile: reuses what `cargo test --workspace` already built in CI.
+cargo build -q -p lidarnav-sbp --example sbp_decode
+bin="$CARGO_TARGET_DIR/debug/examples/sbp_decode"
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 

@@ -5,3 +5,6 @@ set -u
 echo "no extra test dependencies yet"
 # velodyne: velodyne-decoder for scripts/check-velodyne.sh and scripts/bench-velodyne.sh
 python3 -m pip install --quiet "velodyne-decoder==3.1.0" || echo "velodyne-decoder not installed: check-velodyne.sh will skip"
+# mip, sbp: Swift's Python sbp package for scripts/check-sbp.sh and scripts/bench-serial.sh
+# (mip_sdk, the MIP peer, is C/C++ and on no reachable registry: check-mip.sh skips)
+python3 -m pip install --quiet "sbp==6.5.2" || echo "sbp not installed: check-sbp.sh will skip"
