@@ -190,3 +190,51 @@ proptest! {
         prop_assert!(f.skips().is_empty());
     }
 }
+
+/// A reader that hands out at most 5 bytes a call and times out every third call, like a
+/// serial port with a read timeout.
+struct Trickle {
+    data: Vec<u8>,
+    pos: usize,
+    calls: usize,
+}
+
+impl std::io::Read for Trickle {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        self.calls += 1;
+        if self.calls.is_multiple_of(3) {
+            return Err(std::io::ErrorKind::TimedOut.into());
+        }
+        let n = buf.len().min(5).min(self.data.len() - self.pos);
+        buf[..n].copy_from_slice(&self.data[self.pos..self.pos + n]);
+        self.pos += n;
+        Ok(n)
+    }
+}
+
+#[test]
+fn reader_over_a_trickling_stream_gives_every_packet() {
+    let data = std::fs::read(BIN).unwrap()[..20_000].to_vec();
+    let (reference, _) = packets(&data, 1 << 20);
+    let r = lidarnav_mip::MipReader::new(Trickle {
+        data,
+        pos: 0,
+        calls: 0,
+    });
+    let got: Vec<u64> = r.map(|m| m.unwrap().offset).collect();
+    let want: Vec<u64> = reference.iter().map(|p| p.0).collect();
+    assert_eq!(got, want);
+}
+
+#[test]
+fn reader_reports_io_errors_and_stops() {
+    struct Broken;
+    impl std::io::Read for Broken {
+        fn read(&mut self, _: &mut [u8]) -> std::io::Result<usize> {
+            Err(std::io::Error::other("unplugged"))
+        }
+    }
+    let mut r = lidarnav_mip::MipReader::new(Broken);
+    assert!(matches!(r.next(), Some(Err(e)) if e.to_string() == "unplugged"));
+    assert!(r.next().is_none());
+}

@@ -178,3 +178,51 @@ proptest! {
         prop_assert!(f.skips().is_empty());
     }
 }
+
+/// A reader that hands out at most 7 bytes a call and is interrupted every third call, like a
+/// slow serial port.
+struct Trickle {
+    data: Vec<u8>,
+    pos: usize,
+    calls: usize,
+}
+
+impl std::io::Read for Trickle {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        self.calls += 1;
+        if self.calls.is_multiple_of(3) {
+            return Err(std::io::ErrorKind::Interrupted.into());
+        }
+        let n = buf.len().min(7).min(self.data.len() - self.pos);
+        buf[..n].copy_from_slice(&self.data[self.pos..self.pos + n]);
+        self.pos += n;
+        Ok(n)
+    }
+}
+
+#[test]
+fn reader_over_a_trickling_stream_gives_every_frame() {
+    let data = file("piksi_v2_20150423-154336.sbp");
+    let (reference, _) = frames(&data, 1 << 20);
+    let r = lidarnav_sbp::SbpReader::new(Trickle {
+        data,
+        pos: 0,
+        calls: 0,
+    });
+    let got: Vec<u64> = r.map(|m| m.unwrap().offset).collect();
+    let want: Vec<u64> = reference.iter().map(|f| f.offset).collect();
+    assert_eq!(got, want);
+}
+
+#[test]
+fn reader_reports_io_errors_and_stops() {
+    struct Broken;
+    impl std::io::Read for Broken {
+        fn read(&mut self, _: &mut [u8]) -> std::io::Result<usize> {
+            Err(std::io::Error::other("unplugged"))
+        }
+    }
+    let mut r = lidarnav_sbp::SbpReader::new(Broken);
+    assert!(matches!(r.next(), Some(Err(e)) if e.to_string() == "unplugged"));
+    assert!(r.next().is_none());
+}
