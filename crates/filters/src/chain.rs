@@ -130,7 +130,12 @@ impl FilterChain {
         let mut seen = Vec::new();
         for s in &config.order {
             if seen.contains(s) {
-                return Err(invalid("filter chain", "order", s.name(), "stage listed twice"));
+                return Err(invalid(
+                    "filter chain",
+                    "order",
+                    s.name(),
+                    "stage listed twice",
+                ));
             }
             seen.push(*s);
         }
@@ -157,7 +162,11 @@ impl FilterChain {
             crop: config.crop,
             voxel: config.voxel.map(VoxelGrid::new).transpose()?,
             sor: config.outliers.map(OutlierRemoval::new).transpose()?,
-            ground: config.ground.clone().map(GroundSegmenter::new).transpose()?,
+            ground: config
+                .ground
+                .clone()
+                .map(GroundSegmenter::new)
+                .transpose()?,
             config,
             buf: Vec::new(),
             pos: Vec::new(),
@@ -177,7 +186,11 @@ impl FilterChain {
         input: &PointCloud,
         out: &mut ChainOutput,
     ) -> Result<ChainStats, FilterError> {
-        let stats = self.run_points(&input.points, &mut out.points.points, &mut out.ground.points)?;
+        let stats = self.run_points(
+            &input.points,
+            &mut out.points.points,
+            &mut out.ground.points,
+        )?;
         for c in [&mut out.points, &mut out.ground] {
             c.has_intensity = input.has_intensity;
             c.has_ring = input.has_ring;
@@ -214,7 +227,9 @@ impl FilterChain {
                     }
                 }
                 Stage::Voxel => {
-                    let Some(v) = self.voxel.as_mut() else { continue };
+                    let Some(v) = self.voxel.as_mut() else {
+                        continue;
+                    };
                     v.filter_points(kept, &mut self.buf);
                     std::mem::swap(kept, &mut self.buf);
                 }
@@ -230,7 +245,9 @@ impl FilterChain {
                     }
                 }
                 Stage::Ground => {
-                    let Some(g) = self.ground.as_mut() else { continue };
+                    let Some(g) = self.ground.as_mut() else {
+                        continue;
+                    };
                     self.pos.clear();
                     self.pos.extend(kept.iter().map(|p| p.pos()));
                     stats.ground_stats = Some(g.segment(&self.pos, &mut self.labels)?);
@@ -291,7 +308,13 @@ mod tests {
         };
         assert!(FilterChain::new(cfg).is_err());
         let dup = ChainConfig {
-            order: vec![Stage::Crop, Stage::Crop, Stage::Voxel, Stage::Outliers, Stage::Ground],
+            order: vec![
+                Stage::Crop,
+                Stage::Crop,
+                Stage::Voxel,
+                Stage::Outliers,
+                Stage::Ground,
+            ],
             ..ChainConfig::default()
         };
         assert!(FilterChain::new(dup).is_err());

@@ -55,13 +55,23 @@ impl CropParams {
             return Err(invalid(F, "min_range", self.min_range, "must be ≥ 0"));
         }
         if self.max_range.is_nan() || self.max_range < self.min_range {
-            return Err(invalid(F, "max_range", self.max_range, "must be ≥ min_range"));
+            return Err(invalid(
+                F,
+                "max_range",
+                self.max_range,
+                "must be ≥ min_range",
+            ));
         }
         if self.min_z.is_nan() || self.max_z.is_nan() || self.max_z < self.min_z {
             return Err(invalid(F, "max_z", self.max_z, "must be ≥ min_z"));
         }
         if !self.origin.iter().all(|v| v.is_finite()) {
-            return Err(invalid(F, "origin", format!("{:?}", self.origin), "must be finite"));
+            return Err(invalid(
+                F,
+                "origin",
+                format!("{:?}", self.origin),
+                "must be finite",
+            ));
         }
         Ok(())
     }
@@ -122,7 +132,11 @@ mod tests {
         let c = CropParams::default();
         assert!(!c.keeps([f32::NAN, 0.0, 0.0]));
         assert!(c.keeps([1.0, 2.0, 3.0]));
-        let bad = CropParams { min_range: 5.0, max_range: 1.0, ..Default::default() };
+        let bad = CropParams {
+            min_range: 5.0,
+            max_range: 1.0,
+            ..Default::default()
+        };
         assert!(bad.validate().is_err());
     }
 }

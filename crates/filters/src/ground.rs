@@ -56,8 +56,18 @@ pub struct LocalGroundParams {
     pub min_points: usize,
     /// Largest tilt of a ground plane from horizontal, radians.
     pub max_tilt: f32,
-    /// Largest rise of a bin's plane above its inward reference plane, metres.
+    /// Largest rise of a bin's plane above its inward reference plane, metres, plus
+    /// `step_per_metre` for every metre between the two bins.
     pub max_step: f32,
+    pub step_per_metre: f32,
+    /// Radial spread (metres) of a bin's seeds below which only the height is fitted.
+    pub min_spread: f32,
+    /// Local step test (0 disables): a ground point whose height above its bin plane exceeds
+    /// the lowest height within about 1.5 cells (`step_cell` metres) around it by more than
+    /// `step_height` becomes an obstacle point. This catches low obstacles that stand where a
+    /// bin plane lies a few centimetres above the local terrain.
+    pub step_cell: f32,
+    pub step_height: f32,
 }
 
 impl Default for LocalGroundParams {
@@ -66,10 +76,26 @@ impl Default for LocalGroundParams {
             origin: [0.0; 3],
             sensor_height: 0.8,
             zones: vec![
-                Zone { max_range: 6.0, rings: 4, sectors: 32 },
-                Zone { max_range: 15.0, rings: 6, sectors: 64 },
-                Zone { max_range: 35.0, rings: 5, sectors: 64 },
-                Zone { max_range: 100.0, rings: 4, sectors: 32 },
+                Zone {
+                    max_range: 6.0,
+                    rings: 4,
+                    sectors: 32,
+                },
+                Zone {
+                    max_range: 15.0,
+                    rings: 6,
+                    sectors: 64,
+                },
+                Zone {
+                    max_range: 35.0,
+                    rings: 5,
+                    sectors: 64,
+                },
+                Zone {
+                    max_range: 100.0,
+                    rings: 4,
+                    sectors: 32,
+                },
             ],
             num_lpr: 10,
             seed_band: 0.08,
@@ -77,7 +103,11 @@ impl Default for LocalGroundParams {
             iterations: 3,
             min_points: 6,
             max_tilt: 0.35,
-            max_step: 0.12,
+            max_step: 0.15,
+            step_per_metre: 0.05,
+            min_spread: 0.6,
+            step_cell: 0.4,
+            step_height: 0.06,
         }
     }
 }
@@ -95,7 +125,12 @@ impl LocalGroundParams {
                 return Err(invalid(F, "zones.max_range", z.max_range, "must increase"));
             }
             if z.rings == 0 || z.sectors == 0 || z.rings > 1024 || z.sectors > 4096 {
-                return Err(invalid(F, "zones.rings/sectors", z.rings, "must be 1..1024 / 1..4096"));
+                return Err(invalid(
+                    F,
+                    "zones.rings/sectors",
+                    z.rings,
+                    "must be 1..1024 / 1..4096",
+                ));
             }
             prev = z.max_range;
         }
@@ -105,6 +140,10 @@ impl LocalGroundParams {
             ("ground_band", self.ground_band),
             ("max_tilt", self.max_tilt),
             ("max_step", self.max_step),
+            ("step_per_metre", self.step_per_metre),
+            ("min_spread", self.min_spread),
+            ("step_cell", self.step_cell),
+            ("step_height", self.step_height),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(invalid(F, name, v, "must be finite and ≥ 0"));
@@ -114,7 +153,12 @@ impl LocalGroundParams {
             return Err(invalid(F, "max_tilt", self.max_tilt, "must be < π/2"));
         }
         if !self.origin.iter().all(|v| v.is_finite()) {
-            return Err(invalid(F, "origin", format!("{:?}", self.origin), "must be finite"));
+            return Err(invalid(
+                F,
+                "origin",
+                format!("{:?}", self.origin),
+                "must be finite",
+            ));
         }
         if self.num_lpr == 0 {
             return Err(invalid(F, "num_lpr", 0, "must be ≥ 1"));
@@ -198,6 +242,8 @@ pub struct GroundSegmenter {
     order: Vec<u32>,
     scratch: Vec<(f32, u32)>,
     seeds: Vec<u32>,
+    resid: Vec<f32>,
+    cell_min: std::collections::HashMap<(i32, i32), f32>,
 }
 
 const NO_BIN: u32 = u32::MAX;
@@ -226,6 +272,8 @@ impl GroundSegmenter {
             order: Vec::new(),
             scratch: Vec::new(),
             seeds: Vec::new(),
+            resid: Vec::new(),
+            cell_min: std::collections::HashMap::new(),
         })
     }
 
@@ -281,7 +329,11 @@ impl GroundSegmenter {
 
     fn sector_of(&self, zi: usize, az: f32) -> u32 {
         let z = self.params.local.zones[zi];
-        let a = if az < 0.0 { az + std::f32::consts::TAU } else { az };
+        let a = if az < 0.0 {
+            az + std::f32::consts::TAU
+        } else {
+            az
+        };
         ((a / std::f32::consts::TAU * z.sectors as f32) as u32).min(z.sectors - 1)
     }
 
@@ -322,6 +374,8 @@ impl GroundSegmenter {
                 counts[b as usize] += 1;
             }
         }
+        self.resid.clear();
+        self.resid.resize(points.len(), f32::INFINITY);
         self.bin_start.clear();
         let mut s = 0u32;
         for &c in &counts {
@@ -343,15 +397,17 @@ impl GroundSegmenter {
         };
         let cos_tilt = lp.max_tilt.cos();
         // Bins are numbered inside out, so a bin's inward neighbour is always done before it.
-        let mut reference: Vec<Plane> = Vec::with_capacity(self.n_bins);
+        let tan_tilt = lp.max_tilt.tan();
+        // (plane, where it was fitted, whether it is the sensor-height root plane)
+        let mut reference: Vec<(Plane, [f32; 3], bool)> = Vec::with_capacity(self.n_bins);
         for bin in 0..self.n_bins {
-            let refp = self.inward(bin).map_or(root, |b| reference[b]);
+            let (refp, ref_c, is_root) = self.inward(bin).map_or((root, o, true), |b| reference[b]);
             let (a, e) = (
                 self.bin_start[bin] as usize,
                 self.bin_start[bin + 1] as usize,
             );
             let members = &self.order[a..e];
-            let mut chosen = refp;
+            let mut chosen = (refp, ref_c, is_root);
             if members.len() < lp.min_points {
                 stats.bins_sparse += usize::from(!members.is_empty());
             } else if let Some(pl) = fit_bin(
@@ -365,8 +421,11 @@ impl GroundSegmenter {
                 // Accept if upright and not raised above the reference.
                 let c = centroid(points, members);
                 let rise = height_at(&pl, c) - height_at(&refp, c);
-                if pl.n[2] >= cos_tilt && rise <= lp.max_step {
-                    chosen = pl;
+                let gap = ((c[0] - ref_c[0]).powi(2) + (c[1] - ref_c[1]).powi(2)).sqrt();
+                // The root plane is level: from it the ground may rise by the steepest slope.
+                let per_metre = if is_root { tan_tilt } else { lp.step_per_metre };
+                if pl.n[2] >= cos_tilt && rise <= lp.max_step + per_metre * gap {
+                    chosen = (pl, c, false);
                     stats.bins_fitted += 1;
                 } else {
                     stats.bins_rejected += 1;
@@ -375,9 +434,45 @@ impl GroundSegmenter {
                 stats.bins_rejected += 1;
             }
             for &i in members {
-                is_ground[i as usize] = chosen.dist(points[i as usize]) < lp.ground_band;
+                let r = chosen.0.dist(points[i as usize]);
+                self.resid[i as usize] = r;
+                is_ground[i as usize] = r < lp.ground_band;
             }
             reference.push(chosen);
+        }
+        if lp.step_cell > 0.0 && lp.step_height > 0.0 {
+            self.step_test(points, is_ground);
+        }
+    }
+
+    fn step_test(&mut self, points: &[[f32; 3]], is_ground: &mut [bool]) {
+        let lp = &self.params.local;
+        let inv = 1.0 / lp.step_cell;
+        let cell = |p: [f32; 3]| ((p[0] * inv).floor() as i32, (p[1] * inv).floor() as i32);
+        self.cell_min.clear();
+        for (i, p) in points.iter().enumerate() {
+            if self.bin_of[i] == NO_BIN {
+                continue;
+            }
+            let e = self.cell_min.entry(cell(*p)).or_insert(f32::INFINITY);
+            *e = e.min(self.resid[i]);
+        }
+        for (i, p) in points.iter().enumerate() {
+            if !is_ground[i] {
+                continue;
+            }
+            let (cx, cy) = cell(*p);
+            let mut lo = f32::INFINITY;
+            for dx in -1..=1 {
+                for dy in -1..=1 {
+                    if let Some(&m) = self.cell_min.get(&(cx + dx, cy + dy)) {
+                        lo = lo.min(m);
+                    }
+                }
+            }
+            if self.resid[i] - lo > lp.step_height {
+                is_ground[i] = false;
+            }
         }
     }
 }
@@ -401,7 +496,10 @@ fn centroid(points: &[[f32; 3]], idx: &[u32]) -> [f32; 3] {
     [(s[0] / n) as f32, (s[1] / n) as f32, (s[2] / n) as f32]
 }
 
-/// Seeds by height above the reference plane, then iterated PCA.
+/// Seeds by height above the reference plane, then iterated PCA. A bin whose seeds span
+/// less than `min_spread` metres across the sensor's line of sight (typically a single laser
+/// ring crossing it: an arc, whose plane orientation is undetermined) keeps the reference
+/// plane's orientation and fits only its height.
 fn fit_bin(
     points: &[[f32; 3]],
     members: &[u32],
@@ -422,18 +520,39 @@ fn fit_bin(
             .take_while(|s| s.0 < lpr + lp.seed_band)
             .map(|s| s.1),
     );
+    let o = lp.origin;
+    let band = lp.ground_band.max(0.02) * 1.5;
     let mut plane = None;
     for _ in 0..lp.iterations.max(1) {
         if seeds.len() < 3 {
             return plane;
         }
-        let pl = pca_plane(points, seeds)?;
+        let (mut rmin, mut rmax) = (f32::INFINITY, f32::NEG_INFINITY);
+        for &i in seeds.iter() {
+            let p = points[i as usize];
+            let r = ((p[0] - o[0]).powi(2) + (p[1] - o[1]).powi(2)).sqrt();
+            rmin = rmin.min(r);
+            rmax = rmax.max(r);
+        }
+        let pl = if rmax - rmin >= lp.min_spread {
+            pca_plane(points, seeds)?
+        } else {
+            let h = seeds
+                .iter()
+                .map(|&i| refp.dist(points[i as usize]))
+                .sum::<f32>()
+                / seeds.len() as f32;
+            Plane {
+                n: refp.n,
+                d: refp.d - h,
+            }
+        };
         seeds.clear();
         seeds.extend(
             members
                 .iter()
                 .copied()
-                .filter(|&i| pl.dist(points[i as usize]).abs() < lp.ground_band.max(0.02) * 1.5),
+                .filter(|&i| pl.dist(points[i as usize]).abs() < band),
         );
         plane = Some(pl);
     }

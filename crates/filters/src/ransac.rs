@@ -89,17 +89,32 @@ impl PlaneRansacParams {
     fn validate(&self) -> Result<(), FilterError> {
         const F: &str = "plane RANSAC";
         if !(self.distance.is_finite() && self.distance > 0.0) {
-            return Err(invalid(F, "distance", self.distance, "must be finite and > 0"));
+            return Err(invalid(
+                F,
+                "distance",
+                self.distance,
+                "must be finite and > 0",
+            ));
         }
         if !self.max_angle.is_finite() {
             return Err(invalid(F, "max_angle", self.max_angle, "must be finite"));
         }
         if !(self.probability > 0.0 && self.probability < 1.0) {
-            return Err(invalid(F, "probability", self.probability, "must be in (0, 1)"));
+            return Err(invalid(
+                F,
+                "probability",
+                self.probability,
+                "must be in (0, 1)",
+            ));
         }
         let n2: f32 = self.axis.iter().map(|v| v * v).sum();
         if self.max_angle > 0.0 && !(n2.is_finite() && n2 > 0.0) {
-            return Err(invalid(F, "axis", format!("{:?}", self.axis), "must be non-zero"));
+            return Err(invalid(
+                F,
+                "axis",
+                format!("{:?}", self.axis),
+                "must be non-zero",
+            ));
         }
         Ok(())
     }

@@ -71,6 +71,8 @@ pub struct Scene {
     pub points: Vec<[f32; 3]>,
     /// 0 = ground, k + 1 = `obstacles[k]`.
     pub labels: Vec<u32>,
+    /// Height of each return above the terrain directly below it, metres.
+    pub heights: Vec<f32>,
     pub obstacles: Vec<Obstacle>,
     /// Sensor position.
     pub origin: [f32; 3],
@@ -135,7 +137,13 @@ pub fn generate(p: &SceneParams) -> Scene {
         }
         let yaw = rng.gen_range(0.0..std::f32::consts::PI);
         let mut zmin = f32::INFINITY;
-        for (sx, sy) in [(-1.0, -1.0), (1.0, -1.0), (-1.0, 1.0), (1.0, 1.0), (0.0, 0.0)] {
+        for (sx, sy) in [
+            (-1.0, -1.0),
+            (1.0, -1.0),
+            (-1.0, 1.0),
+            (1.0, 1.0),
+            (0.0, 0.0),
+        ] {
             let (s, co) = yaw.sin_cos();
             let x = c[0] + co * sx * hx - s * sy * hy;
             let y = c[1] + s * sx * hx + co * sy * hy;
@@ -153,6 +161,7 @@ pub fn generate(p: &SceneParams) -> Scene {
     }
     let mut points = Vec::new();
     let mut labels = Vec::new();
+    let mut heights = Vec::new();
     let n_az = (360.0 / p.azimuth_step_deg).round() as usize;
     for ai in 0..n_az {
         let az = (ai as f32 * p.azimuth_step_deg).to_radians();
@@ -176,17 +185,20 @@ pub fn generate(p: &SceneParams) -> Scene {
                 continue;
             }
             let t = best.0 + rng.gen_range(-p.range_noise..=p.range_noise);
-            points.push([
+            let q = [
                 origin[0] + t * d[0],
                 origin[1] + t * d[1],
                 origin[2] + t * d[2],
-            ]);
+            ];
+            heights.push(q[2] - terrain.z(q[0], q[1]));
+            points.push(q);
             labels.push(best.1);
         }
     }
     Scene {
         points,
         labels,
+        heights,
         obstacles,
         origin,
     }
@@ -255,7 +267,9 @@ pub struct GroundScore {
     pub ground_precision: f64,
     /// Share of ground points labelled ground.
     pub ground_recall: f64,
-    /// Obstacles of at least `min_obstacle_height` with at least one return.
+    /// Obstacles of at least `min_obstacle_height` with at least one return higher than
+    /// `visible_height` above the terrain (a box whose returns all lie in the lowest few
+    /// centimetres of its face is indistinguishable from ground for any geometric method).
     pub obstacles_seen: usize,
     /// Of those, the ones with at least `min(2, returns)` returns labelled non-ground.
     pub obstacles_kept: usize,
@@ -264,15 +278,21 @@ pub struct GroundScore {
 
 /// Scores `is_ground` against `scene`'s labels; obstacles lower than `min_obstacle_height` are
 /// left out of the obstacle counts (their points still count as obstacle points).
-pub fn score(scene: &Scene, is_ground: &[bool], min_obstacle_height: f32) -> GroundScore {
+pub fn score(
+    scene: &Scene,
+    is_ground: &[bool],
+    min_obstacle_height: f32,
+    visible_height: f32,
+) -> GroundScore {
     let mut s = GroundScore {
         points: scene.points.len(),
         ..Default::default()
     };
     let mut hits = vec![0usize; scene.obstacles.len()];
     let mut kept = vec![0usize; scene.obstacles.len()];
+    let mut visible = vec![false; scene.obstacles.len()];
     let (mut tp_obs, mut pred_ground, mut true_ground_pred) = (0usize, 0usize, 0usize);
-    for (&l, &g) in scene.labels.iter().zip(is_ground) {
+    for (i, (&l, &g)) in scene.labels.iter().zip(is_ground).enumerate() {
         if g {
             pred_ground += 1;
         }
@@ -285,6 +305,9 @@ pub fn score(scene: &Scene, is_ground: &[bool], min_obstacle_height: f32) -> Gro
             s.obstacle_points += 1;
             let k = (l - 1) as usize;
             hits[k] += 1;
+            if scene.heights.get(i).is_some_and(|&h| h >= visible_height) {
+                visible[k] = true;
+            }
             if !g {
                 tp_obs += 1;
                 kept[k] += 1;
@@ -296,7 +319,7 @@ pub fn score(scene: &Scene, is_ground: &[bool], min_obstacle_height: f32) -> Gro
     s.ground_precision = ratio(true_ground_pred, pred_ground);
     s.ground_recall = ratio(true_ground_pred, s.ground_points);
     for (k, o) in scene.obstacles.iter().enumerate() {
-        if o.height >= min_obstacle_height && hits[k] > 0 {
+        if o.height >= min_obstacle_height && visible[k] {
             s.obstacles_seen += 1;
             if kept[k] >= hits[k].min(2) {
                 s.obstacles_kept += 1;

@@ -207,7 +207,8 @@ impl VoxelGrid {
             for i in 0..n {
                 let p = pos(i);
                 if is_finite3(p) {
-                    let k = coord(p, 0) | coord(p, 1) << bits[0] | coord(p, 2) << (bits[0] + bits[1]);
+                    let k =
+                        coord(p, 0) | coord(p, 1) << bits[0] | coord(p, 2) << (bits[0] + bits[1]);
                     keys.push((k, i as u32));
                 }
             }

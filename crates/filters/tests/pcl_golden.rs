@@ -15,7 +15,9 @@ fn read_pcd(name: &str) -> Vec<[f32; 3]> {
     let f = std::fs::File::open(&path).unwrap();
     let cloud = if name.ends_with(".gz") {
         let r = BufReader::new(GzDecoder::new(f));
-        lidarnav_cloudio::pcd::read_pcd(r, &Default::default()).unwrap().cloud
+        lidarnav_cloudio::pcd::read_pcd(r, &Default::default())
+            .unwrap()
+            .cloud
     } else {
         lidarnav_cloudio::pcd::read_pcd(BufReader::new(f), &Default::default())
             .unwrap()
@@ -47,7 +49,10 @@ fn check_voxel(points: &[[f32; 3]], leaf: f32, golden: &str) -> Vec<[f32; 3]> {
             assert!(d <= 1e-5, "voxel {i} axis {k}: ours {a:?} PCL {b:?}");
         }
     }
-    eprintln!("leaf {leaf}: {} voxels, worst centroid difference {worst:e} m", ours.len());
+    eprintln!(
+        "leaf {leaf}: {} voxels, worst centroid difference {worst:e} m",
+        ours.len()
+    );
     ours
 }
 
@@ -81,8 +86,16 @@ fn sor_after_voxel_keeps_exactly_pcls_indices() {
     // PCL ran SOR on its own voxel output; run ours on PCL's voxel cloud so that only SOR is
     // compared, and also on our voxel output (same voxels, same order).
     for (leaf, vox, idx) in [
-        (0.05, "room_scan__voxel_0.05.pcd.gz", "room_scan__voxel_0.05__sor_k50_s0.55.idx.txt.gz"),
-        (0.2, "room_scan__voxel_0.2.pcd.gz", "room_scan__voxel_0.2__sor_k50_s0.55.idx.txt.gz"),
+        (
+            0.05,
+            "room_scan__voxel_0.05.pcd.gz",
+            "room_scan__voxel_0.05__sor_k50_s0.55.idx.txt.gz",
+        ),
+        (
+            0.2,
+            "room_scan__voxel_0.2.pcd.gz",
+            "room_scan__voxel_0.2__sor_k50_s0.55.idx.txt.gz",
+        ),
     ] {
         let pcl_vox = read_pcd(vox);
         let pcl_kept = read_idx(idx);
@@ -106,7 +119,11 @@ fn check_ransac(eps: f64, golden: &str, mode: RansacMode) {
 
 #[test]
 fn perpendicular_plane_ransac_inliers_identical_to_pcl_pcl_mode() {
-    check_ransac(0.05, "room_scan__sacperp_d0.3_e0.05.idx.txt.gz", RansacMode::Pcl);
+    check_ransac(
+        0.05,
+        "room_scan__sacperp_d0.3_e0.05.idx.txt.gz",
+        RansacMode::Pcl,
+    );
 }
 
 #[test]
