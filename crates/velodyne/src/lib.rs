@@ -25,6 +25,8 @@ pub use encode::{
     encode_data_packet, encode_position_packet, EncodeBlock, EncodeChannel, EncodeError,
     MAX_ENCODABLE_RANGE_M,
 };
+/// Re-exported: the return type of every [`Point`].
+pub use lidarnav_core::ReturnType;
 pub use packet::{
     packet_toh_us, validate_packet, Decoder, DecoderConfig, PacketError, PacketInfo, Point,
     ReturnMode, DATA_PACKET_SIZE, DATA_PORT, MODEL_PUCK_HIRES, MODEL_VLP16, POSITION_PACKET_SIZE,
