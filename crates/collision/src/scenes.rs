@@ -109,14 +109,14 @@ pub fn clutter(seed: u64, count: usize) -> Scene {
     }
 }
 
-/// Maze: a 20 × 20 grid of 2 m cells on 40 × 40 m carved by a seeded depth-first search, walls
-/// one voxel (0.2 m) thick and 1 m tall, with `loops` extra walls removed so that several
-/// routes exist.
-pub fn maze(seed: u64, loops: usize) -> Scene {
+/// Maze: an `n × n` grid of cells on 40 × 40 m (cell side 40/n m) carved by a seeded
+/// depth-first search, walls one voxel (0.2 m) thick and 1 m tall, with `loops` extra walls
+/// removed so that several routes exist.
+pub fn maze(seed: u64, n: usize, loops: usize) -> Scene {
     let res = 0.2;
     let half = 20.0;
-    let n = 20usize;
-    let cell = 2.0;
+    let n = n.clamp(2, 200);
+    let cell = 2.0 * half / n as f64;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     // walls: east[c] between (x, y) and (x+1, y); north[c] between (x, y) and (x, y+1)
     let mut east = vec![true; n * n];
@@ -204,7 +204,7 @@ pub fn maze(seed: u64, loops: usize) -> Scene {
         }
     }
     Scene {
-        name: format!("maze(seed={seed},loops={loops})"),
+        name: format!("maze(seed={seed},n={n},loops={loops})"),
         res,
         half,
         voxels: set.into_iter().collect(),
@@ -230,8 +230,8 @@ mod tests {
     fn scenes_are_seeded() {
         assert_eq!(clutter(3, 50), clutter(3, 50));
         assert_ne!(clutter(3, 50).voxels, clutter(4, 50).voxels);
-        let m = maze(1, 30);
+        let m = maze(1, 10, 30);
         assert!(!m.voxels.is_empty());
-        assert_eq!(m, maze(1, 30));
+        assert_eq!(m, maze(1, 10, 30));
     }
 }

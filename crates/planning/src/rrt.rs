@@ -314,8 +314,25 @@ pub fn plan_rrt(
         let Some((nearest, _)) = kd.nearest([sample.x, sample.y]) else {
             break;
         };
-        let new = edges.steer(&nodes[nearest].pose, &sample, range);
-        if !bounds.contains(&new) || !edges.state_free(new) {
+        let from = nodes[nearest].pose;
+        let mut new = edges.steer(&from, &sample, range);
+        if !bounds.contains(&new) {
+            continue;
+        }
+        if cfg.connection == Connection::Straight {
+            // extend up to the first contact (backed off by 5 cm) instead of discarding the
+            // whole extension: what makes RRT grow through corridors
+            edges.motion_checks += 1;
+            if let Some(t) = checker.motion_first_contact(from, new) {
+                let len = from.distance(&new);
+                let back = if len > 0.0 { 0.05 / len } else { 1.0 };
+                let t = t - back;
+                if t * len < 0.1 {
+                    continue;
+                }
+                new = lerp_pose(&from, &new, t);
+            }
+        } else if !edges.state_free(new) {
             continue;
         }
         // --- neighbours and parent
