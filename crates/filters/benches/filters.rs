@@ -1,6 +1,7 @@
 //! Criterion benches: every stage and the whole chain on one synthetic VLP-16 revolution
 //! (~29 000 points: 16 lasers, 0.1° azimuth steps, rough 5° terrain, 40 obstacles).
 //! Run on one core with `RAYON_NUM_THREADS=1`.
+#![allow(clippy::unwrap_used)]
 use criterion::{criterion_group, criterion_main, Criterion};
 use lidarnav_core::PointCloud;
 use lidarnav_filters::ground::{GroundMethod, GroundParams, GroundSegmenter};

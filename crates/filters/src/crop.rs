@@ -120,7 +120,7 @@ mod tests {
             let c = CropParams { min_range: 1.0, max_range: 20.0, ..Default::default() };
             let r = (x * x + y * y + z * z).sqrt();
             if c.keeps([x, y, z]) {
-                prop_assert!(r >= 0.999 && r <= 20.001);
+                prop_assert!((0.999..=20.001).contains(&r));
             } else {
                 prop_assert!(r <= 1.001 || r >= 19.999);
             }

@@ -220,7 +220,8 @@ fn angle_ok(m: &[f32; 4], axis: [f32; 3], eps: f64) -> bool {
     let dot = (n[0] * ax[0] + n[2] * ax[2]) + n[1] * ax[1];
     let a = (dot as f64).clamp(-1.0, 1.0).acos();
     let a = a.min(std::f64::consts::PI - a);
-    !(a > eps)
+    // PCL rejects iff angle > eps, so a NaN angle passes.
+    a.partial_cmp(&eps) != Some(std::cmp::Ordering::Greater)
 }
 
 #[inline]

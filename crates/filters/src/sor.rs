@@ -178,7 +178,8 @@ impl OutlierRemoval {
         let threshold = mean + self.params.std_mul * stddev;
         kept.clear();
         for (i, &d) in self.dists.iter().enumerate() {
-            if !((d as f64) > threshold) {
+            // PCL removes iff d > threshold, so a NaN threshold keeps everything.
+            if (d as f64).partial_cmp(&threshold) != Some(std::cmp::Ordering::Greater) {
                 kept.push(i as u32);
             }
         }
