@@ -60,35 +60,177 @@ pub struct ScanKeys {
     pub rays_out_of_bounds: usize,
 }
 
+/// A set of voxel keys stored as 8×8×8 bricks of bits (one 64-byte bitmap per brick, bits
+/// in Morton order), found through an open-addressing table keyed by the brick's Morton
+/// code. Consecutive DDA steps stay in one brick, so most insertions are a single bit-or;
+/// duplicates vanish for free and the keys come out sorted by Morton code.
+pub(crate) struct BrickSet {
+    table_keys: Vec<u64>,
+    table_vals: Vec<u32>,
+    mask: usize,
+    bricks: Vec<(u64, [u64; 8])>,
+    last_brick: [u16; 3],
+    last_idx: usize,
+}
+
+const EMPTY_SLOT: u64 = u64::MAX;
+/// Morton spread of a 3-bit coordinate (bits at positions 0, 3, 6).
+const LUT3: [u16; 8] = [0, 1, 8, 9, 64, 65, 72, 73];
+
+impl BrickSet {
+    pub(crate) fn new() -> Self {
+        let cap = 1 << 12;
+        BrickSet {
+            table_keys: vec![EMPTY_SLOT; cap],
+            table_vals: vec![0; cap],
+            mask: cap - 1,
+            bricks: Vec::new(),
+            last_brick: [u16::MAX; 3],
+            last_idx: usize::MAX,
+        }
+    }
+
+    fn grow(&mut self) {
+        let cap = self.table_keys.len() * 2;
+        self.table_keys = vec![EMPTY_SLOT; cap];
+        self.table_vals = vec![0; cap];
+        self.mask = cap - 1;
+        for (i, (m, _)) in self.bricks.iter().enumerate() {
+            let mut h = hash(*m) & self.mask;
+            while self.table_keys[h] != EMPTY_SLOT {
+                h = (h + 1) & self.mask;
+            }
+            self.table_keys[h] = *m;
+            self.table_vals[h] = i as u32;
+        }
+    }
+
+    #[inline]
+    fn brick_index(&mut self, b: [u16; 3]) -> usize {
+        if b == self.last_brick {
+            return self.last_idx;
+        }
+        let m = OcTreeKey(b).morton();
+        let mut h = hash(m) & self.mask;
+        loop {
+            let k = self.table_keys[h];
+            if k == m {
+                let i = self.table_vals[h] as usize;
+                self.last_brick = b;
+                self.last_idx = i;
+                return i;
+            }
+            if k == EMPTY_SLOT {
+                break;
+            }
+            h = (h + 1) & self.mask;
+        }
+        let i = self.bricks.len();
+        self.bricks.push((m, [0; 8]));
+        self.table_keys[h] = m;
+        self.table_vals[h] = i as u32;
+        if self.bricks.len() * 2 > self.table_keys.len() {
+            self.grow();
+        }
+        self.last_brick = b;
+        self.last_idx = i;
+        i
+    }
+
+    #[inline]
+    pub(crate) fn insert(&mut self, k: OcTreeKey) {
+        let i = self.brick_index([k.0[0] >> 3, k.0[1] >> 3, k.0[2] >> 3]);
+        let bit = (LUT3[(k.0[0] & 7) as usize]
+            | (LUT3[(k.0[1] & 7) as usize] << 1)
+            | (LUT3[(k.0[2] & 7) as usize] << 2)) as usize;
+        self.bricks[i].1[bit >> 6] |= 1u64 << (bit & 63);
+    }
+
+    /// The bricks sorted by Morton code.
+    pub(crate) fn into_sorted(mut self) -> Vec<(u64, [u64; 8])> {
+        self.bricks.sort_unstable_by_key(|b| b.0);
+        self.bricks
+    }
+}
+
+#[inline]
+fn hash(m: u64) -> usize {
+    (m.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 40) as usize
+}
+
+/// Merges sorted brick lists (OR of equal bricks).
+fn merge_bricks(mut parts: Vec<Vec<(u64, [u64; 8])>>) -> Vec<(u64, [u64; 8])> {
+    if parts.len() == 1 {
+        return parts.pop().unwrap_or_default();
+    }
+    let mut all: Vec<(u64, [u64; 8])> = parts.into_iter().flatten().collect();
+    all.sort_unstable_by_key(|b| b.0);
+    let mut out: Vec<(u64, [u64; 8])> = Vec::with_capacity(all.len());
+    for (m, bits) in all {
+        match out.last_mut() {
+            Some(last) if last.0 == m => {
+                for i in 0..8 {
+                    last.1[i] |= bits[i];
+                }
+            }
+            _ => out.push((m, bits)),
+        }
+    }
+    out
+}
+
+/// Expands sorted bricks into sorted Morton codes of their set bits, minus the bits of
+/// `minus` (also sorted bricks).
+fn bricks_to_keys(bricks: &[(u64, [u64; 8])], minus: &[(u64, [u64; 8])]) -> Vec<u64> {
+    let n: usize = bricks
+        .iter()
+        .map(|b| b.1.iter().map(|w| w.count_ones() as usize).sum::<usize>())
+        .sum();
+    let mut out = Vec::with_capacity(n);
+    let mut j = 0;
+    for (m, bits) in bricks {
+        while j < minus.len() && minus[j].0 < *m {
+            j += 1;
+        }
+        let sub = if j < minus.len() && minus[j].0 == *m {
+            Some(&minus[j].1)
+        } else {
+            None
+        };
+        let base = m << 9;
+        for (w, &word) in bits.iter().enumerate() {
+            let mut word = word;
+            if let Some(s) = sub {
+                word &= !s[w];
+            }
+            while word != 0 {
+                let b = u64::from(word.trailing_zeros());
+                out.push(base | ((w as u64) << 6) | b);
+                word &= word - 1;
+            }
+        }
+    }
+    out
+}
+
 /// Collects free/occupied keys of a chunk of points.
 fn collect_chunk(
     tree: &OcTree,
     points: &[[f32; 3]],
     origin: [f32; 3],
     max_range: f64,
-    free: &mut Vec<u64>,
-    occ: &mut Vec<u64>,
+    free: &mut BrickSet,
+    occ: &mut BrickSet,
 ) -> usize {
     let km = tree.key_map();
     let mut oob = 0usize;
-    // a small direct-mapped cache of recently emitted keys removes most duplicates near
-    // the sensor before they reach the sort
-    let mut cache = vec![u64::MAX; 1 << 12];
-    let mut push = |k: OcTreeKey| {
-        let m = k.morton();
-        let h = (m.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 52) as usize;
-        if cache[h] != m {
-            cache[h] = m;
-            free.push(m);
-        }
-    };
     for &p in points {
         if max_range < 0.0 || norm(sub(p, origin)) <= max_range {
-            if !compute_ray_keys(km, origin, p, &mut push) {
+            if !compute_ray_keys(km, origin, p, |k| free.insert(k)) {
                 oob += 1;
             }
             if let Some(k) = km.point_to_key(p) {
-                occ.push(k.morton());
+                occ.insert(k);
             }
         } else {
             let d = normalized(sub(p, origin));
@@ -98,35 +240,12 @@ fn collect_chunk(
                 origin[1] + d[1] * r,
                 origin[2] + d[2] * r,
             ];
-            if !compute_ray_keys(km, origin, new_end, &mut push) {
+            if !compute_ray_keys(km, origin, new_end, |k| free.insert(k)) {
                 oob += 1;
             }
         }
     }
     oob
-}
-
-fn sort_dedup(v: &mut Vec<u64>, parallel: bool) {
-    if parallel {
-        v.par_sort_unstable();
-    } else {
-        v.sort_unstable();
-    }
-    v.dedup();
-}
-
-/// Removes from sorted `free` every element of sorted `occ`.
-fn subtract_sorted(free: &mut Vec<u64>, occ: &[u64]) {
-    if occ.is_empty() {
-        return;
-    }
-    let mut j = 0;
-    free.retain(|&f| {
-        while j < occ.len() && occ[j] < f {
-            j += 1;
-        }
-        !(j < occ.len() && occ[j] == f)
-    });
 }
 
 impl OcTree {
@@ -148,37 +267,31 @@ impl OcTree {
             points
         };
         let parallel = threads != 1 && points.len() > 4096;
-        let (mut free, mut occ, oob) = if parallel {
-            let chunk = points.len().div_ceil(64).max(2048);
-            let parts: Vec<(Vec<u64>, Vec<u64>, usize)> = points
+        let (free_b, occ_b, oob) = if parallel {
+            let chunk = points
+                .len()
+                .div_ceil(rayon::current_num_threads().max(1) * 4)
+                .max(2048);
+            let parts: Vec<_> = points
                 .par_chunks(chunk)
                 .map(|c| {
-                    let mut f = Vec::with_capacity(c.len() * 16);
-                    let mut o = Vec::with_capacity(c.len());
+                    let mut f = BrickSet::new();
+                    let mut o = BrickSet::new();
                     let oob = collect_chunk(self, c, origin, max_range, &mut f, &mut o);
-                    (f, o, oob)
+                    (f.into_sorted(), o.into_sorted(), oob)
                 })
                 .collect();
-            let nf = parts.iter().map(|p| p.0.len()).sum();
-            let no = parts.iter().map(|p| p.1.len()).sum();
-            let mut free = Vec::with_capacity(nf);
-            let mut occ = Vec::with_capacity(no);
-            let mut oob = 0;
-            for (f, o, b) in parts {
-                free.extend_from_slice(&f);
-                occ.extend_from_slice(&o);
-                oob += b;
-            }
-            (free, occ, oob)
+            let oob = parts.iter().map(|p| p.2).sum();
+            let (fs, os): (Vec<_>, Vec<_>) = parts.into_iter().map(|p| (p.0, p.1)).unzip();
+            (merge_bricks(fs), merge_bricks(os), oob)
         } else {
-            let mut free = Vec::with_capacity(points.len() * 16);
-            let mut occ = Vec::with_capacity(points.len());
-            let oob = collect_chunk(self, points, origin, max_range, &mut free, &mut occ);
-            (free, occ, oob)
+            let mut f = BrickSet::new();
+            let mut o = BrickSet::new();
+            let oob = collect_chunk(self, points, origin, max_range, &mut f, &mut o);
+            (f.into_sorted(), o.into_sorted(), oob)
         };
-        sort_dedup(&mut free, parallel);
-        sort_dedup(&mut occ, parallel);
-        subtract_sorted(&mut free, &occ);
+        let occ = bricks_to_keys(&occ_b, &[]);
+        let free = bricks_to_keys(&free_b, &occ_b);
         ScanKeys {
             free,
             occupied: occ,

@@ -53,7 +53,7 @@ pub fn compute_ray_keys<F: FnMut(OcTreeKey)>(
     let mut step = [0i32; 3];
     let mut t_max = [f64::MAX; 3];
     let mut t_delta = [f64::MAX; 3];
-    let mut cur = key_origin.0;
+    let cur = key_origin.0;
     for i in 0..3 {
         let d = direction[i];
         step[i] = if d > 0.0 {
@@ -71,28 +71,39 @@ pub fn compute_ray_keys<F: FnMut(OcTreeKey)>(
         }
     }
     let length = f64::from(length);
+    // The axis choice and the per-axis updates are written as selects rather than an
+    // indexed store so the loop compiles without data-dependent branches; adding 0.0 where
+    // OctoMap adds nothing changes no comparison (only -0.0 could become +0.0).
+    let [mut t0, mut t1, mut t2] = t_max;
+    let [d0, d1, d2] = t_delta;
+    let (mut k0, mut k1, mut k2) = (
+        i32::from(cur[0]),
+        i32::from(cur[1]),
+        i32::from(cur[2]),
+    );
+    let (e0, e1, e2) = (
+        i32::from(key_end.0[0]),
+        i32::from(key_end.0[1]),
+        i32::from(key_end.0[2]),
+    );
     loop {
-        let dim = if t_max[0] < t_max[1] {
-            if t_max[0] < t_max[2] {
-                0
-            } else {
-                2
-            }
-        } else if t_max[1] < t_max[2] {
-            1
-        } else {
-            2
-        };
-        cur[dim] = (i32::from(cur[dim]) + step[dim]) as u16;
-        t_max[dim] += t_delta[dim];
-        if cur == key_end.0 {
+        let c01 = t0 < t1;
+        let is0 = c01 & (t0 < t2);
+        let is1 = !c01 & (t1 < t2);
+        let is2 = !is0 & !is1;
+        t0 += if is0 { d0 } else { 0.0 };
+        t1 += if is1 { d1 } else { 0.0 };
+        t2 += if is2 { d2 } else { 0.0 };
+        k0 = (k0 + if is0 { step[0] } else { 0 }) & 0xffff;
+        k1 = (k1 + if is1 { step[1] } else { 0 }) & 0xffff;
+        k2 = (k2 + if is2 { step[2] } else { 0 }) & 0xffff;
+        if k0 == e0 && k1 == e1 && k2 == e2 {
             break;
         }
-        let dist = t_max[0].min(t_max[1]).min(t_max[2]);
-        if dist > length {
+        if t0.min(t1).min(t2) > length {
             break;
         }
-        emit(OcTreeKey(cur));
+        emit(OcTreeKey([k0 as u16, k1 as u16, k2 as u16]));
     }
     true
 }
