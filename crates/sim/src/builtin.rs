@@ -84,12 +84,7 @@ fn boxo(name: &str, refl: u8, c: [f64; 2], size: [f64; 3], yaw: f64) -> Object {
 
 /// Field test 1.
 pub fn square() -> Scenario {
-    let mut s = empty(
-        "square",
-        describe("square"),
-        [-10.0, -10.0],
-        [10.0, 10.0],
-    );
+    let mut s = empty("square", describe("square"), [-10.0, -10.0], [10.0, 10.0]);
     s.terrain.reflectivity = 12;
     s.objects = vec![
         obj(
@@ -129,10 +124,28 @@ pub fn benches() -> Scenario {
     let granite = 70;
     let mut o = vec![boxo("flowerbed", 25, [0.0, 0.0], [6.0, 2.5, 0.6], 0.0)];
     for (i, x) in [-5.0, 0.0, 5.0].iter().enumerate() {
-        o.push(boxo(&format!("bench S{}", i + 1), granite, [*x, -4.4], [2.0, 0.5, 0.45], 0.0));
-        o.push(boxo(&format!("bench N{}", i + 1), granite, [*x, 4.4], [2.0, 0.5, 0.45], 0.0));
+        o.push(boxo(
+            &format!("bench S{}", i + 1),
+            granite,
+            [*x, -4.4],
+            [2.0, 0.5, 0.45],
+            0.0,
+        ));
+        o.push(boxo(
+            &format!("bench N{}", i + 1),
+            granite,
+            [*x, 4.4],
+            [2.0, 0.5, 0.45],
+            0.0,
+        ));
     }
-    o.push(boxo("bench W", granite, [-7.4, 0.0], [2.0, 0.5, 0.45], 90.0));
+    o.push(boxo(
+        "bench W",
+        granite,
+        [-7.4, 0.0],
+        [2.0, 0.5, 0.45],
+        90.0,
+    ));
     o.push(boxo("bench E", granite, [7.4, 0.0], [2.0, 0.5, 0.45], 90.0));
     s.objects = o;
     s.mission = Mission {
@@ -275,6 +288,57 @@ fn poly_dist(p: [f64; 2], pts: &[[f64; 2]]) -> f64 {
     best
 }
 
+/// The path the built-in controller actually drives for a mission (rear axle and box front).
+fn driven_path(sc: &Scenario) -> Vec<[f64; 2]> {
+    use crate::rover::{RoverState, WaypointFollower};
+    let v = sc.rover.vehicle;
+    let m = &sc.mission;
+    let mut st = RoverState {
+        pose: lidarnav_core::Pose2::new(m.start[0], m.start[1], m.start[2].to_radians()),
+        ..Default::default()
+    };
+    let mut ctl = WaypointFollower::new(m.waypoints.clone(), m.speed_mps);
+    let mut pts = Vec::new();
+    for _ in 0..30_000 {
+        let cmd = ctl.command(&st, &v);
+        st.step(cmd, &v, 0.02);
+        let p = st.pose;
+        pts.push([p.x, p.y]);
+        let f = v.box_center_m[0] + 0.5 * v.box_size_m[0];
+        pts.push([p.x + f * p.yaw.cos(), p.y + f * p.yaw.sin()]);
+        if ctl.done() {
+            break;
+        }
+    }
+    pts
+}
+
+/// Removes the objects (of footprint radius `rad(o)`) that come within `margin` of the path
+/// the rover really drives, so generated missions are feasible by construction.
+fn clear_driven_path(sc: &mut Scenario, margin: f64, rad: impl Fn(&Shape) -> ([f64; 2], f64)) {
+    let path = driven_path(sc);
+    sc.objects.retain(|o| {
+        let (c, r) = rad(&o.shape);
+        path.iter()
+            .all(|p| ((p[0] - c[0]).powi(2) + (p[1] - c[1]).powi(2)).sqrt() > r + margin)
+    });
+}
+
+fn footprint(s: &Shape) -> ([f64; 2], f64) {
+    match *s {
+        Shape::Box { center, size, .. } => (center, 0.5 * size[0].hypot(size[1])),
+        Shape::Cylinder { center, radius, .. } | Shape::Sphere { center, radius, .. } => {
+            (center, radius)
+        }
+        Shape::Table { center, size, .. } => (center, 0.5 * size[0].hypot(size[1])),
+        Shape::Tree {
+            center,
+            canopy_radius,
+            ..
+        } => (center, canopy_radius),
+    }
+}
+
 fn route(m: &Mission) -> Vec<[f64; 2]> {
     let mut v = vec![[m.start[0], m.start[1]]];
     v.extend_from_slice(&m.waypoints);
@@ -314,8 +378,10 @@ pub fn clutter() -> Scenario {
         n += 1;
         let refl = rng.gen_range(5..90);
         let yaw = rng.gen_range(0.0..180.0);
-        s.objects.push(boxo(&format!("box {n}"), refl, c, size, yaw));
+        s.objects
+            .push(boxo(&format!("box {n}"), refl, c, size, yaw));
     }
+    clear_driven_path(&mut s, 0.35, footprint);
     s
 }
 
@@ -382,10 +448,20 @@ pub fn maze(n: usize) -> Scenario {
             let cx = x0 + (i as f64 + 0.5) * cell;
             let cy = x0 + (j as f64 + 0.5) * cell;
             if i + 1 < n && !open_e[j * n + i] {
-                o.push(wall(format!("wall {i},{j}E"), [cx + 0.5 * cell, cy], cell, 90.0));
+                o.push(wall(
+                    format!("wall {i},{j}E"),
+                    [cx + 0.5 * cell, cy],
+                    cell,
+                    90.0,
+                ));
             }
             if j + 1 < n && !open_n[j * n + i] {
-                o.push(wall(format!("wall {i},{j}N"), [cx, cy + 0.5 * cell], cell, 0.0));
+                o.push(wall(
+                    format!("wall {i},{j}N"),
+                    [cx, cy + 0.5 * cell],
+                    cell,
+                    0.0,
+                ));
             }
         }
     }
@@ -429,9 +505,20 @@ pub fn maze(n: usize) -> Scenario {
             x0 + ((k / n) as f64 + 0.5) * cell,
         ]
     };
-    let pts: Vec<[f64; 2]> = path.iter().map(|k| centre(*k)).collect();
+    // cell centres and the doorways between them, so the rover stays off the wall ends
+    let mut pts: Vec<[f64; 2]> = Vec::new();
+    for (i, k) in path.iter().enumerate() {
+        let c = centre(*k);
+        if i > 0 {
+            let p = centre(path[i - 1]);
+            pts.push([0.5 * (p[0] + c[0]), 0.5 * (p[1] + c[1])]);
+        }
+        pts.push(c);
+    }
     let start = pts[0];
-    let first_dir = pts.get(1).map_or(0.0, |p| (p[1] - start[1]).atan2(p[0] - start[0]));
+    let first_dir = pts
+        .get(1)
+        .map_or(0.0, |p| (p[1] - start[1]).atan2(p[0] - start[0]));
     s.mission = Mission {
         start: [start[0], start[1], first_dir.to_degrees()],
         waypoints: pts[1..].to_vec(),
@@ -444,12 +531,7 @@ pub fn maze(n: usize) -> Scenario {
 pub fn random(seed: u64) -> Scenario {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let half = rng.gen_range(12.0..25.0);
-    let mut s = empty(
-        "random",
-        describe("random"),
-        [-half, -half],
-        [half, half],
-    );
+    let mut s = empty("random", describe("random"), [-half, -half], [half, half]);
     s.name = format!("random:{seed}");
     s.terrain.slope = [rng.gen_range(-0.04..0.04), rng.gen_range(-0.04..0.04)];
     s.terrain.roughness = rng.gen_range(0.0..0.08);
@@ -473,7 +555,9 @@ pub fn random(seed: u64) -> Scenario {
             last = p;
         }
     }
-    let yaw = (wps[0][1] - start[1]).atan2(wps[0][0] - start[0]).to_degrees();
+    let yaw = (wps[0][1] - start[1])
+        .atan2(wps[0][0] - start[0])
+        .to_degrees();
     s.mission = Mission {
         start: [start[0], start[1], yaw],
         waypoints: wps,
@@ -488,7 +572,11 @@ pub fn random(seed: u64) -> Scenario {
         let refl = rng.gen_range(5..100);
         let (shape, rad) = match rng.gen_range(0..5) {
             0 | 1 => {
-                let size: [f64; 3] = [rng.gen_range(0.2..2.0), rng.gen_range(0.2..2.0), rng.gen_range(0.1..2.0)];
+                let size: [f64; 3] = [
+                    rng.gen_range(0.2..2.0),
+                    rng.gen_range(0.2..2.0),
+                    rng.gen_range(0.1..2.0),
+                ];
                 (
                     Shape::Box {
                         center: c,
@@ -541,5 +629,6 @@ pub fn random(seed: u64) -> Scenario {
         let n = s.objects.len() + 1;
         s.objects.push(obj(&format!("object {n}"), refl, shape));
     }
+    clear_driven_path(&mut s, 0.35, footprint);
     s
 }

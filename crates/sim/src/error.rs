@@ -19,6 +19,9 @@ pub enum SimError {
     /// A trajectory file line could not be read.
     #[error("trajectory line {line}: {why}")]
     Trajectory { line: usize, why: String },
+    /// A wire encoder refused a value (a simulator bug: the values are in range by design).
+    #[error("encoding: {0}")]
+    Encode(String),
     /// Writing the output failed.
     #[error("output: {0}")]
     Output(String),

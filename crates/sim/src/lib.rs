@@ -10,16 +10,18 @@
 //! use lidarnav_sim::{builtin, Sim, SimOptions, DriveCommand};
 //! let sc = builtin::builtin("square", 1).unwrap();
 //! let mut sim = Sim::new(&sc, SimOptions::default()).unwrap();
-//! let out = sim.step(DriveCommand { steer_rad: 0.1, speed_mps: 1.0 });
+//! let out = sim.step(DriveCommand { steer_rad: 0.1, speed_mps: 1.0 }).unwrap();
 //! assert!(out.iter().all(|o| o.log_time.0 > 0));
 //! ```
 pub mod builtin;
 pub mod error;
 pub mod lidar;
+pub mod picture;
 pub mod rover;
 pub mod scenario;
 pub mod sim;
 pub mod terrain;
+pub mod truth;
 pub mod wire;
 pub mod world;
 
@@ -27,9 +29,7 @@ pub use error::{Result, SimError};
 pub use lidar::{LidarModel, Vlp16Calibration};
 pub use rover::{DriveCommand, RoverState, Trajectory, WaypointFollower};
 pub use scenario::Scenario;
-pub use sim::{
-    Channel, Driver, LabelledPoint, Payload, SensorOutput, Sim, SimOptions, SimStats,
-};
+pub use sim::{Channel, Driver, LabelledPoint, Payload, SensorOutput, Sim, SimOptions, SimStats};
 pub use world::{Hit, World, GROUND_ID};
 
 /// Where a run's outputs go (an MCAP writer, a pcap, a test's vector).
@@ -55,27 +55,133 @@ pub fn load_scenario(name_or_path: &str, seed: u64) -> Result<Scenario> {
 }
 
 /// Runs a simulation with the built-in driver for `duration_s` (or until the driver is done
-/// when `None`, at most `max_s`), writing every output into `sink`. `progress` is called with
-/// the simulation time after each step.
+/// when `None`, at most `max_s`), writing every output into `sink`. `after_step` is called
+/// after each step (for progress bars, or to take the labelled points).
 pub fn run(
     sim: &mut Sim,
     duration_s: Option<f64>,
     max_s: f64,
     sink: &mut dyn Sink,
-    progress: &mut dyn FnMut(f64),
+    after_step: &mut dyn FnMut(&mut Sim) -> Result<()>,
 ) -> Result<SimStats> {
     let end = duration_s.unwrap_or(max_s);
     while sim.time() < end - 1e-9 {
         if duration_s.is_none() && sim.driver_done() {
             break;
         }
-        for o in sim.step_auto() {
+        for o in sim.step_auto()? {
             sink.write(&o)?;
         }
-        progress(sim.time());
+        after_step(sim)?;
     }
     for o in sim.finish() {
         sink.write(&o)?;
     }
     Ok(sim.stats().clone())
+}
+
+/// A [`Sink`] writing a lidarnav MCAP recording: wire bytes on the raw topics
+/// (`/vlp16/data`, `/vlp16/position`, `/imu/mip`, `/gnss/sbp`), truth as JSON on `/truth/*`.
+pub struct McapSink<W: std::io::Write + std::io::Seek> {
+    pub writer: lidarnav_record::RecordWriter<W>,
+}
+
+impl<W: std::io::Write + std::io::Seek> Sink for McapSink<W> {
+    fn write(&mut self, out: &SensorOutput) -> Result<()> {
+        use lidarnav_record::Stream;
+        let e = |e: lidarnav_record::RecordError| SimError::Output(e.to_string());
+        match &out.payload {
+            Payload::Raw(b) => {
+                let stream = match out.channel {
+                    Channel::LidarData => Stream::VlpData,
+                    Channel::LidarPosition => Stream::VlpPosition,
+                    Channel::ImuSerial => Stream::Mip,
+                    Channel::GnssSerial => Stream::Sbp,
+                    c => Stream::Other(c.topic().to_string()),
+                };
+                self.writer.write_raw(&stream, out.log_time, b).map_err(e)
+            }
+            Payload::Json(v) => {
+                let topic = out.channel.topic();
+                let schema = format!("lidarnav.sim.{}", topic.trim_start_matches("/truth/"));
+                self.writer
+                    .write_json(topic, &schema, out.log_time, v)
+                    .map_err(e)
+            }
+        }
+    }
+}
+
+/// A [`Sink`] writing the LiDAR stream as a pcap (for Velodyne tools) and the serial streams
+/// as raw byte files (what a serial logger would have saved); truth is dropped.
+pub struct RawFilesSink<W: std::io::Write> {
+    pub pcap: Option<wire::PcapWriter<W>>,
+    pub mip: Option<W>,
+    pub sbp: Option<W>,
+}
+
+impl<W: std::io::Write> Sink for RawFilesSink<W> {
+    fn write(&mut self, out: &SensorOutput) -> Result<()> {
+        let Payload::Raw(b) = &out.payload else {
+            return Ok(());
+        };
+        match out.channel {
+            Channel::LidarData | Channel::LidarPosition => {
+                if let Some(p) = &mut self.pcap {
+                    let port = if out.channel == Channel::LidarData {
+                        2368
+                    } else {
+                        8308
+                    };
+                    p.write_udp(out.log_time.0, port, b)?;
+                }
+            }
+            Channel::ImuSerial => {
+                if let Some(w) = &mut self.mip {
+                    w.write_all(b)?;
+                }
+            }
+            Channel::GnssSerial => {
+                if let Some(w) = &mut self.sbp {
+                    w.write_all(b)?;
+                }
+            }
+            _ => {}
+        }
+        Ok(())
+    }
+}
+
+/// Several sinks at once.
+impl Sink for Vec<&mut dyn Sink> {
+    fn write(&mut self, out: &SensorOutput) -> Result<()> {
+        for s in self.iter_mut() {
+            s.write(out)?;
+        }
+        Ok(())
+    }
+}
+
+/// Runs `sc` with its mission (or `driver`) into an MCAP file at `path`; `duration_s = None`
+/// runs until the mission is done (at most `max_s`).
+pub fn simulate_to_mcap(
+    sc: &Scenario,
+    opts: SimOptions,
+    driver: Option<Driver>,
+    duration_s: Option<f64>,
+    max_s: f64,
+    path: &std::path::Path,
+) -> Result<SimStats> {
+    let mut sim = Sim::new(sc, opts)?;
+    if let Some(d) = driver {
+        sim.set_driver(d);
+    }
+    let writer = lidarnav_record::RecordWriter::create(path)
+        .map_err(|e| SimError::Output(format!("{}: {e}", path.display())))?;
+    let mut sink = McapSink { writer };
+    let stats = run(&mut sim, duration_s, max_s, &mut sink, &mut |_| Ok(()))?;
+    sink.writer
+        .finish()
+        .map_err(|e| SimError::Output(format!("{}: {e}", path.display())))?;
+    Ok(stats)
 }

@@ -25,17 +25,20 @@ pub struct Vlp16Calibration {
 }
 
 impl Default for Vlp16Calibration {
-    /// The VLP-16 user manual's table (elevation −15°…+15° interleaved; offsets ±11.2 mm).
+    /// The factory calibration of `lidarnav-velodyne` (the VLP-16 manual's table), the one its
+    /// decoder uses by default.
     fn default() -> Self {
+        Vlp16Calibration::from_velodyne(&lidarnav_velodyne::Calibration::vlp16_default())
+    }
+}
+
+impl Vlp16Calibration {
+    /// Elevations and vertical offsets of a `lidarnav-velodyne` calibration (its azimuth and
+    /// distance corrections are not modelled: the VLP-16's are zero).
+    pub fn from_velodyne(c: &lidarnav_velodyne::Calibration) -> Self {
         Vlp16Calibration {
-            elevation_deg: [
-                -15.0, 1.0, -13.0, 3.0, -11.0, 5.0, -9.0, 7.0, -7.0, 9.0, -5.0, 11.0, -3.0, 13.0,
-                -1.0, 15.0,
-            ],
-            vert_offset_m: [
-                0.0112, -0.0007, 0.0097, -0.0022, 0.0081, -0.0037, 0.0066, -0.0051, 0.0051,
-                -0.0066, 0.0037, -0.0081, 0.0022, -0.0097, 0.0007, -0.0112,
-            ],
+            elevation_deg: std::array::from_fn(|i| c.lasers[i].vert_correction.to_degrees()),
+            vert_offset_m: std::array::from_fn(|i| c.lasers[i].vert_offset_correction),
         }
     }
 }
@@ -105,7 +108,12 @@ impl LidarModel {
         t: f64,
         rng: &mut R,
     ) -> (Return, Return) {
-        let (o, u) = laser_ray(self.cos_el[l], self.sin_el[l], self.calib.vert_offset_m[l], az);
+        let (o, u) = laser_ray(
+            self.cos_el[l],
+            self.sin_el[l],
+            self.calib.vert_offset_m[l],
+            az,
+        );
         let ow = sensor.transform_point(o);
         let dw = sensor.transform_vector(u);
         let main = self.echo(world, ow, dw, t, rng);
@@ -129,7 +137,9 @@ impl LidarModel {
                 rng,
             );
             // separable echoes only: the VLP-16 needs ≳ 1 m between them
-            if e.raw > 0 && (main.raw == 0 || e.raw as f64 * RANGE_UNIT_M > main.raw as f64 * RANGE_UNIT_M + 1.0)
+            if e.raw > 0
+                && (main.raw == 0
+                    || e.raw as f64 * RANGE_UNIT_M > main.raw as f64 * RANGE_UNIT_M + 1.0)
                 && e.raw > last.raw
             {
                 last = Return {
@@ -166,7 +176,12 @@ impl LidarModel {
 
     /// The sensor-frame point of a raw distance for laser `l` at azimuth `az` (rad).
     pub fn point(&self, l: usize, az: f64, raw: u16) -> DVec3 {
-        let (o, u) = laser_ray(self.cos_el[l], self.sin_el[l], self.calib.vert_offset_m[l], az);
+        let (o, u) = laser_ray(
+            self.cos_el[l],
+            self.sin_el[l],
+            self.calib.vert_offset_m[l],
+            az,
+        );
         o + u * (raw as f64 * RANGE_UNIT_M)
     }
 }

@@ -227,7 +227,14 @@ mod tests {
     fn limits_are_respected() {
         let v = VehicleParams::default();
         let mut st = RoverState::default();
-        st.step(DriveCommand { steer_rad: 2.0, speed_mps: 10.0 }, &v, 0.1);
+        st.step(
+            DriveCommand {
+                steer_rad: 2.0,
+                speed_mps: 10.0,
+            },
+            &v,
+            0.1,
+        );
         assert!((st.steer_rad - v.max_steer_deg.to_radians()).abs() < 1e-12);
         assert!((st.speed_mps - v.max_accel_mps2 * 0.1).abs() < 1e-12);
     }
@@ -238,7 +245,10 @@ mod tests {
         let (p, v) = t.at(0.5);
         assert!((p.x - 1.0).abs() < 1e-12 && (v - 2.0).abs() < 1e-12);
         assert!((p.yaw - 45f64.to_radians()).abs() < 1e-12);
-        assert!(matches!(Trajectory::parse("0 0 0 0\n0 1 1 1\n"), Err(SimError::Trajectory { line: 2, .. })));
+        assert!(matches!(
+            Trajectory::parse("0 0 0 0\n0 1 1 1\n"),
+            Err(SimError::Trajectory { line: 2, .. })
+        ));
         assert!(Trajectory::parse("0 0 0\n").is_err());
         assert!(Trajectory::parse("0 0 0 nan\n1 0 0 0").is_err());
     }

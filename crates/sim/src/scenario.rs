@@ -682,12 +682,18 @@ impl Scenario {
             return Err(invalid("sensors.lidar_range_sigma_m", "must be ≥ 0"));
         }
         if !(s.lidar_max_range_m > 1.0 && s.lidar_max_range_m <= 130.0) {
-            return Err(invalid("sensors.lidar_max_range_m", "must be in (1, 130] m"));
+            return Err(invalid(
+                "sensors.lidar_max_range_m",
+                "must be in (1, 130] m",
+            ));
         }
         if !(s.lidar_powered_for_s.is_finite() && s.lidar_powered_for_s >= 0.0) {
             return Err(invalid("sensors.lidar_powered_for_s", "must be ≥ 0"));
         }
-        pos("sensors.lidar_position_interval_s", s.lidar_position_interval_s)?;
+        pos(
+            "sensors.lidar_position_interval_s",
+            s.lidar_position_interval_s,
+        )?;
         if !(1.0..=1000.0).contains(&s.imu_rate_hz) {
             return Err(invalid("sensors.imu_rate_hz", "must be 1–1000 Hz"));
         }
@@ -695,7 +701,10 @@ impl Scenario {
             return Err(invalid("sensors.rtk_rate_hz", "must be 0.1–100 Hz"));
         }
         for (w, v) in [
-            ("sensors.imu_roll_pitch_sigma_deg", s.imu_roll_pitch_sigma_deg),
+            (
+                "sensors.imu_roll_pitch_sigma_deg",
+                s.imu_roll_pitch_sigma_deg,
+            ),
             ("sensors.imu_heading_sigma_deg", s.imu_heading_sigma_deg),
             ("sensors.imu_accel_sigma_g", s.imu_accel_sigma_g),
             ("sensors.imu_gyro_sigma_rads", s.imu_gyro_sigma_rads),

@@ -1,13 +1,20 @@
 //! The step-wise simulation: advances the rover, fires the sensors, puts their bytes through
 //! the transport model and hands back what the host receives, in host-time order.
-use crate::error::{invalid, Result};
+use crate::error::{invalid, Result, SimError};
 use crate::lidar::{LidarModel, Return, Vlp16Calibration, FIRING_CYCLE_S, LASER_SPACING_S};
 use crate::rover::{body_pose, DriveCommand, RoverState, Trajectory, WaypointFollower};
 use crate::scenario::{ReturnMode, RtkMode, Scenario, SensorKind};
 use crate::wire;
 use crate::world::World;
 use lidarnav_core::geom::quat_to_rpy;
+use lidarnav_core::FixMode;
 use lidarnav_core::{DQuat, DVec3, EnuFrame, HostTime, Pose2, Pose3, ReturnType};
+use lidarnav_mip::{encode_packet, Euler, FilterStatus, GpsTimestamp, MipField};
+use lidarnav_sbp::{BaselineNed, Generation, GpsTime, PosLlh, UtcTime};
+use lidarnav_velodyne::{
+    encode_data_packet, encode_position_packet, EncodeBlock, EncodeChannel, PpsStatus,
+    ReturnMode as VlpMode, UtcDateTime, MODEL_VLP16,
+};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
@@ -226,6 +233,7 @@ pub struct Sim {
     lidar: LidarModel,
     driver: Option<Driver>,
     t: f64,
+    steps: u64,
     state: RoverState,
     pose: Pose3,
     prev_pose: Pose3,
@@ -236,7 +244,7 @@ pub struct Sim {
     // LiDAR timeline
     seq: u64,
     az0: f64,
-    pkt_blocks: Vec<wire::VlpBlock>,
+    pkt_blocks: Vec<EncodeBlock>,
     pkt_ids: Vec<i32>,
     pkt_t0: f64,
     pkt_index: u64,
@@ -297,6 +305,7 @@ impl Sim {
             lidar,
             driver: None,
             t: 0.0,
+            steps: 0,
             state,
             pose,
             prev_pose: pose,
@@ -425,7 +434,7 @@ impl Sim {
     }
 
     /// Advances one step under a drive command and returns what the host received meanwhile.
-    pub fn step(&mut self, cmd: DriveCommand) -> Vec<SensorOutput> {
+    pub fn step(&mut self, cmd: DriveCommand) -> Result<Vec<SensorOutput>> {
         let dt = self.opts.step_s;
         let mut st = self.state;
         st.step(cmd, &self.sc.rover.vehicle, dt);
@@ -433,12 +442,12 @@ impl Sim {
     }
 
     /// Advances one step with the built-in driver (the mission if none was set).
-    pub fn step_auto(&mut self) -> Vec<SensorOutput> {
+    pub fn step_auto(&mut self) -> Result<Vec<SensorOutput>> {
         if self.driver.is_none() {
             self.driver = Some(self.mission_driver());
         }
         let dt = self.opts.step_s;
-        let t1 = self.t + dt;
+        let t1 = (self.steps + 1) as f64 * dt;
         let mut st = self.state;
         match &mut self.driver {
             Some(Driver::Waypoints(w)) => {
@@ -457,13 +466,38 @@ impl Sim {
 
     /// Ends the run: delivers everything still in transit.
     pub fn finish(&mut self) -> Vec<SensorOutput> {
+        // the host keeps reading until the serial lines are empty
+        for which in 0..2 {
+            let line = if which == 0 {
+                &mut self.imu_line
+            } else {
+                &mut self.rtk_line
+            };
+            let mut t = line.next_read.max(self.t);
+            let ch = line.channel;
+            let mut reads = Vec::new();
+            while !line.queue.is_empty() {
+                let bytes = line.read(t, self.sc.transport.serial_read_max);
+                if !bytes.is_empty() {
+                    reads.push((t, bytes));
+                }
+                t += self.sc.transport.serial_read_interval_s;
+            }
+            for (t, bytes) in reads {
+                self.stats.serial_reads += 1;
+                let h = self.host_time(t);
+                self.push(h, ch, Payload::Raw(bytes));
+            }
+        }
         self.drain(i64::MAX)
     }
 
-    fn advance(&mut self, st: RoverState) -> Vec<SensorOutput> {
+    fn advance(&mut self, st: RoverState) -> Result<Vec<SensorOutput>> {
         let dt = self.opts.step_s;
         let t0 = self.t;
-        let t1 = t0 + dt;
+        // times from the step count: no drift from summing steps
+        self.steps += 1;
+        let t1 = self.steps as f64 * dt;
         let old = self.pose;
         let new = body_pose(st.pose, &self.world.terrain, &self.sc.rover.vehicle);
         self.stats.distance_m += self.state.pose.distance(&st.pose);
@@ -472,9 +506,9 @@ impl Sim {
         self.vel = (new.translation - old.translation) / dt;
         self.state = st;
         self.pose = new;
-        self.fire_lidar(t0, t1, &old, &new);
-        self.run_imu(t0, t1, &old, &new);
-        self.run_rtk(t0, t1, &old, &new);
+        self.fire_lidar(t0, t1, &old, &new)?;
+        self.run_imu(t0, t1, &old, &new)?;
+        self.run_rtk(t0, t1, &old, &new)?;
         self.read_serial(t1);
         self.t = t1;
         self.stats.sim_seconds = t1;
@@ -495,7 +529,7 @@ impl Sim {
             self.push(h, Channel::TruthPose, Payload::Json(rec));
         }
         let until = self.host_time(t1).0;
-        self.drain(until)
+        Ok(self.drain(until))
     }
 
     fn push(&mut self, t: HostTime, channel: Channel, payload: Payload) {
@@ -552,7 +586,7 @@ impl Sim {
         body.compose(&self.lidar_extr)
     }
 
-    fn fire_lidar(&mut self, t0: f64, t1: f64, a: &Pose3, b: &Pose3) {
+    fn fire_lidar(&mut self, t0: f64, t1: f64, a: &Pose3, b: &Pose3) -> Result<()> {
         let dual = self.sc.sensors.lidar_return_mode == ReturnMode::Dual;
         let seqs_per_pkt = if dual { 12 } else { 24 };
         let rate = std::f64::consts::TAU * self.sc.sensors.lidar_rotation_hz;
@@ -574,9 +608,9 @@ impl Sim {
             for l in 0..16 {
                 let tl = ts + l as f64 * LASER_SPACING_S;
                 let az = (self.az0 + rate * tl).rem_euclid(std::f64::consts::TAU);
-                let (s, la) =
-                    self.lidar
-                        .fire(&self.world, &sensor, l, az, tl, &mut self.rng_lidar);
+                let (s, la) = self
+                    .lidar
+                    .fire(&self.world, &sensor, l, az, tl, &mut self.rng_lidar);
                 strongest[l] = s;
                 last[l] = la;
                 if self.opts.collect_points {
@@ -607,22 +641,24 @@ impl Sim {
                 }
             }
             let az_block = (self.az0 + rate * ts).rem_euclid(std::f64::consts::TAU);
-            let az_c = ((az_block.to_degrees() * 100.0).round() as u32 % 36_000) as u16;
-            let fill = |rs: &[Return; 16], blk: &mut wire::VlpBlock, ids: &mut Vec<i32>, half: usize| {
-                for (l, r) in rs.iter().enumerate() {
-                    blk.channels[half * 16 + l] = (r.raw, r.intensity);
-                    ids[half * 16 + l] = r.id.map_or(-1, i32::from);
-                }
-            };
+            let az_deg = az_block.to_degrees();
+            let az_deg = if az_deg < 360.0 { az_deg } else { 0.0 };
+            let fill =
+                |rs: &[Return; 16], blk: &mut EncodeBlock, ids: &mut Vec<i32>, half: usize| {
+                    for (l, r) in rs.iter().enumerate() {
+                        blk.channels[half * 16 + l] = EncodeChannel {
+                            distance_m: r.raw as f64 * crate::lidar::RANGE_UNIT_M,
+                            reflectivity: r.intensity,
+                        };
+                        ids[half * 16 + l] = r.id.map_or(-1, i32::from);
+                    }
+                };
             if dual {
                 // block pair: even = last, odd = strongest; each firing sequence fills a half
                 let half = in_pkt % 2;
                 if half == 0 {
                     for _ in 0..2 {
-                        self.pkt_blocks.push(wire::VlpBlock {
-                            azimuth_centideg: az_c,
-                            channels: [(0, 0); 32],
-                        });
+                        self.pkt_blocks.push(EncodeBlock::uniform(az_deg, 0.0, 0));
                         self.pkt_ids.extend([-1; 32]);
                     }
                 }
@@ -639,10 +675,7 @@ impl Sim {
             } else {
                 let half = in_pkt % 2;
                 if half == 0 {
-                    self.pkt_blocks.push(wire::VlpBlock {
-                        azimuth_centideg: az_c,
-                        channels: [(0, 0); 32],
-                    });
+                    self.pkt_blocks.push(EncodeBlock::uniform(az_deg, 0.0, 0));
                     self.pkt_ids.extend([-1; 32]);
                 }
                 let nb = self.pkt_blocks.len();
@@ -660,7 +693,7 @@ impl Sim {
             }
             self.seq += 1;
             if in_pkt + 1 == seqs_per_pkt as usize {
-                self.emit_data_packet();
+                self.emit_data_packet()?;
             }
         }
         while self.next_position < t1 {
@@ -670,29 +703,34 @@ impl Sim {
             if self.in_dropout(SensorKind::Lidar, tp) {
                 continue;
             }
-            let bytes = wire::encode_vlp_position(self.lidar_clock_us(tp));
+            // no GPS receiver on the rover's VLP-16: PPS absent, empty NMEA
+            let bytes = encode_position_packet(self.lidar_clock_us(tp), PpsStatus::Absent, "")
+                .map_err(|e| SimError::Encode(format!("VLP-16 position packet: {e}")))?;
             self.stats.lidar_position_packets += 1;
-            self.send_udp(tp, Channel::LidarPosition, bytes, None);
+            self.send_udp(tp, Channel::LidarPosition, bytes.to_vec(), None);
         }
+        Ok(())
     }
 
-    fn emit_data_packet(&mut self) {
+    fn emit_data_packet(&mut self) -> Result<()> {
         let t0 = self.pkt_t0;
         self.pkt_index += 1;
         if self.in_dropout(SensorKind::Lidar, t0) || self.pkt_blocks.len() != 12 {
-            return;
+            return Ok(());
         }
-        let mut blocks = [wire::VlpBlock {
-            azimuth_centideg: 0,
-            channels: [(0, 0); 32],
-        }; 12];
+        let mut blocks = [EncodeBlock::uniform(0.0, 0.0, 0); 12];
         blocks.copy_from_slice(&self.pkt_blocks);
         let toh = self.lidar_clock_us(t0);
-        let bytes = wire::encode_vlp_data(
-            &blocks,
-            toh,
-            wire::return_mode_byte(self.sc.sensors.lidar_return_mode),
-        );
+        let mode = match self.sc.sensors.lidar_return_mode {
+            ReturnMode::Strongest => VlpMode::Strongest,
+            ReturnMode::Last => VlpMode::Last,
+            ReturnMode::Dual => VlpMode::Dual,
+        };
+        let bytes = encode_data_packet(&blocks, toh, mode, MODEL_VLP16)
+            .map_err(|e| {
+                SimError::Encode(format!("VLP-16 data packet {}: {e}", self.pkt_index - 1))
+            })?
+            .to_vec();
         self.stats.lidar_data_packets += 1;
         self.stats.lidar_returns += self.pkt_ids.iter().filter(|i| **i >= 0).count() as u64;
         let labels = self.opts.truth.then(|| {
@@ -704,11 +742,17 @@ impl Sim {
             })
         });
         self.send_udp(t0, Channel::LidarData, bytes, labels);
+        Ok(())
     }
 
     fn send_udp(&mut self, t: f64, ch: Channel, bytes: Vec<u8>, labels: Option<serde_json::Value>) {
         let tr = &self.sc.transport;
-        let (loss, dup, delay, jit) = (tr.udp_loss, tr.udp_duplication, tr.lidar_delay_s, tr.lidar_jitter_s);
+        let (loss, dup, delay, jit) = (
+            tr.udp_loss,
+            tr.udp_duplication,
+            tr.lidar_delay_s,
+            tr.lidar_jitter_s,
+        );
         if loss > 0.0 && self.rng_net.gen_bool(loss) {
             self.stats.lidar_lost += 1;
             return;
@@ -727,7 +771,7 @@ impl Sim {
         }
     }
 
-    fn run_imu(&mut self, t0: f64, t1: f64, a: &Pose3, b: &Pose3) {
+    fn run_imu(&mut self, t0: f64, t1: f64, a: &Pose3, b: &Pose3) -> Result<()> {
         let rate = self.sc.sensors.imu_rate_hz;
         let dt = t1 - t0;
         loop {
@@ -740,7 +784,10 @@ impl Sim {
                 continue;
             }
             let f = ((ti - t0) / dt).clamp(0.0, 1.0);
-            let body = Pose3::new(a.rotation.slerp(b.rotation, f), a.translation.lerp(b.translation, f));
+            let body = Pose3::new(
+                a.rotation.slerp(b.rotation, f),
+                a.translation.lerp(b.translation, f),
+            );
             let imu = body.compose(&self.imu_extr);
             // ENU/FLU → NED/FRD
             let r_flu = imu.rotation;
@@ -781,35 +828,58 @@ impl Sim {
             let accel = flu_to_frd(spec_imu) / G + noise3(an);
             let gyro = flu_to_frd(omega_imu) + noise3(gn);
             let mag_frd = q_frd.inverse() * DVec3::from_array(MAG_NED) + noise3(0.002);
-            let (week, tow) = wire::gps_week_tow(self.utc(ti));
-            let ts = wire::mip_gps_time(tow, week, 0x0007);
-            let imu_pkt = wire::encode_mip(
+            let (week, tow_s) = wire::gps_week_tow(self.utc(ti));
+            let f32x3 = |v: DVec3| [v.x as f32, v.y as f32, v.z as f32];
+            let enc = |e: lidarnav_mip::EncodeError| SimError::Encode(format!("MIP packet: {e}"));
+            // PPS valid, time refreshed, initialised
+            let ts = GpsTimestamp {
+                tow_s,
+                week,
+                flags: 0x0007,
+            };
+            let imu_pkt = encode_packet(
                 0x80,
                 &[
-                    (0x04, wire::be_f32x3(accel.to_array())),
-                    (0x05, wire::be_f32x3(gyro.to_array())),
-                    (0x06, wire::be_f32x3(mag_frd.to_array())),
-                    (0x12, ts.clone()),
+                    MipField::ScaledAccel(f32x3(accel)),
+                    MipField::ScaledGyro(f32x3(gyro)),
+                    MipField::ScaledMag(f32x3(mag_frd)),
+                    MipField::GpsCorrelationTimestamp(ts),
                 ],
-            );
-            let mut eul = wire::be_f32x3(euler);
-            eul.extend_from_slice(&1u16.to_be_bytes());
-            let mut status = 2u16.to_be_bytes().to_vec(); // running, solution valid
-            status.extend_from_slice(&2u16.to_be_bytes());
-            status.extend_from_slice(&0u16.to_be_bytes());
-            let filt_pkt = wire::encode_mip(
+            )
+            .map_err(enc)?;
+            let filt_pkt = encode_packet(
                 0x82,
-                &[(0x11, ts), (0x10, status), (0x05, eul)],
-            );
+                &[
+                    MipField::FilterGpsTimestamp(GpsTimestamp {
+                        tow_s,
+                        week,
+                        flags: 0x0001,
+                    }),
+                    // running, solution valid; dynamics mode 2 (automotive)
+                    MipField::FilterStatus(FilterStatus {
+                        filter_state: 2,
+                        dynamics_mode: 2,
+                        status_flags: 0,
+                    }),
+                    MipField::FilterEuler(Euler {
+                        roll: euler[0] as f32,
+                        pitch: euler[1] as f32,
+                        yaw: euler[2] as f32,
+                        valid: 1,
+                    }),
+                ],
+            )
+            .map_err(enc)?;
             self.stats.imu_packets += 2;
             let t_line = ti + self.sc.transport.imu_delay_s;
             let mut bytes = imu_pkt;
             bytes.extend_from_slice(&filt_pkt);
             self.imu_line.send(t_line, bytes);
         }
+        Ok(())
     }
 
-    fn run_rtk(&mut self, t0: f64, t1: f64, a: &Pose3, b: &Pose3) {
+    fn run_rtk(&mut self, t0: f64, t1: f64, a: &Pose3, b: &Pose3) -> Result<()> {
         let rate = self.sc.sensors.rtk_rate_hz;
         let dt = t1 - t0;
         loop {
@@ -837,36 +907,62 @@ impl Sim {
                 continue;
             }
             let f = ((te - t0) / dt).clamp(0.0, 1.0);
-            let body = Pose3::new(a.rotation.slerp(b.rotation, f), a.translation.lerp(b.translation, f));
+            let body = Pose3::new(
+                a.rotation.slerp(b.rotation, f),
+                a.translation.lerp(b.translation, f),
+            );
             let ant = body.transform_point(DVec3::from_array(self.sc.rover.mounts.antenna_xyz));
             let meas = ant + DVec3::from_array(err);
             let (week, tow_s) = wire::gps_week_tow(self.utc(te));
             let tow_ms = (tow_s * 1000.0).round() as u32;
             let sender = self.sc.sensors.sbp_sender;
+            let enc = |e: lidarnav_sbp::EncodeError| SimError::Encode(format!("SBP frame: {e}"));
             let mut bytes = Vec::new();
+            // time source: GNSS solution (1), none without a solution
             let time_flags = if mode == RtkMode::None { 0 } else { 1 };
-            bytes.extend(wire::encode_sbp(
-                wire::sbp_type::GPS_TIME,
-                sender,
-                &wire::sbp_gps_time(week, tow_ms, 0, time_flags),
-            ));
-            bytes.extend(wire::encode_sbp(
-                wire::sbp_type::UTC_TIME,
-                sender,
-                &wire::sbp_utc_time(time_flags, tow_ms, self.utc(te)),
-            ));
+            let g = Generation::Current;
+            bytes.extend(
+                GpsTime {
+                    generation: g,
+                    sender,
+                    week,
+                    tow_ms,
+                    ns_residual: 0,
+                    flags: time_flags,
+                }
+                .encode()
+                .map_err(enc)?,
+            );
+            let utc = UtcDateTime::from_unix_seconds(self.utc(te));
+            let sec = utc.second.floor();
+            bytes.extend(
+                UtcTime {
+                    sender,
+                    flags: time_flags,
+                    tow_ms,
+                    year: utc.year as u16,
+                    month: utc.month as u8,
+                    day: utc.day as u8,
+                    hours: utc.hour as u8,
+                    minutes: utc.minute as u8,
+                    seconds: sec as u8,
+                    ns: ((utc.second - sec) * 1e9).round().min(999_999_999.0) as u32,
+                }
+                .encode()
+                .map_err(enc)?,
+            );
             let n_sats = 12 + (self.rtk_next % 5) as u8;
             if mode != RtkMode::None {
                 let llh = self.enu.to_llh(meas.to_array());
-                let (flags, hacc, vacc) = match mode {
-                    RtkMode::Fixed => (4u8, 14u16, 22u16),
-                    RtkMode::Float => (3, 150, 250),
-                    _ => (1, 1500, 2500),
+                let (fix, hacc, vacc) = match mode {
+                    RtkMode::Fixed => (FixMode::FixedRtk, 0.014, 0.022),
+                    RtkMode::Float => (FixMode::FloatRtk, 0.15, 0.25),
+                    _ => (FixMode::Spp, 1.5, 2.5),
                 };
-                bytes.extend(wire::encode_sbp(
-                    wire::sbp_type::POS_LLH,
-                    sender,
-                    &wire::sbp_pos_llh(
+                bytes.extend(
+                    PosLlh::new(
+                        g,
+                        sender,
                         tow_ms,
                         llh.lat_deg,
                         llh.lon_deg,
@@ -874,19 +970,20 @@ impl Sim {
                         hacc,
                         vacc,
                         n_sats,
-                        flags,
-                    ),
-                ));
+                        fix,
+                    )
+                    .and_then(|r| r.encode())
+                    .map_err(enc)?,
+                );
                 if matches!(mode, RtkMode::Fixed | RtkMode::Float) {
                     let base = DVec3::from_array(self.sc.base_station_enu);
                     let bl = meas - base;
-                    let ned = lidarnav_core::geodesy::enu_to_ned(bl.to_array());
-                    let mm = ned.map(|v| (v * 1000.0).round() as i32);
-                    bytes.extend(wire::encode_sbp(
-                        wire::sbp_type::BASELINE_NED,
-                        sender,
-                        &wire::sbp_baseline_ned(tow_ms, mm, hacc, vacc, n_sats, flags),
-                    ));
+                    let [n, e, d] = lidarnav_core::geodesy::enu_to_ned(bl.to_array());
+                    bytes.extend(
+                        BaselineNed::new(g, sender, tow_ms, n, e, d, hacc, vacc, n_sats, fix)
+                            .and_then(|r| r.encode())
+                            .map_err(enc)?,
+                    );
                 }
             }
             self.stats.sbp_frames += if mode == RtkMode::None {
@@ -896,8 +993,10 @@ impl Sim {
             } else {
                 4
             };
-            self.rtk_line.send(te + self.sc.transport.rtk_delay_s, bytes);
+            self.rtk_line
+                .send(te + self.sc.transport.rtk_delay_s, bytes);
         }
+        Ok(())
     }
 
     /// The RTK mode scheduled at simulation time `t`.
@@ -918,7 +1017,11 @@ impl Sim {
         let max = self.sc.transport.serial_read_max;
         for which in 0..2 {
             loop {
-                let line = if which == 0 { &mut self.imu_line } else { &mut self.rtk_line };
+                let line = if which == 0 {
+                    &mut self.imu_line
+                } else {
+                    &mut self.rtk_line
+                };
                 let tr = line.next_read;
                 if tr >= t1 {
                     break;
@@ -927,7 +1030,11 @@ impl Sim {
                 let ch = line.channel;
                 // a read returns as soon as data is there: the next one follows a poll interval later
                 let next = tr + iv * self.rng_net.gen_range(0.5..1.5);
-                let line = if which == 0 { &mut self.imu_line } else { &mut self.rtk_line };
+                let line = if which == 0 {
+                    &mut self.imu_line
+                } else {
+                    &mut self.rtk_line
+                };
                 line.next_read = next;
                 if !bytes.is_empty() {
                     self.stats.serial_reads += 1;

@@ -22,6 +22,9 @@ pub struct Terrain {
     rel_max: f64,
 }
 
+/// Width of the band inside the area's border over which the relief fades to the plane, m.
+const EDGE_FADE_M: f64 = 1.0;
+
 /// Marching step, m: smaller than the shortest relief feature the scenarios use.
 const MARCH_STEP: f64 = 0.04;
 
@@ -98,7 +101,12 @@ impl Terrain {
             let l = |ii: usize, jj: usize| self.lattice[jj * self.nx + ii];
             let a0 = l(i, j) + (l(i + 1, j) - l(i, j)) * su;
             let a1 = l(i, j + 1) + (l(i + 1, j + 1) - l(i, j + 1)) * su;
-            h += a0 + (a1 - a0) * sv;
+            // fade out over the last metre inside the area: no step at its border
+            let edge = (x - a.min[0])
+                .min(a.max[0] - x)
+                .min(y - a.min[1])
+                .min(a.max[1] - y);
+            h += (a0 + (a1 - a0) * sv) * s((edge / EDGE_FADE_M).min(1.0));
         }
         for b in &self.spec.bumps {
             let d = ((x - b.center[0]).powi(2) + (y - b.center[1]).powi(2)).sqrt();
@@ -134,7 +142,11 @@ impl Terrain {
         let s1 = d.z - self.slope[0] * d.x - self.slope[1] * d.y;
         if self.is_planar() {
             if s1 >= 0.0 || s0 <= 0.0 {
-                return if s0 <= 0.0 && s0 > -1e-9 { Some(0.0) } else { None };
+                return if s0 <= 0.0 && s0 > -1e-9 {
+                    Some(0.0)
+                } else {
+                    None
+                };
             }
             let t = -s0 / s1;
             return (t <= tmax).then_some(t);

@@ -535,7 +535,10 @@ pub fn shape_prims(s: &Shape, terrain: &Terrain) -> Vec<Prim> {
             for (sx, sy) in [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)] {
                 let lx = sx * (0.5 * size[0] - leg);
                 let ly = sy * (0.5 * size[1] - leg);
-                let (x, y) = (center[0] + cos * lx - sin * ly, center[1] + sin * lx + cos * ly);
+                let (x, y) = (
+                    center[0] + cos * lx - sin * ly,
+                    center[1] + sin * lx + cos * ly,
+                );
                 v.push(Prim::Box {
                     c: DVec3::new(x, y, z0 + 0.5 * lz),
                     half: DVec3::new(0.5 * leg, 0.5 * leg, 0.5 * lz),
@@ -579,16 +582,42 @@ mod tests {
         let mut r = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
         (0..n)
             .map(|i| {
-                let c = DVec3::new(r.gen_range(-20.0..20.0), r.gen_range(-20.0..20.0), r.gen_range(0.0..3.0));
+                let c = DVec3::new(
+                    r.gen_range(-20.0..20.0),
+                    r.gen_range(-20.0..20.0),
+                    r.gen_range(0.0..3.0),
+                );
                 let prim = match i % 3 {
                     0 => {
                         let (s, co) = r.gen_range(-3.0f64..3.0).sin_cos();
-                        Prim::Box { c, half: DVec3::new(r.gen_range(0.1..1.0), r.gen_range(0.1..1.0), r.gen_range(0.1..1.0)), cos: co, sin: s }
+                        Prim::Box {
+                            c,
+                            half: DVec3::new(
+                                r.gen_range(0.1..1.0),
+                                r.gen_range(0.1..1.0),
+                                r.gen_range(0.1..1.0),
+                            ),
+                            cos: co,
+                            sin: s,
+                        }
                     }
-                    1 => Prim::Cylinder { x: c.x, y: c.y, r: r.gen_range(0.1..1.0), z0: c.z, z1: c.z + r.gen_range(0.1..2.0) },
-                    _ => Prim::Sphere { c, r: r.gen_range(0.1..1.0) },
+                    1 => Prim::Cylinder {
+                        x: c.x,
+                        y: c.y,
+                        r: r.gen_range(0.1..1.0),
+                        z0: c.z,
+                        z1: c.z + r.gen_range(0.1..2.0),
+                    },
+                    _ => Prim::Sphere {
+                        c,
+                        r: r.gen_range(0.1..1.0),
+                    },
                 };
-                Part { prim, id: i as u16 + 1, reflectivity: 10 }
+                Part {
+                    prim,
+                    id: i as u16 + 1,
+                    reflectivity: 10,
+                }
             })
             .collect()
     }
@@ -624,7 +653,12 @@ mod tests {
     #[test]
     fn yawed_box_hit_from_outside() {
         let (s, c) = 45f64.to_radians().sin_cos();
-        let b = Prim::Box { c: DVec3::new(5.0, 0.0, 0.5), half: DVec3::splat(0.5), cos: c, sin: s };
+        let b = Prim::Box {
+            c: DVec3::new(5.0, 0.0, 0.5),
+            half: DVec3::splat(0.5),
+            cos: c,
+            sin: s,
+        };
         let (t, n) = prim_hit(&b, DVec3::new(0.0, 0.0, 0.5), DVec3::X, 100.0).unwrap();
         // the corner of a 1 m box turned 45° points at the ray: at 5 − √2/2
         assert!((t - (5.0 - 0.5f64.sqrt())).abs() < 1e-9, "{t}");
