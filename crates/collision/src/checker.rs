@@ -125,9 +125,15 @@ struct Footprint {
     ny: usize,
     words: usize,
     rows: Vec<u64>,
+    /// Summary level: one bit per 8 × 8 block of columns, set when any of them blocks.
+    coarse: Vec<u64>,
+    cwords: usize,
     k0: i32,
     k1: i32,
 }
+
+/// Columns per side of a summary block.
+const COARSE: usize = 8;
 
 /// Checks one vehicle against one map.
 ///
@@ -228,6 +234,52 @@ impl CollisionChecker {
         } else {
             fp.rows[w] &= !b;
         }
+        // summary bit of the 8 × 8 block
+        let (ci, cj) = (di as usize / COARSE, dj as usize / COARSE);
+        let mut any = false;
+        for r in cj * COARSE..((cj + 1) * COARSE).min(fp.ny) {
+            for c in ci * COARSE..((ci + 1) * COARSE).min(fp.nx) {
+                any |= fp.rows[r * fp.words + c / 64] & (1u64 << (c % 64)) != 0;
+            }
+        }
+        let cw = cj * fp.cwords + ci / 64;
+        if any {
+            fp.coarse[cw] |= 1u64 << (ci % 64);
+        } else {
+            fp.coarse[cw] &= !(1u64 << (ci % 64));
+        }
+    }
+
+    /// Summary test: whether any blocking column may lie in `i0..=i1 × j0..=j1` (`true` also
+    /// when the range leaves the grid and unknown space blocks).
+    #[inline]
+    fn coarse_any(&self, i0: i32, i1: i32, j0: i32, j1: i32) -> bool {
+        let fp = &self.fp;
+        let (mut a, mut b) = (i0 - fp.min_i, i1 - fp.min_i);
+        let (mut c, mut d) = (j0 - fp.min_j, j1 - fp.min_j);
+        let (nx, ny) = (fp.nx as i32, fp.ny as i32);
+        if a < 0 || c < 0 || b >= nx || d >= ny {
+            if self.unknown == UnknownSpace::Occupied {
+                return true;
+            }
+            a = a.max(0);
+            c = c.max(0);
+            b = b.min(nx - 1);
+            d = d.min(ny - 1);
+            if a > b || c > d {
+                return false;
+            }
+        }
+        let (ca, cb) = (a as usize / COARSE, b as usize / COARSE);
+        for cj in c as usize / COARSE..=d as usize / COARSE {
+            let row = &fp.coarse[cj * fp.cwords..(cj + 1) * fp.cwords];
+            for ci in ca..=cb {
+                if row[ci / 64] & (1u64 << (ci % 64)) != 0 {
+                    return true;
+                }
+            }
+        }
+        false
     }
 
     /// Whether the column `(i, j)` blocks the vehicle's height range.
@@ -275,16 +327,22 @@ impl CollisionChecker {
     /// Whether a closed convex polygon (vertices in order) touches a blocking column.
     fn polygon_hits(&self, poly: &[[f64; 2]]) -> bool {
         let res = self.grid.resolution();
+        let (mut xmin, mut xmax) = (f64::INFINITY, f64::NEG_INFINITY);
         let (mut ymin, mut ymax) = (f64::INFINITY, f64::NEG_INFINITY);
         for p in poly {
+            xmin = xmin.min(p[0]);
+            xmax = xmax.max(p[0]);
             ymin = ymin.min(p[1]);
             ymax = ymax.max(p[1]);
         }
-        if !(ymin.is_finite() && ymax.is_finite()) {
+        if !(ymin.is_finite() && ymax.is_finite() && xmin.is_finite() && xmax.is_finite()) {
             return true;
         }
         let j0 = cell_lo(ymin, res);
         let j1 = cell_hi(ymax, res);
+        if !self.coarse_any(cell_lo(xmin, res), cell_hi(xmax, res), j0, j1) {
+            return false;
+        }
         for j in j0..=j1 {
             let ylo = f64::from(j) * res;
             let yhi = ylo + res;
@@ -590,6 +648,18 @@ fn build_footprint(grid: &OccupancyGrid, v: &Vehicle, unknown: UnknownSpace) -> 
             }
         }
     }
+    let cnx = nx.div_ceil(COARSE);
+    let cny = ny.div_ceil(COARSE);
+    let cwords = cnx.div_ceil(64);
+    let mut coarse = vec![0u64; cny * cwords];
+    for dj in 0..ny {
+        for di in 0..nx {
+            if rows[dj * words + di / 64] & (1u64 << (di % 64)) != 0 {
+                let (ci, cj) = (di / COARSE, dj / COARSE);
+                coarse[cj * cwords + ci / 64] |= 1u64 << (ci % 64);
+            }
+        }
+    }
     Footprint {
         min_i: min[0],
         min_j: min[1],
@@ -597,6 +667,8 @@ fn build_footprint(grid: &OccupancyGrid, v: &Vehicle, unknown: UnknownSpace) -> 
         ny,
         words,
         rows,
+        coarse,
+        cwords,
         k0,
         k1,
     }
