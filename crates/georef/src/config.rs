@@ -29,13 +29,22 @@ impl BaseConfig {
     pub fn validate(&self) -> Result<(), GeorefError> {
         if let Some(l) = self.llh {
             if !(l.lat_deg.is_finite() && l.lat_deg.abs() <= 90.0) {
-                return Err(GeorefError::config("base.llh.lat_deg", "must be within ±90°"));
+                return Err(GeorefError::config(
+                    "base.llh.lat_deg",
+                    "must be within ±90°",
+                ));
             }
             if !(l.lon_deg.is_finite() && l.lon_deg.abs() <= 180.0) {
-                return Err(GeorefError::config("base.llh.lon_deg", "must be within ±180°"));
+                return Err(GeorefError::config(
+                    "base.llh.lon_deg",
+                    "must be within ±180°",
+                ));
             }
             if !(l.height_m.is_finite() && l.height_m.abs() < 1.0e5) {
-                return Err(GeorefError::config("base.llh.height_m", "must be a finite height"));
+                return Err(GeorefError::config(
+                    "base.llh.height_m",
+                    "must be a finite height",
+                ));
             }
         }
         Ok(())

@@ -21,12 +21,14 @@ pub mod interp;
 pub mod misalign;
 pub mod pipeline;
 pub mod records;
+pub mod wire;
 
 pub use config::{BaseConfig, GeorefConfig, MisalignmentConfig, OriginMode, TimeBase};
 pub use error::GeorefError;
 pub use misalign::{MisalignmentEstimate, MisalignmentEstimator};
 pub use pipeline::{GeorefSummary, Georeferencer, MisalignmentReport, Settings};
 pub use records::{AttitudeSample, LidarPoint, RtkPosition, RtkSample};
+pub use wire::WireGeoreferencer;
 
 /// WKT2 of the output's local frame as a topocentric coordinate reference system (EPSG method
 /// 9837, Geographic/topocentric conversions) at `origin` on WGS-84, for LAS/LAZ headers.

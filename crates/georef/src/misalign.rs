@@ -145,8 +145,7 @@ impl MisalignmentEstimator {
     fn contribution(&self, seg: &Segment) -> Option<Contribution> {
         let length = seg.length();
         let dur = seg.t1 - seg.t0;
-        if length < self.cfg.min_segment_m || dur <= 0.0 || length / dur < self.cfg.min_speed_mps
-        {
+        if length < self.cfg.min_segment_m || dur <= 0.0 || length / dur < self.cfg.min_speed_mps {
             return None;
         }
         let d = seg.p1 - seg.p0;
@@ -207,8 +206,9 @@ impl MisalignmentEstimator {
 
     /// The estimate once it is good enough to apply (enough straight driving, small uncertainty).
     pub fn converged(&self) -> Option<MisalignmentEstimate> {
-        self.estimate()
-            .filter(|e| e.straight_m >= self.cfg.min_straight_m && e.sigma_deg <= self.cfg.max_sigma_deg)
+        self.estimate().filter(|e| {
+            e.straight_m >= self.cfg.min_straight_m && e.sigma_deg <= self.cfg.max_sigma_deg
+        })
     }
 }
 
@@ -260,10 +260,17 @@ mod tests {
         // reversing along +x with the nose pointing −x… heading (π) and course (0) opposite
         for i in 0..60 {
             let t = i as f64 * 0.1;
-            e.push(t, DVec3::new(i as f64 * 0.1, 0.0, 0.0), std::f64::consts::PI - 0.1);
+            e.push(
+                t,
+                DVec3::new(i as f64 * 0.1, 0.0, 0.0),
+                std::f64::consts::PI - 0.1,
+            );
         }
         let est = e.estimate().expect("estimate");
-        assert!((est.heading_deg - 0.1f64.to_degrees()).abs() < 1e-6, "{est:?}");
+        assert!(
+            (est.heading_deg - 0.1f64.to_degrees()).abs() < 1e-6,
+            "{est:?}"
+        );
         // standing still contributes nothing
         let mut s = MisalignmentEstimator::new(MisalignmentConfig::default());
         for i in 0..100 {

@@ -438,9 +438,11 @@ impl Georeferencer {
         self.advance(host);
         let q = a.q_enu_imu;
         if !(q.is_finite() && (q.length() - 1.0).abs() < 1e-3) {
-            self.summary
-                .records_skipped
-                .record("bad_attitude", self.summary.imu_samples, "not a unit quaternion");
+            self.summary.records_skipped.record(
+                "bad_attitude",
+                self.summary.imu_samples,
+                "not a unit quaternion",
+            );
             self.process(out);
             return;
         }
@@ -536,7 +538,11 @@ impl Georeferencer {
         if !self.fix_allowed(r.fix) && self.frame.origin().is_none() {
             // do not let a float fix define the first-fix origin
             if matches!(self.frame, Frame::FirstFix { origin: None, .. }) {
-                self.push_rtk_record(Rtk { t, p: DVec3::NAN, fix: r.fix });
+                self.push_rtk_record(Rtk {
+                    t,
+                    p: DVec3::NAN,
+                    fix: r.fix,
+                });
                 self.process(out);
                 return;
             }
@@ -544,9 +550,17 @@ impl Georeferencer {
         let p = match self.frame.map(&r.position) {
             Ok(p) => p,
             Err(kind) => {
-                self.summary
-                    .records_skipped
-                    .record(kind, n, "position cannot be placed in the output frame");
+                self.summary.records_skipped.record(
+                    kind,
+                    n,
+                    "position cannot be placed in the output frame",
+                );
+                // keep the epoch, so the points it brackets are dropped rather than bridged
+                self.push_rtk_record(Rtk {
+                    t,
+                    p: DVec3::NAN,
+                    fix: r.fix,
+                });
                 self.process(out);
                 return;
             }
@@ -562,9 +576,11 @@ impl Georeferencer {
             Some(last) if last.t >= t => {
                 let i = self.rtk.partition_point(|s| s.t < t);
                 if self.rtk.get(i).is_some_and(|s| s.t == t) {
-                    self.summary
-                        .records_skipped
-                        .record("duplicate_rtk", 0, "same GPS time seen before");
+                    self.summary.records_skipped.record(
+                        "duplicate_rtk",
+                        0,
+                        "same GPS time seen before",
+                    );
                     return;
                 } else if t <= self.last_emitted {
                     self.summary.records_skipped.record(
@@ -665,7 +681,7 @@ impl Georeferencer {
             }
         }
         if !(a.p.is_finite() && b.p.is_finite()) {
-            return Locate::Drop(fix_reason(a.fix));
+            return Locate::Drop("rtk_unplaceable");
         }
         Locate::Ready(RtkBracket {
             t0: a.t,
@@ -824,6 +840,37 @@ impl Georeferencer {
         while !self.pending.is_empty() {
             self.drop_front("end_of_data");
         }
+    }
+
+    /// GPS time (s) of a host time, from the IMU's GPS clock, once it has samples.
+    pub fn gps_time_at(&self, host: HostTime) -> Option<f64> {
+        self.gps_clock.to_sensor(host)
+    }
+
+    /// Feeds the GPS clock with a time-stamped IMU record that carries no attitude (MIP IMU
+    /// packets at the full IMU rate sharpen the offset estimate).
+    pub fn push_imu_time(&mut self, host: HostTime, gps_time_s: f64, out: &mut Vec<CloudPoint>) {
+        self.advance(host);
+        if let Err(e) = self.gps_clock.push(host, gps_time_s) {
+            self.summary.records_skipped.record(
+                e.kind(),
+                self.summary.imu_samples,
+                format!("IMU time stamp {gps_time_s} s: {e}"),
+            );
+        }
+        self.collect_events();
+        self.process(out);
+    }
+
+    /// Counts a skipped input record (for adapters).
+    pub fn record_skip(&mut self, kind: &str, position: u64, detail: impl Into<String>) {
+        self.summary.records_skipped.record(kind, position, detail);
+    }
+
+    /// Counts input points dropped before they reached the georeferencer (for adapters).
+    pub fn count_dropped_points(&mut self, kind: &str, n: u64) {
+        self.summary.points_in += n;
+        self.summary.dropped.add(kind, n);
     }
 
     /// The lever arm in use (antenna in the body frame), m.

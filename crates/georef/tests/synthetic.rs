@@ -60,7 +60,12 @@ fn accurate_with_lever_arm_and_delays_worse_without() {
     let pts = run(&mut g, &ev);
     let no_delay = errors(pts.iter().filter(|p| turning(&sc, p)));
     eprintln!("no delays: turn rms={:.4}", no_delay.rms);
-    assert!(no_delay.rms > 1.25 * turns.rms, "{} vs {}", no_delay.rms, turns.rms);
+    assert!(
+        no_delay.rms > 1.25 * turns.rms,
+        "{} vs {}",
+        no_delay.rms,
+        turns.rms
+    );
 }
 
 #[test]
@@ -104,7 +109,12 @@ fn misalignment_is_estimated_and_as_good_as_the_truth() {
         "estimated {:.4}, true {:.4}, uncorrected {:.4}",
         two_pass.rms, truth.rms, uncorrected.rms
     );
-    assert!(two_pass.rms <= truth.rms * 1.05, "{} vs {}", two_pass.rms, truth.rms);
+    assert!(
+        two_pass.rms <= truth.rms * 1.05,
+        "{} vs {}",
+        two_pass.rms,
+        truth.rms
+    );
     assert!(two_pass.n == truth.n);
     assert!(uncorrected.rms > 3.0 * truth.rms);
 }
@@ -125,7 +135,10 @@ fn faults_drop_and_count_but_never_emit_a_wrong_point() {
     let pts = run(&mut g, &ev);
     let sum = g.summary();
     let e = errors(pts.iter());
-    eprintln!("{:?}\n{:?}\nrms {:.4} max {:.4}", sum.dropped, sum.clock_events, e.rms, e.max);
+    eprintln!(
+        "{:?}\n{:?}\nrms {:.4} max {:.4}",
+        sum.dropped, sum.clock_events, e.rms, e.max
+    );
     // every point is right (7σ of the range noise, plus a little for RTK and attitude noise)
     assert!(e.max < 0.16, "worst point {}", e.max);
     assert!(e.rms <= 1.5 * sc.range_sigma);

@@ -662,10 +662,7 @@ mod tests {
             c.push(HostTime(0), f64::NAN).unwrap_err(),
             Rejected::BadTime
         );
-        assert_eq!(
-            c.push(HostTime(0), 1e300).unwrap_err(),
-            Rejected::BadTime
-        );
+        assert_eq!(c.push(HostTime(0), 1e300).unwrap_err(), Rejected::BadTime);
         assert_eq!(c.report().rejected, 2);
     }
 }

@@ -84,7 +84,10 @@ fn ignoring_the_static_delay_is_off_by_the_delay() {
         let (h, st) = s.sample(t);
         let a = with.push(h, st).unwrap();
         let b = without.push(h, st).unwrap();
-        last = (a.host.secs_since(s.truth(st)), b.host.secs_since(s.truth(st)));
+        last = (
+            a.host.secs_since(s.truth(st)),
+            b.host.secs_since(s.truth(st)),
+        );
     }
     assert!(last.0.abs() < 20e-6, "{last:?}");
     assert!((last.1 - 0.003195).abs() < 20e-6, "{last:?}");
@@ -145,7 +148,10 @@ fn clock_reset_is_detected_and_no_sample_is_wrong() {
         }
     }
     let ev = c.drain_events();
-    assert!(ev.iter().any(|e| matches!(e, ClockEvent::Jump { .. })), "{ev:?}");
+    assert!(
+        ev.iter().any(|e| matches!(e, ClockEvent::Jump { .. })),
+        "{ev:?}"
+    );
     assert_eq!(c.report().jumps, 1);
     // confirmation takes ~0.2 s of samples at 125 Hz
     assert!((20..=40).contains(&rejected), "{rejected}");
@@ -171,7 +177,10 @@ fn latency_burst_is_an_outlier_not_a_jump() {
     }
     let rep = c.report();
     assert_eq!(rep.jumps, 0);
-    assert!(rejected > 0 && rep.outliers == rejected, "{rep:?} {rejected}");
+    assert!(
+        rejected > 0 && rep.outliers == rejected,
+        "{rep:?} {rejected}"
+    );
 }
 
 #[test]

@@ -373,7 +373,11 @@ pub fn errors<'a>(pts: impl Iterator<Item = &'a lidarnav_core::CloudPoint>) -> E
     }
     Errors {
         n,
-        rms: if n > 0 { (s2 / n as f64).sqrt() } else { f64::NAN },
+        rms: if n > 0 {
+            (s2 / n as f64).sqrt()
+        } else {
+            f64::NAN
+        },
         max,
     }
 }
