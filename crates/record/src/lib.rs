@@ -29,10 +29,12 @@
 //!
 //! [`RecordWriter`] writes zstd-compressed chunks and closes a chunk when it holds 4 MiB of
 //! uncompressed records or when 1 s (host wall clock, or log time) has passed since the chunk's
-//! first message, whichever comes first ([`WriterOptions`]). A closed chunk is complete on disk
-//! (handed to the OS; no fsync), so a crash loses at most the open chunk: [`McapReader`] reads
-//! a file without a summary or cut anywhere up to its last complete record and reports the
-//! loss in its [`ReadReport`].
+//! first message, whichever comes first ([`WriterOptions`]); the bounds are checked when a
+//! message is written, so a logger whose inputs may pause calls [`RecordWriter::flush`] from
+//! an idle timer. A closed chunk is flushed out of the buffered writer to the OS (no fsync), so
+//! a crash of the process loses at most the open chunk: [`McapReader`] reads a file without a
+//! summary, or cut anywhere, up to its last complete record and reports the loss in its
+//! [`ReadReport`].
 //!
 //! # Sources
 //!

@@ -14,7 +14,7 @@ use std::time::{Duration, Instant};
 pub struct WriterOptions {
     /// Chunk compression: `Some(Zstd)` (default), `Some(Lz4)` or `None`.
     pub compression: Option<mcap::Compression>,
-    /// Close the open chunk once it holds this many uncompressed bytes (default 4 MiB).
+    /// Close the open chunk once its messages hold this many uncompressed bytes (default 4 MiB).
     pub max_chunk_bytes: u64,
     /// Close the open chunk once this much time has passed since its first message, on the
     /// host wall clock or in log time (default 1 s).
@@ -56,6 +56,8 @@ pub struct RecordWriter<W: Write + Seek = BufWriter<File>> {
     schemas: HashMap<(String, String), u16>,
     /// Wall clock and log time of the open chunk's first message.
     chunk_open: Option<(Instant, u64)>,
+    /// Uncompressed bytes of the message records in the open chunk.
+    chunk_bytes: u64,
     finished: bool,
     messages: u64,
 }
@@ -80,7 +82,9 @@ impl<W: Write + Seek> RecordWriter<W> {
     pub fn new(w: W, opts: WriterOptions) -> Result<Self> {
         let mut mo = mcap::WriteOptions::new()
             .compression(opts.compression)
-            .chunk_size(Some(opts.max_chunk_bytes))
+            // chunks are closed here (see `write_message`), so that every closed chunk is
+            // also flushed out of the buffered writer
+            .chunk_size(None)
             .profile(opts.profile.clone())
             .library(format!("lidarnav-record {}", env!("CARGO_PKG_VERSION")))
             .compression_threads(0);
@@ -96,6 +100,7 @@ impl<W: Write + Seek> RecordWriter<W> {
             channels: HashMap::new(),
             schemas: HashMap::new(),
             chunk_open: None,
+            chunk_bytes: 0,
             finished: false,
             messages: 0,
         })
@@ -149,6 +154,7 @@ impl<W: Write + Seek> RecordWriter<W> {
             .flush()
             .map_err(|e| RecordError::mcap("flushing the recording", e))?;
         self.chunk_open = None;
+        self.chunk_bytes = 0;
         Ok(())
     }
 
@@ -230,12 +236,13 @@ impl<W: Write + Seek> RecordWriter<W> {
         }
         let t =
             u64::try_from(log_time.as_nanos()).map_err(|_| RecordError::NegativeTime(log_time))?;
-        // bounded chunks: close the open one once it is old enough (its size bound is
-        // enforced by the mcap writer's chunk_size)
+        // bounded chunks: close the open one (and flush it to the OS) once it is old or big
+        // enough
         if let Some((wall, first)) = self.chunk_open {
             let span = Duration::from_nanos(t.saturating_sub(first));
             if wall.elapsed() >= self.opts.max_chunk_duration
                 || span >= self.opts.max_chunk_duration
+                || self.chunk_bytes >= self.opts.max_chunk_bytes
             {
                 self.flush()?;
             }
@@ -262,6 +269,8 @@ impl<W: Write + Seek> RecordWriter<W> {
         if self.chunk_open.is_none() {
             self.chunk_open = Some((Instant::now(), t));
         }
+        // message record: opcode, length, channel id, sequence, two times, data
+        self.chunk_bytes += 1 + 8 + 2 + 4 + 8 + 8 + data.len() as u64;
         self.messages += 1;
         Ok(())
     }

@@ -259,3 +259,31 @@ fn not_mcap_is_an_error() {
     assert!(r.next().is_none());
     assert!(r.report().loss.is_some());
 }
+
+#[test]
+fn a_crashed_writer_loses_at_most_the_open_chunk() {
+    let path = std::env::temp_dir().join(format!("lidarnav-crash-{}.mcap", std::process::id()));
+    let mut w = RecordWriter::create(&path).unwrap();
+    // 0.3 s apart in log time: the 1 s bound closes a chunk every 4 messages
+    for i in 0..20i64 {
+        w.write_raw(
+            &Stream::Sbp,
+            HostTime(1_000_000_000 + i * 300_000_000),
+            &[i as u8; 100],
+        )
+        .unwrap();
+    }
+    // the process dies: no finish, no drop
+    std::mem::forget(w);
+    let mut r = McapReader::open(&path).unwrap();
+    let got: Vec<_> = r.by_ref().map(|m| m.unwrap()).collect();
+    let report = r.report().clone();
+    std::fs::remove_file(&path).unwrap();
+    assert!(!report.complete && report.loss.is_some());
+    assert!(report.chunks >= 4, "{report:?}");
+    // messages 0..16 are in closed chunks; the open chunk (16..20) is lost at most
+    assert!(got.len() >= 16 && got.len() < 20, "{}", got.len());
+    for (i, m) in got.iter().enumerate() {
+        assert_eq!(m.data, vec![i as u8; 100]);
+    }
+}
