@@ -8,3 +8,5 @@ python3 -m pip install --quiet "velodyne-decoder==3.1.0" || echo "velodyne-decod
 # mip, sbp: Swift's Python sbp package for scripts/check-sbp.sh and scripts/bench-serial.sh
 # (mip_sdk, the MIP peer, is C/C++ and on no reachable registry: check-mip.sh skips)
 python3 -m pip install --quiet "sbp==6.5.2" || echo "sbp not installed: check-sbp.sh will skip"
+# record, cloudio: laspy+lazrs, the Python mcap reader, numpy/python-lzf for scripts/check-files.sh
+python3 -m pip install --quiet "laspy[lazrs]==2.7.0" "mcap==1.6.0" zstandard lz4 numpy python-lzf || echo "laspy/mcap not installed: check-files.sh will skip"
