@@ -437,12 +437,12 @@ pub fn maze(n: usize) -> Scenario {
     let wall = |name: String, c: [f64; 2], len: f64, yaw: f64| {
         boxo(&name, 50, c, [len + 0.15, 0.15, 1.0], yaw)
     };
-    let mut o = Vec::new();
-    // outer walls
-    o.push(wall("wall S".into(), [0.0, -half], 2.0 * half, 0.0));
-    o.push(wall("wall N".into(), [0.0, half], 2.0 * half, 0.0));
-    o.push(wall("wall W".into(), [-half, 0.0], 2.0 * half, 90.0));
-    o.push(wall("wall E".into(), [half, 0.0], 2.0 * half, 90.0));
+    let mut o = vec![
+        wall("wall S".into(), [0.0, -half], 2.0 * half, 0.0),
+        wall("wall N".into(), [0.0, half], 2.0 * half, 0.0),
+        wall("wall W".into(), [-half, 0.0], 2.0 * half, 90.0),
+        wall("wall E".into(), [half, 0.0], 2.0 * half, 90.0),
+    ];
     for j in 0..n {
         for i in 0..n {
             let cx = x0 + (i as f64 + 0.5) * cell;

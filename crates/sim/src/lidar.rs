@@ -194,7 +194,7 @@ mod tests {
     proptest! {
         /// The ray model inverts the decoder formula quoted in the docs (velodyne-decoder's).
         #[test]
-        fn ray_inverts_decoder_formula(l in 0usize..16, az in 0.0f64..6.283, r in 0.5f64..100.0) {
+        fn ray_inverts_decoder_formula(l in 0usize..16, az in 0.0f64..std::f64::consts::TAU, r in 0.5f64..100.0) {
             let c = Vlp16Calibration::default();
             let m = LidarModel::new(c, ReturnMode::Strongest, 0.0, 100.0);
             let p = m.point(l, az, (r / RANGE_UNIT_M) as u16);

@@ -223,7 +223,7 @@ mod tests {
 
     proptest! {
         #[test]
-        fn march_lands_on_the_surface(ox in -5.0f64..5.0, oy in -5.0f64..5.0, az in 0.0f64..6.28,
+        fn march_lands_on_the_surface(ox in -5.0f64..5.0, oy in -5.0f64..5.0, az in 0.0f64..std::f64::consts::TAU,
                                       el in -1.2f64..-0.05, seed in 0u64..50) {
             let spec = TerrainSpec { roughness: 0.1, seed, bumps: vec![Bump { center: [1.0, 1.0], radius: 2.0, height: 0.3 }], ..Default::default() };
             let t = Terrain::new(&spec, area());

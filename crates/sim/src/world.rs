@@ -625,7 +625,7 @@ mod tests {
     proptest! {
         /// The BVH finds exactly what testing every primitive finds.
         #[test]
-        fn bvh_equals_brute_force(seed in 0u64..1000, az in 0.0f64..6.28, el in -0.5f64..0.5) {
+        fn bvh_equals_brute_force(seed in 0u64..1000, az in 0.0f64..std::f64::consts::TAU, el in -0.5f64..0.5) {
             let parts = random_parts(60, seed);
             let bvh = Bvh::new(parts.clone());
             let o = DVec3::new(0.5, -0.3, 1.0);

@@ -1,4 +1,6 @@
 #![allow(dead_code)]
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use lidarnav_sim::{builtin, Channel, Payload, Scenario, SensorOutput, Sim, SimOptions};
 
 /// Runs a built-in with its mission for `secs`, returning every output.

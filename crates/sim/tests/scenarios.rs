@@ -25,12 +25,14 @@ fn inside(p: &Prim, q: DVec3) -> bool {
 fn drive(sc: &Scenario) -> (bool, Option<(f64, String)>) {
     let world = World::new(sc);
     let v = sc.rover.vehicle;
-    let mut st = RoverState::default();
-    st.pose = lidarnav_core::Pose2::new(
-        sc.mission.start[0],
-        sc.mission.start[1],
-        sc.mission.start[2].to_radians(),
-    );
+    let mut st = RoverState {
+        pose: lidarnav_core::Pose2::new(
+            sc.mission.start[0],
+            sc.mission.start[1],
+            sc.mission.start[2].to_radians(),
+        ),
+        ..Default::default()
+    };
     let mut ctl = WaypointFollower::new(sc.mission.waypoints.clone(), sc.mission.speed_mps);
     let dt = 0.02;
     for k in 0..(600.0 / dt) as usize {
