@@ -3,7 +3,8 @@
 # insertPointCloud calls as graph2tree, timed without file I/O, best of N) against
 # `lidarnav map` (best of N, --threads 1 and 2) on the same ScanGraph, at 0.2 / 0.1 / 0.05 m
 # with the reference sensor model (hit 0.63, miss 0.4, clamping 0.12-0.97, max range 60 m).
-# Both write .bt files which are compared byte for byte. Then the VLP-16 real-time factor.
+# Both write .bt files which are compared byte for byte. Single-threaded figures are CPU
+# time (the machine may be shared); the 2-thread figure is wall-clock time. Then the VLP-16 real-time factor.
 # usage: scripts/bench-octree.sh [GRAPH] [REPEATS]
 set -u
 ROOT="$(cd "$(dirname "$0")/.." && pwd)"
@@ -32,11 +33,12 @@ printf "%-6s %14s %14s %14s %9s %9s %s\n" res "octomap pts/s" "ours-1t pts/s" "o
 for res in 0.2 0.1 0.05; do
   ref=$("$WORK/harness" -i "$WORK/in.graph" -res $res -m 60 -sensor 0.4 0.63 -clamping 0.12 0.97 -repeat "$REPEATS" -bt "$WORK/ref.bt" 2>/dev/null | tail -1)
   pts=$(echo "$ref" | sed 's/.*"points":\([0-9]*\).*/\1/')
-  tref=$(echo "$ref" | sed 's/.*"seconds_min":\([0-9.e-]*\).*/\1/')
+  tref=$(echo "$ref" | sed 's/.*"cpu_seconds_min":\([0-9.e-]*\).*/\1/')
   best() { # threads
     local b=""
     for i in $(seq "$REPEATS"); do
-      t=$("$LN" --json map --graph "$WORK/in.graph" -o "$WORK/ours$1.bt" --res $res --max-range 60 --prob-hit 0.63 --prob-miss 0.4 --clamp 0.12 0.97 --threads "$1" | sed -n 's/.*"seconds_insert": \([0-9.e-]*\).*/\1/p')
+      FIELD=seconds_insert; [ "$1" = 1 ] && FIELD=cpu_seconds_insert
+      t=$("$LN" --json map --graph "$WORK/in.graph" -o "$WORK/ours$1.bt" --res $res --max-range 60 --prob-hit 0.63 --prob-miss 0.4 --clamp 0.12 0.97 --threads "$1" | sed -n "s/.*\"$FIELD\": \([0-9.e-]*\).*/\1/p")
       if [ -z "$b" ] || awk "BEGIN{exit !($t < $b)}"; then b=$t; fi
     done
     echo "$b"

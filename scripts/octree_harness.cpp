@@ -5,10 +5,11 @@
 //
 // usage: octree_harness -i IN.graph -res R [-m MAXRANGE] [-sensor MISS HIT]
 //        [-clamping MIN MAX] [-discretize] [-lazy] [-repeat N] [-ot OUT.ot] [-bt OUT.bt]
-// prints one JSON line: {"seconds_min":..,"seconds_median":..,"points":..,"tree_size":..}
+// prints one JSON line (CPU time is what counts on a shared machine): {"cpu_seconds_min":..,"seconds_min":..,"seconds_median":..,"points":..,"tree_size":..}
 #include <octomap/octomap.h>
 #include <algorithm>
 #include <chrono>
+#include <ctime>
 #include <cstdlib>
 #include <cstring>
 #include <iostream>
@@ -52,7 +53,7 @@ int main(int argc, char** argv) {
     (*it)->pose = pose6d(transformed, octomath::Quaternion());
     points += (*it)->scan->size();
   }
-  std::vector<double> times;
+  std::vector<double> times, cpu;
   OcTree* keep = nullptr;
   for (int r = 0; r < std::max(1, repeat); ++r) {
     OcTree* tree = new OcTree(res);
@@ -61,10 +62,13 @@ int main(int argc, char** argv) {
     tree->setProbHit(phit);
     tree->setProbMiss(pmiss);
     auto t0 = std::chrono::steady_clock::now();
+    std::clock_t c0 = std::clock();
     for (ScanGraph::iterator it = graph.begin(); it != graph.end(); ++it)
       tree->insertPointCloud(*(*it)->scan, (*it)->pose.trans(), maxrange, lazy, discretize);
     if (lazy) { tree->updateInnerOccupancy(); tree->prune(); }
+    std::clock_t c1 = std::clock();
     auto t1 = std::chrono::steady_clock::now();
+    cpu.push_back(double(c1 - c0) / CLOCKS_PER_SEC);
     times.push_back(std::chrono::duration<double>(t1 - t0).count());
     delete keep;
     keep = tree;
@@ -74,7 +78,8 @@ int main(int argc, char** argv) {
   size_t mem = keep->memoryUsage();
   if (!bt.empty()) keep->writeBinary(bt);
   std::sort(times.begin(), times.end());
-  std::cout << "{\"seconds_min\":" << times.front() << ",\"seconds_median\":" << times[times.size() / 2]
+  std::sort(cpu.begin(), cpu.end());
+  std::cout << "{\"cpu_seconds_min\":" << cpu.front() << ",\"seconds_min\":" << times.front() << ",\"seconds_median\":" << times[times.size() / 2]
             << ",\"points\":" << points << ",\"tree_size\":" << size_full << ",\"memory_usage\":" << mem
             << "}" << std::endl;
   delete keep;

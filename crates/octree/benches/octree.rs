@@ -7,7 +7,10 @@ use lidarnav_octree::{vlp16, InsertOptions, OcTree, OccupancyParams, ScanGraph};
 use std::io::Read;
 
 fn scan_dat() -> (Vec<[f32; 3]>, [f32; 3]) {
-    let p = concat!(env!("CARGO_MANIFEST_DIR"), "/../../test-data/octomap/scan_dat.graph.gz");
+    let p = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../test-data/octomap/scan_dat.graph.gz"
+    );
     let mut raw = Vec::new();
     flate2::read::GzDecoder::new(std::fs::File::open(p).unwrap())
         .read_to_end(&mut raw)
@@ -93,7 +96,12 @@ fn queries_and_io(c: &mut Criterion) {
         })
     });
     c.bench_function("search_8820_points", |b| {
-        b.iter(|| pts.iter().step_by(10).filter(|p| t.is_occupied_at(**p) == Some(true)).count())
+        b.iter(|| {
+            pts.iter()
+                .step_by(10)
+                .filter(|p| t.is_occupied_at(**p) == Some(true))
+                .count()
+        })
     });
     c.bench_function("write_ot_r0.1", |b| {
         b.iter(|| {

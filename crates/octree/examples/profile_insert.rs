@@ -7,7 +7,11 @@ use lidarnav_octree::{OcTree, OccupancyParams, ScanGraph};
 fn cpu() -> f64 {
     std::fs::read_to_string("/proc/thread-self/schedstat")
         .ok()
-        .and_then(|s| s.split_whitespace().next().and_then(|t| t.parse::<f64>().ok()))
+        .and_then(|s| {
+            s.split_whitespace()
+                .next()
+                .and_then(|t| t.parse::<f64>().ok())
+        })
         .map_or(0.0, |ns| ns * 1e-9)
 }
 
@@ -38,7 +42,9 @@ fn main() {
     let (mut best_keys, mut best_apply) = (f64::MAX, f64::MAX);
     let mut nkeys = 0;
     for _ in 0..n {
-        let Ok(mut t) = OcTree::with_params(res, params) else { return };
+        let Ok(mut t) = OcTree::with_params(res, params) else {
+            return;
+        };
         let (mut tk, mut ta) = (0.0, 0.0);
         for (pts, o) in &scans {
             let t0 = cpu();

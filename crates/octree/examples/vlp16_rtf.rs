@@ -5,6 +5,23 @@
 use lidarnav_octree::{vlp16, InsertOptions, OcTree, OccupancyParams};
 use std::time::Instant;
 
+/// CPU time of this process's threads in seconds (Linux schedstat), 0 elsewhere.
+fn cpu() -> f64 {
+    let mut total = 0.0;
+    if let Ok(rd) = std::fs::read_dir("/proc/self/task") {
+        for e in rd.flatten() {
+            if let Ok(s) = std::fs::read_to_string(e.path().join("schedstat")) {
+                total += s
+                    .split_whitespace()
+                    .next()
+                    .and_then(|t| t.parse::<f64>().ok())
+                    .unwrap_or(0.0);
+            }
+        }
+    }
+    total * 1e-9
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let revs: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(50);
@@ -31,17 +48,20 @@ fn main() {
         }
     };
     let t0 = Instant::now();
+    let c0 = cpu();
     pool.install(|| {
         for s in &scans {
             tree.insert_point_cloud_with(&s.points, s.origin, opts);
         }
     });
     let secs = t0.elapsed().as_secs_f64();
+    let cpu_secs = cpu() - c0;
     let data_secs = revs as f64 * 0.1;
     println!(
-        "{{\"revolutions\":{revs},\"points\":{points},\"threads\":{threads},\"res\":{res},\"seconds\":{secs:.4},\"data_seconds\":{data_secs:.1},\"points_per_second\":{:.0},\"real_time_factor\":{:.3},\"tree_size\":{}}}",
+        "{{\"revolutions\":{revs},\"points\":{points},\"threads\":{threads},\"res\":{res},\"seconds\":{secs:.4},\"cpu_seconds\":{cpu_secs:.4},\"data_seconds\":{data_secs:.1},\"points_per_second\":{:.0},\"real_time_factor_wall\":{:.3},\"real_time_factor_cpu\":{:.3},\"tree_size\":{}}}",
         points as f64 / secs,
         data_secs / secs,
+        data_secs / cpu_secs,
         tree.size()
     );
 }

@@ -25,7 +25,11 @@ impl ScanNode {
     /// does it: points `pose.transform(p)`, origin `pose.transform(pose.inv().transform(t))`.
     pub fn to_world(&self) -> (Vec<[f32; 3]>, [f32; 3]) {
         let sensor_local = self.pose.inv().transform(self.pose.trans);
-        let pts = self.points.iter().map(|&p| self.pose.transform(p)).collect();
+        let pts = self
+            .points
+            .iter()
+            .map(|&p| self.pose.transform(p))
+            .collect();
         (pts, self.pose.transform(sensor_local))
     }
 }

@@ -169,8 +169,8 @@ fn merge_bricks(mut parts: Vec<Vec<(u64, [u64; 8])>>) -> Vec<(u64, [u64; 8])> {
     for (m, bits) in all {
         match out.last_mut() {
             Some(last) if last.0 == m => {
-                for i in 0..8 {
-                    last.1[i] |= bits[i];
+                for (a, b) in last.1.iter_mut().zip(bits) {
+                    *a |= b;
                 }
             }
             _ => out.push((m, bits)),

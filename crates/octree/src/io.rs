@@ -10,7 +10,8 @@ use std::io::{Read, Write};
 
 const BT_HEADER: &str = "# Octomap OcTree binary file";
 const OT_HEADER: &str = "# Octomap OcTree file";
-const COMMENT: &str = "\n# (feel free to add / change comments, but leave the first line as it is!)\n#\n";
+const COMMENT: &str =
+    "\n# (feel free to add / change comments, but leave the first line as it is!)\n#\n";
 
 fn io_err(context: &str) -> impl FnOnce(std::io::Error) -> OctreeError + '_ {
     move |source| OctreeError::Io {
@@ -61,7 +62,8 @@ fn write_header<W: Write>(w: &mut W, first: &str, tree: &OcTree) -> Result<()> {
         tree.size(),
         format_g(tree.resolution())
     );
-    w.write_all(h.as_bytes()).map_err(io_err("writing the header"))
+    w.write_all(h.as_bytes())
+        .map_err(io_err("writing the header"))
 }
 
 /// Parsed text header.
@@ -176,7 +178,8 @@ fn parse_header(buf: &[u8], mut pos: usize, first_line_no: usize) -> Result<Head
 
 fn read_all<R: Read>(mut r: R) -> Result<Vec<u8>> {
     let mut buf = Vec::new();
-    r.read_to_end(&mut buf).map_err(io_err("reading the file"))?;
+    r.read_to_end(&mut buf)
+        .map_err(io_err("reading the file"))?;
     Ok(buf)
 }
 

@@ -11,7 +11,7 @@ impl Quat {
 
     /// Quaternion product, evaluated left to right as `Quaternion::operator*`.
     #[inline]
-    pub fn mul(self, b: Quat) -> Quat {
+    pub fn product(self, b: Quat) -> Quat {
         let [u1, x1, y1, z1] = self.0;
         let [u2, x2, y2, z2] = b.0;
         Quat([
@@ -52,7 +52,9 @@ impl Quat {
     /// `rotate(v)`: `(q * (0, v)) * q.inv()`, keeping x, y, z.
     #[inline]
     pub fn rotate(self, v: [f32; 3]) -> [f32; 3] {
-        let q = self.mul(Quat([0.0, v[0], v[1], v[2]])).mul(self.inv());
+        let q = self
+            .product(Quat([0.0, v[0], v[1], v[2]]))
+            .product(self.inv());
         [q.0[1], q.0[2], q.0[3]]
     }
 }

@@ -76,11 +76,7 @@ pub fn compute_ray_keys<F: FnMut(OcTreeKey)>(
     // OctoMap adds nothing changes no comparison (only -0.0 could become +0.0).
     let [mut t0, mut t1, mut t2] = t_max;
     let [d0, d1, d2] = t_delta;
-    let (mut k0, mut k1, mut k2) = (
-        i32::from(cur[0]),
-        i32::from(cur[1]),
-        i32::from(cur[2]),
-    );
+    let (mut k0, mut k1, mut k2) = (i32::from(cur[0]), i32::from(cur[1]), i32::from(cur[2]));
     let (e0, e1, e2) = (
         i32::from(key_end.0[0]),
         i32::from(key_end.0[1]),

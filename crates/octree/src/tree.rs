@@ -383,28 +383,6 @@ impl OcTree {
         self.node_mut(id).value = m;
     }
 
-    /// Frees every block below `id` and makes it childless (sizes adjusted).
-    pub(crate) fn delete_children(&mut self, id: u32) {
-        let c = self.node(id).children;
-        if c == NONE {
-            return;
-        }
-        let mut stack = vec![c];
-        while let Some(b) = stack.pop() {
-            let blk = self.blocks[b as usize];
-            for i in 0..8 {
-                if blk.mask >> i & 1 == 1 {
-                    self.size -= 1;
-                    if blk.nodes[i].children != NONE {
-                        stack.push(blk.nodes[i].children);
-                    }
-                }
-            }
-            self.free_block(b);
-        }
-        self.node_mut(id).children = NONE;
-    }
-
     /// Removes all nodes.
     pub fn clear(&mut self) {
         self.blocks.clear();
@@ -533,7 +511,9 @@ impl OcTree {
     /// expanding nodes as needed.
     pub fn set_node_value(&mut self, key: OcTreeKey, log_odds: f32, lazy: bool) {
         let v = log_odds.clamp(self.params.clamp_min, self.params.clamp_max);
-        let cur_v = self.search_id(key, TREE_DEPTH).map(|id| self.node(id).value);
+        let cur_v = self
+            .search_id(key, TREE_DEPTH)
+            .map(|id| self.node(id).value);
         let current = cur_v.unwrap_or(0.0);
         // an update of (v - current) from a fresh 0.0 or from the current value; done
         // directly to avoid float drift
@@ -837,7 +817,8 @@ impl OcTree {
             + self.free_blocks.capacity() * 4
     }
 
-    /// Bytes of live nodes only: 8 per node... counted as 68 per inner node + 8 for the root.
+    /// Bytes of the live nodes only: one 68-byte child block per inner node plus the root's
+    /// 8 bytes (free-listed and spare capacity excluded).
     pub fn memory_usage_nodes(&self) -> usize {
         let inner = self.blocks.len() - 1 - self.free_blocks.len();
         inner * std::mem::size_of::<Block>() + if self.has_root { 8 } else { 0 }

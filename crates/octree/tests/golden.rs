@@ -191,7 +191,11 @@ fn geb079_read_write_identical() {
     assert_eq!(st.occupied_leaves, 143_729);
     let mut ot = Vec::new();
     tree.write_ot(&mut ot).unwrap();
-    common::assert_bytes_eq(&ot, &common::read("golden/read_geb079/tree.ot.gz"), "geb079 .ot");
+    common::assert_bytes_eq(
+        &ot,
+        &common::read("golden/read_geb079/tree.ot.gz"),
+        "geb079 .ot",
+    );
     // .ot round trip
     let back = OcTree::read_ot(&ot[..]).unwrap();
     let mut ot2 = Vec::new();
@@ -208,7 +212,11 @@ fn truncated_files_are_errors_that_say_where() {
     let data_start = raw.windows(5).position(|w| w == b"data\n").unwrap() + 5;
     for cut in (0..raw.len()).step_by(7) {
         let r = OcTree::read_bt(&raw[..cut]);
-        assert!(r.is_err(), "a .bt cut at {cut} of {} was accepted", raw.len());
+        assert!(
+            r.is_err(),
+            "a .bt cut at {cut} of {} was accepted",
+            raw.len()
+        );
         if cut > data_start {
             let msg = r.unwrap_err().to_string();
             assert!(msg.contains("byte"), "{msg}");
@@ -216,11 +224,17 @@ fn truncated_files_are_errors_that_say_where() {
     }
     let ot = common::read("golden/sph__ref_r0.2/tree.ot.gz");
     for cut in (0..ot.len()).step_by(13) {
-        assert!(OcTree::read_ot(&ot[..cut]).is_err(), ".ot cut at {cut} accepted");
+        assert!(
+            OcTree::read_ot(&ot[..cut]).is_err(),
+            ".ot cut at {cut} accepted"
+        );
     }
     let g = common::read(SPH);
     for cut in [0, 3, 4, 100, g.len() / 2, g.len() - 70, g.len() - 1] {
-        assert!(ScanGraph::parse(&g[..cut]).is_err(), ".graph cut at {cut} accepted");
+        assert!(
+            ScanGraph::parse(&g[..cut]).is_err(),
+            ".graph cut at {cut} accepted"
+        );
     }
 }
 

@@ -48,11 +48,7 @@ fn park_point_queries_agree_with_voxel_list() {
             (k as f32 + 0.5) * 0.2,
         ];
         assert_eq!(tree.is_occupied_at(p), Some(true), "voxel {i} {j} {k}");
-        let key = OcTreeKey::new(
-            (i + 32768) as u16,
-            (j + 32768) as u16,
-            (k + 32768) as u16,
-        );
+        let key = OcTreeKey::new((i + 32768) as u16, (j + 32768) as u16, (k + 32768) as u16);
         let n = tree.search(key).unwrap();
         assert!(tree.is_occupied(&n));
         assert!(n.log_odds >= tree.params().occ_thres);

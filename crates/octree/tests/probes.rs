@@ -22,7 +22,10 @@ fn key(s: &str) -> OcTreeKey {
 fn coord_to_key_probe() {
     let txt = String::from_utf8(common::read("golden/probe/coord_keys.txt")).unwrap();
     let mut n = 0;
-    for line in txt.lines().filter(|l| !l.starts_with('#') && !l.trim().is_empty()) {
+    for line in txt
+        .lines()
+        .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
+    {
         let parts: Vec<&str> = line.split('|').map(str::trim).collect();
         let res_bits = parts[0].split_whitespace().nth(1).unwrap();
         let res = f64::from_bits(u64::from_str_radix(res_bits, 16).unwrap());
@@ -31,7 +34,11 @@ fn coord_to_key_probe() {
         let c = f64::from_bits(u64::from_str_radix(d[1], 16).unwrap());
         let k: i64 = d[2].parse().unwrap();
         let checked = d[3] == "1";
-        assert_eq!(i64::from(km.coord_to_key_unchecked(c)), k.rem_euclid(65536), "{line}");
+        assert_eq!(
+            i64::from(km.coord_to_key_unchecked(c)),
+            k.rem_euclid(65536),
+            "{line}"
+        );
         assert_eq!(km.coord_to_key_checked(c).is_some(), checked, "{line}");
         let f: Vec<&str> = parts[2].split_whitespace().collect();
         let cf = f32_hex(f[1]);
@@ -42,7 +49,11 @@ fn coord_to_key_probe() {
             kf.rem_euclid(65536),
             "{line}"
         );
-        assert_eq!(km.coord_to_key_checked(f64::from(cf)).is_some(), checked_f, "{line}");
+        assert_eq!(
+            km.coord_to_key_checked(f64::from(cf)).is_some(),
+            checked_f,
+            "{line}"
+        );
         n += 1;
     }
     assert!(n > 50, "only {n} probe lines");

@@ -49,10 +49,7 @@ pub fn run(ctx: &Ctx, args: Args) -> anyhow::Result<()> {
                 .with_context(|| format!("writing {}", args.output.display()))?;
             "ot"
         }
-        _ => bail!(
-            "output {} must end in .bt or .ot",
-            args.output.display()
-        ),
+        _ => bail!("output {} must end in .bt or .ot", args.output.display()),
     };
     let s = Summary {
         input: args.input.display().to_string(),

@@ -57,6 +57,9 @@ pub struct Args {
     pub threads: usize,
 }
 
+/// One scan in world coordinates and its sensor origin.
+type Scan = (Vec<[f32; 3]>, [f32; 3]);
+
 #[derive(serde::Serialize)]
 struct Summary {
     input: String,
@@ -66,6 +69,8 @@ struct Summary {
     occupied_updates: usize,
     rays_out_of_bounds: usize,
     seconds_insert: f64,
+    /// CPU time of all threads during insertion (Linux schedstat; None elsewhere).
+    cpu_seconds_insert: Option<f64>,
     points_per_second: f64,
     res: f64,
     tree_size: usize,
@@ -76,6 +81,18 @@ struct Summary {
     bt: Option<String>,
     bt_tree_size: Option<usize>,
     ot: Option<String>,
+}
+
+/// CPU time used so far by all threads of this process, from Linux's per-thread schedstat
+/// (`None` where that is not available).
+fn process_cpu_seconds() -> Option<f64> {
+    let mut total = 0u64;
+    for e in std::fs::read_dir("/proc/self/task").ok()? {
+        let p = e.ok()?.path().join("schedstat");
+        let s = std::fs::read_to_string(p).ok()?;
+        total += s.split_whitespace().next()?.parse::<u64>().ok()?;
+    }
+    Some(total as f64 * 1e-9)
 }
 
 fn check_prob(name: &str, p: f64) -> anyhow::Result<()> {
@@ -104,7 +121,8 @@ pub fn run(ctx: &Ctx, args: Args) -> anyhow::Result<()> {
             args.prob_hit
         );
     }
-    let params = OccupancyParams::from_probabilities(args.prob_hit, args.prob_miss, cmin, cmax, 0.5);
+    let params =
+        OccupancyParams::from_probabilities(args.prob_hit, args.prob_miss, cmin, cmax, 0.5);
     let mut tree = OcTree::with_params(args.res, params).context("creating the tree")?;
     let opts = InsertOptions {
         max_range: args.max_range,
@@ -118,7 +136,7 @@ pub fn run(ctx: &Ctx, args: Args) -> anyhow::Result<()> {
         .context("starting worker threads")?;
 
     // load the scans (world coordinates + origin)
-    let (input, scans): (String, Vec<(Vec<[f32; 3]>, [f32; 3])>) = if let Some(g) = &args.graph {
+    let (input, scans): (String, Vec<Scan>) = if let Some(g) = &args.graph {
         let f = std::fs::File::open(g).with_context(|| format!("opening {}", g.display()))?;
         let graph = ScanGraph::read(std::io::BufReader::new(f))
             .with_context(|| format!("reading scan graph {}", g.display()))?;
@@ -150,6 +168,7 @@ pub fn run(ctx: &Ctx, args: Args) -> anyhow::Result<()> {
     let pb = ctx.progress(scans.len() as u64, "scans");
     let (mut free, mut occ, mut oob) = (0, 0, 0);
     let t0 = Instant::now();
+    let c0 = process_cpu_seconds();
     pool.install(|| {
         for (pts, origin) in &scans {
             let st = tree.insert_point_cloud_with(pts, *origin, opts);
@@ -164,6 +183,10 @@ pub fn run(ctx: &Ctx, args: Args) -> anyhow::Result<()> {
         }
     });
     let secs = t0.elapsed().as_secs_f64();
+    let cpu = match (c0, process_cpu_seconds()) {
+        (Some(a), Some(b)) => Some(b - a),
+        _ => None,
+    };
     pb.finish_and_clear();
     if oob > 0 {
         tracing::warn!("{oob} rays had an end outside the addressable cube and were skipped");
@@ -192,6 +215,7 @@ pub fn run(ctx: &Ctx, args: Args) -> anyhow::Result<()> {
         occupied_updates: occ,
         rays_out_of_bounds: oob,
         seconds_insert: secs,
+        cpu_seconds_insert: cpu,
         points_per_second: points as f64 / secs.max(1e-12),
         res: args.res,
         tree_size: stats.nodes,
@@ -216,7 +240,9 @@ pub fn run(ctx: &Ctx, args: Args) -> anyhow::Result<()> {
             s.occupied_leaves,
             s.memory_bytes as f64 / 1e6,
             s.octomap_memory_bytes as f64 / 1e6,
-            s.ot.as_ref().map(|p| format!("wrote {p}\n")).unwrap_or_default(),
+            s.ot.as_ref()
+                .map(|p| format!("wrote {p}\n"))
+                .unwrap_or_default(),
             s.bt.as_ref()
                 .map(|p| format!("wrote {p} ({} nodes)", s.bt_tree_size.unwrap_or(0)))
                 .unwrap_or_default(),
