@@ -41,8 +41,34 @@ fn build(c: &Case, lazy: bool, threads: usize) -> OcTree {
     tree
 }
 
+/// Counts, bounding box and OctoMap's memoryUsage() against the reference's octo_bench.json.
+fn check_stats(c: &Case, tree: &OcTree) {
+    let j: serde_json::Value = serde_json::from_slice(&common::read(&format!(
+        "golden/{}/octo_bench.json",
+        c.name
+    )))
+    .unwrap();
+    let r = &j["result"];
+    let st = tree.stats();
+    let n = |k: &str| r[k].as_u64().unwrap() as usize;
+    assert_eq!(st.nodes, n("tree_size"), "{} tree_size", c.name);
+    assert_eq!(st.leaves, n("leaf_nodes"), "{} leaf_nodes", c.name);
+    assert_eq!(st.inner, n("inner_nodes"), "{} inner_nodes", c.name);
+    assert_eq!(st.occupied_leaves, n("occupied_leaves"), "{}", c.name);
+    assert_eq!(st.free_leaves, n("free_leaves"), "{}", c.name);
+    assert_eq!(tree.memory_usage_octomap(), n("memory_usage"), "{}", c.name);
+    assert!(tree.memory_usage_nodes() < n("memory_usage"), "{} uses more memory", c.name);
+    let (lo, hi) = tree.metric_bounds().unwrap();
+    for i in 0..3 {
+        let a = r["metric_min"][i].as_f64().unwrap();
+        let b = r["metric_max"][i].as_f64().unwrap();
+        assert!((lo[i] - a).abs() < 1e-9 && (hi[i] - b).abs() < 1e-9, "{} bounds", c.name);
+    }
+}
+
 fn check(c: &Case) {
     let mut tree = build(c, false, 1);
+    check_stats(c, &tree);
     let mut ot = Vec::new();
     tree.write_ot(&mut ot).unwrap();
     let ref_ot = common::read(&format!("golden/{}/tree.ot.gz", c.name));
