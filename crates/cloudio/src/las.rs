@@ -312,7 +312,7 @@ pub fn read_las<R: Read + Seek + Send + Sync + 'static>(r: R) -> Result<PointClo
         has_ring: ring_at.is_some(),
         ..Default::default()
     };
-    cloud.points.reserve(n.min(1 << 24) as usize);
+    cloud.points.reserve(n.min(1 << 20) as usize);
     let mut dual_ok = true;
     let mut dual_seen = false;
     let fmt = if header.point_format().is_compressed {

@@ -27,8 +27,12 @@ use std::io::{BufRead, Read, Seek, SeekFrom, Write};
 const FMT: Format = Format::Pcd;
 /// Longest header or ASCII data line accepted.
 const MAX_LINE: u64 = 1 << 20;
-/// Points decoded per block when reading `binary` data.
+/// Points decoded per block when reading `binary` data (at most [`BLOCK_BYTES`]).
 const BLOCK_POINTS: usize = 65_536;
+/// Bytes read per block of `binary` data, at most.
+const BLOCK_BYTES: usize = 4 << 20;
+/// Largest point accepted (Σ size × count); PCL's largest descriptors are a few KiB.
+const MAX_POINT_BYTES: usize = 1 << 20;
 
 /// The storage type of a PCD field (`TYPE` letter).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -275,8 +279,8 @@ pub fn read_header<R: BufRead>(r: &mut R) -> Result<PcdHeader> {
                 format!("field '{name}': SIZE {size} is not valid for TYPE {ty:?}"),
             ));
         }
-        if count == 0 {
-            return Err(hdr_err(line_no, format!("field '{name}': COUNT 0")));
+        if count == 0 || count > MAX_POINT_BYTES {
+            return Err(hdr_err(line_no, format!("field '{name}': COUNT {count}")));
         }
         fields.push(PcdField {
             name,
@@ -284,6 +288,13 @@ pub fn read_header<R: BufRead>(r: &mut R) -> Result<PcdHeader> {
             ty,
             count,
         });
+    }
+    let step: usize = fields.iter().map(|f| f.size * f.count).sum();
+    if step > MAX_POINT_BYTES {
+        return Err(hdr_err(
+            line_no,
+            format!("{step} bytes per point (more than {MAX_POINT_BYTES})"),
+        ));
     }
     let width = width.ok_or_else(|| hdr_err(line_no, "no WIDTH line"))?;
     let height = height.unwrap_or(1);
@@ -480,10 +491,11 @@ pub fn read_pcd<R: BufRead>(mut r: R, opts: &PcdReadOptions) -> Result<PcdRead> 
     let start = header.header_len;
     match header.data {
         PcdData::Binary => {
-            let mut buf = vec![0u8; step * BLOCK_POINTS.min(n as usize).max(1)];
+            let block = BLOCK_POINTS.min((BLOCK_BYTES / step.max(1)).max(1));
+            let mut buf = vec![0u8; step * block.min(n as usize).max(1)];
             let mut done = 0u64;
             while done < n {
-                let k = ((n - done) as usize).min(BLOCK_POINTS);
+                let k = ((n - done) as usize).min(block);
                 let bytes = &mut buf[..k * step];
                 read_full(&mut r, bytes).map_err(|e| match e {
                     Some(e) => CloudError::io("reading PCD binary data", e),
@@ -1079,6 +1091,14 @@ mod tests {
                 5,
             ),
             ("FIELDS x y z\nBOGUS 1\n", 2),
+            (
+                "FIELDS x y z\nSIZE 4 4 8\nTYPE F F F\nCOUNT 1 1 99999999999\nWIDTH 1\nDATA binary\n",
+                6,
+            ),
+            (
+                "FIELDS x y z h\nSIZE 4 4 4 8\nTYPE F F F F\nCOUNT 1 1 1 200000\nWIDTH 1\nDATA binary\n",
+                6,
+            ),
         ];
         for (text, line) in bad {
             match read(text.as_bytes()) {

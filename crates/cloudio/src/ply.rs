@@ -240,7 +240,7 @@ pub fn read_ply<R: BufRead>(mut r: R) -> Result<PlyRead> {
         }
     }
     let mut vals = vec![0f64; vertex.props.len()];
-    cloud.points.reserve(vertex.count.min(1 << 24) as usize);
+    cloud.points.reserve(vertex.count.min(1 << 20) as usize);
     let mut bad_rt = false;
     for index in 0..vertex.count {
         for (i, p) in vertex.props.iter().enumerate() {
