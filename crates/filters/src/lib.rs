@@ -17,6 +17,7 @@ pub mod chain;
 pub mod crop;
 pub mod error;
 pub mod ground;
+mod knn;
 mod linalg;
 pub mod ransac;
 pub mod scene;

@@ -8,14 +8,11 @@
 //! `d_i > mean + std_mul·σ` (one-sided, strict). Non-finite points are kept, as PCL's filter
 //! does, and take no part in the statistics.
 //!
-//! The neighbour search is an exact k-d tree (kiddo's `ImmutableKdTree`); which of several
-//! equidistant k-th neighbours is chosen never changes `d_i`.
+//! The neighbour search is exact (a cell grid searched in shells, with kiddo's k-d tree for
+//! isolated points, see `knn.rs`); which of several equidistant k-th neighbours is chosen never
+//! changes `d_i`.
 use crate::error::{invalid, FilterError};
-use kiddo::immutable::float::kdtree::ImmutableKdTree;
-use kiddo::SquaredEuclidean;
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use std::num::NonZeroUsize;
 
 /// Outlier-removal parameters (the thesis uses k = 50, std_mul = 0.55).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -60,8 +57,6 @@ pub struct SorStats {
     /// `mean + std_mul·stddev`.
     pub threshold: f64,
 }
-
-type Tree = ImmutableKdTree<f32, u32, 3, 32>;
 
 /// A reusable outlier-removal filter (keeps its buffers between calls).
 #[derive(Debug, Clone)]
@@ -130,32 +125,8 @@ impl OutlierRemoval {
                 got: nf,
             });
         }
-        let tree: Tree = ImmutableKdTree::new_from_slice(&self.finite);
-        let kk = NonZeroUsize::new(k + 1).unwrap_or(NonZeroUsize::MIN);
-        let finite = &self.finite;
-        let mean_dist = |q: &[f32; 3]| -> f32 {
-            let nn = tree.nearest_n::<SquaredEuclidean>(q, kk);
-            // Recompute the squared distances with PCL's formula so the sum does not depend on
-            // the tree's arithmetic; sort ascending as FLANN returns them.
-            let mut d: Vec<f32> = nn
-                .iter()
-                .map(|n| sqdist(q, &finite[n.item as usize]))
-                .collect();
-            d.sort_unstable_by(f32::total_cmp);
-            let s: f64 = d.iter().skip(1).map(|&v| (v as f64).sqrt()).sum();
-            (s / k as f64) as f32
-        };
-        let mut fd = vec![0f32; nf];
-        if self.params.parallel {
-            fd.par_iter_mut()
-                .zip(finite.par_iter())
-                .with_min_len(256)
-                .for_each(|(o, q)| *o = mean_dist(q));
-        } else {
-            for (o, q) in fd.iter_mut().zip(finite.iter()) {
-                *o = mean_dist(q);
-            }
-        }
+        let mut fd = Vec::new();
+        crate::knn::mean_knn_distances(&self.finite, k, self.params.parallel, &mut fd);
         self.dists.clear();
         self.dists.resize(points.len(), 0.0);
         for (&i, &d) in self.finite_idx.iter().zip(fd.iter()) {
@@ -192,14 +163,6 @@ impl OutlierRemoval {
             threshold,
         }
     }
-}
-
-#[inline]
-fn sqdist(a: &[f32; 3], b: &[f32; 3]) -> f32 {
-    let dx = a[0] - b[0];
-    let dy = a[1] - b[1];
-    let dz = a[2] - b[2];
-    (dx * dx + dy * dy) + dz * dz
 }
 
 /// One-shot convenience: the indices of the points PCL's `StatisticalOutlierRemoval` keeps.
