@@ -38,7 +38,7 @@ echo "== ground segmentation on labelled synthetic VLP-16 scenes"
 python3 scripts/patchwork_score.py "$W/scenes" > "$W/pw.jsonl"
 python3 - "$W/ours_ground.json" "$W/pw.jsonl" <<'PY'
 import json, sys
-rows = json.load(open(sys.argv[1])) + [json.loads(l) for l in open(sys.argv[2])]
+rows = json.load(open(sys.argv[1])) + [json.loads(l) for l in open(sys.argv[2]) if l.startswith("{")]
 rows.sort(key=lambda r: (r["scene"], r["method"]))
 print(f'{"scene":<12} {"method":<12} {"obst.recall":>11} {"gnd.prec":>9} {"gnd.recall":>10} {"obstacles kept":>15} {"ms":>7}')
 for r in rows:
