@@ -465,7 +465,10 @@ impl GroundSegmenter {
             let mut lo = f32::INFINITY;
             for dx in -1..=1 {
                 for dy in -1..=1 {
-                    if let Some(&m) = self.cell_min.get(&(cx + dx, cy + dy)) {
+                    if let Some(&m) = self
+                        .cell_min
+                        .get(&(cx.wrapping_add(dx), cy.wrapping_add(dy)))
+                    {
                         lo = lo.min(m);
                     }
                 }

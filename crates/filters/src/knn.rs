@@ -162,7 +162,11 @@ pub(crate) fn mean_knn_distances(pts: &[[f32; 3]], k: usize, parallel: bool, out
                         if dx.abs().max(dy.abs()).max(dz.abs()) != l {
                             continue;
                         }
-                        for &(_, i) in grid.cell_points([c[0] + dx, c[1] + dy, c[2] + dz]) {
+                        for &(_, i) in grid.cell_points([
+                            c[0].saturating_add(dx),
+                            c[1].saturating_add(dy),
+                            c[2].saturating_add(dz),
+                        ]) {
                             buf.push(sqdist(q, &pts[i as usize]));
                         }
                     }

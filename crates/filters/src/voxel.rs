@@ -70,7 +70,8 @@ impl VoxelParams {
 pub struct VoxelStats {
     /// Points given.
     pub input: usize,
-    /// Points skipped because a coordinate was NaN or infinite.
+    /// Points skipped because a coordinate was NaN or infinite, or so far out (|p/leaf| ≥ 2⁴⁰)
+    /// that its cell index is not representable.
     pub non_finite: usize,
     /// Occupied voxels (before the `min_points` test).
     pub occupied: usize,
@@ -165,11 +166,13 @@ impl VoxelGrid {
         self.members.clear();
         self.starts.clear();
         let inv = self.inv;
+        const LIM: f32 = (1u64 << 40) as f32;
+        let usable = |p: [f32; 3]| (0..3).all(|a| p[a].is_finite() && (p[a] * inv[a]).abs() < LIM);
         let mut lo = [f32::INFINITY; 3];
         let mut hi = [f32::NEG_INFINITY; 3];
         for i in 0..n {
             let p = pos(i);
-            if !is_finite3(p) {
+            if !usable(p) {
                 stats.non_finite += 1;
                 continue;
             }
@@ -206,7 +209,7 @@ impl VoxelGrid {
             keys.reserve(n);
             for i in 0..n {
                 let p = pos(i);
-                if is_finite3(p) {
+                if usable(p) {
                     let k =
                         coord(p, 0) | coord(p, 1) << bits[0] | coord(p, 2) << (bits[0] + bits[1]);
                     keys.push((k, i as u32));
@@ -222,7 +225,7 @@ impl VoxelGrid {
             keys.reserve(n);
             for i in 0..n {
                 let p = pos(i);
-                if is_finite3(p) {
+                if usable(p) {
                     let k = coord(p, 0) as u128
                         | (coord(p, 1) as u128) << bits[0]
                         | (coord(p, 2) as u128) << (bits[0] + bits[1]);
@@ -295,11 +298,6 @@ fn sort_keys(keys: &mut Vec<(u64, u32)>) {
         }
         std::mem::swap(keys, &mut tmp);
     }
-}
-
-#[inline]
-fn is_finite3(p: [f32; 3]) -> bool {
-    p[0].is_finite() && p[1].is_finite() && p[2].is_finite()
 }
 
 /// f32 sum divided by the f32 count, as PCL.
