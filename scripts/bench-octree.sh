@@ -3,8 +3,9 @@
 # insertPointCloud calls as graph2tree, timed without file I/O, best of N) against
 # `lidarnav map` (best of N, --threads 1 and 2) on the same ScanGraph, at 0.2 / 0.1 / 0.05 m
 # with the reference sensor model (hit 0.63, miss 0.4, clamping 0.12-0.97, max range 60 m).
-# Both write .bt files which are compared byte for byte. Single-threaded figures are CPU
-# time (the machine may be shared); the 2-thread figure is wall-clock time. Then the VLP-16 real-time factor.
+# Both write .bt files which are compared byte for byte. Throughput is points per CPU-second
+# of the insertion (the machine may be shared); the thread gain compares wall-clock times of
+# --threads 1 and --threads 2 in the same run. Then the VLP-16 real-time factor.
 # usage: scripts/bench-octree.sh [GRAPH] [REPEATS]
 set -u
 ROOT="$(cd "$(dirname "$0")/.." && pwd)"
@@ -29,25 +30,24 @@ if [ -z "$LN" ]; then
 fi
 (cd "$ROOT" && cargo build --release -q -p lidarnav-octree --example vlp16_rtf) || { echo "FAIL: build"; exit 1; }
 
-printf "%-6s %14s %14s %14s %9s %9s %s\n" res "octomap pts/s" "ours-1t pts/s" "ours-2t pts/s" "ratio-1t" "ratio-2t" "bytes"
+printf "%-5s %13s %13s %8s %13s %13s %11s %s\n" res "octomap cpu/s" "ours-1t cpu/s" ratio "ours-1t wall" "ours-2t wall" "2t gain" "bytes"
 for res in 0.2 0.1 0.05; do
   ref=$("$WORK/harness" -i "$WORK/in.graph" -res $res -m 60 -sensor 0.4 0.63 -clamping 0.12 0.97 -repeat "$REPEATS" -bt "$WORK/ref.bt" 2>/dev/null | tail -1)
   pts=$(echo "$ref" | sed 's/.*"points":\([0-9]*\).*/\1/')
   tref=$(echo "$ref" | sed 's/.*"cpu_seconds_min":\([0-9.e-]*\).*/\1/')
-  best() { # threads
+  best() { # threads field
     local b=""
     for i in $(seq "$REPEATS"); do
-      FIELD=seconds_insert; [ "$1" = 1 ] && FIELD=cpu_seconds_insert
-      t=$("$LN" --json map --graph "$WORK/in.graph" -o "$WORK/ours$1.bt" --res $res --max-range 60 --prob-hit 0.63 --prob-miss 0.4 --clamp 0.12 0.97 --threads "$1" | sed -n "s/.*\"$FIELD\": \([0-9.e-]*\).*/\1/p")
+      t=$("$LN" --json map --graph "$WORK/in.graph" -o "$WORK/ours$1.bt" --res $res --max-range 60 --prob-hit 0.63 --prob-miss 0.4 --clamp 0.12 0.97 --threads "$1" | sed -n "s/.*\"$2\": \([0-9.e-]*\).*/\1/p")
       if [ -z "$b" ] || awk "BEGIN{exit !($t < $b)}"; then b=$t; fi
     done
     echo "$b"
   }
-  t1=$(best 1); t2=$(best 2)
+  c1=$(best 1 cpu_seconds_insert); w1=$(best 1 seconds_insert); w2=$(best 2 seconds_insert)
   same="identical"
   cmp -s "$WORK/ref.bt" "$WORK/ours1.bt" || same="DIFFER(1t)"
   cmp -s "$WORK/ref.bt" "$WORK/ours2.bt" || same="DIFFER(2t)"
-  awk -v p="$pts" -v a="$tref" -v b="$t1" -v c="$t2" -v r="$res" -v s="$same" 'BEGIN{printf "%-6s %14.0f %14.0f %14.0f %8.1fx %8.1fx %s\n", r, p/a, p/b, p/c, a/b, a/c, s}'
+  awk -v p="$pts" -v a="$tref" -v c="$c1" -v w="$w1" -v x="$w2" -v r="$res" -v s="$same" 'BEGIN{printf "%-5s %13.0f %13.0f %7.1fx %11.4f s %11.4f s %10.2fx %s\n", r, p/a, p/c, a/c, w, x, w/x, s}'
 done
 echo
 echo "VLP-16 stream (16 x 1800 beams/rev, 10 Hz, 60 m range) into a 0.1 m map, 50 revolutions = 5 s of data:"
