@@ -102,8 +102,12 @@ for ext in ("las", "laz"):
     check(f"{ext}: ring extra dimension", "ring" in las.point_format.extra_dimension_names
           and int(np.asarray(las.ring).max()) <= 15)
     check(f"{ext}: intensity present", int(np.asarray(las.intensity).max()) > 0)
-    wkt = h.parse_crs()
-    check(f"{ext}: CRS (topocentric WKT)", wkt is not None or any(v.record_id == 2112 for v in h.vlrs))
+    wkts = [getattr(v, "string", "") for v in list(h.vlrs) + list(getattr(las, "evlrs", None) or []) if v.record_id == 2112]
+    wkt = wkts[0] if wkts else ""
+    if isinstance(wkt, bytes):
+        wkt = wkt.decode("utf-8", "replace")
+    check(f"{ext}: CRS is the topocentric WKT (EPSG method 9837)", "Geographic/topocentric conversions" in wkt and "9837" in wkt,
+          wkt[:60])
     # the square field is flat ground around the base: the lowest 5 % of points are ground
     z = np.asarray(las.z)
     check(f"{ext}: no point far below the ground", np.percentile(z, 0.01) > -3.0, f"{np.percentile(z, 0.01):.2f}")

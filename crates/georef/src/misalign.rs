@@ -153,7 +153,7 @@ impl MisalignmentEstimator {
         let n = seg.n as f64;
         let mean = seg.sum_sin.atan2(seg.sum_cos);
         let rbar = (seg.sum_sin.powi(2) + seg.sum_cos.powi(2)).sqrt() / n;
-        let heading_var = (-2.0 * rbar.min(1.0).max(1e-12).ln()).max(0.0);
+        let heading_var = (-2.0 * rbar.clamp(1e-12, 1.0).ln()).max(0.0);
         let mut m = wrap_angle(mean - course);
         if m.abs() > std::f64::consts::FRAC_PI_2 {
             // reversing

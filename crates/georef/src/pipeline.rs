@@ -899,3 +899,74 @@ impl Georeferencer {
         s
     }
 }
+
+/// The live pose estimate, for the autonomy loop.
+impl Georeferencer {
+    /// The body frame's pose in the output frame at host time `host`: attitude slerped between
+    /// the IMU records around it (or the latest one), the body origin from the antenna position
+    /// interpolated between the usable RTK records around it (or extrapolated at the velocity of
+    /// the last two), minus the lever arm; the misalignment correction applied.
+    ///
+    /// `None` when there is no usable record within `max_extrapolation_s` of `host` (IMU or RTK
+    /// silent, RTK not fixed — float only when allowed — or the misalignment still unknown):
+    /// the caller must then stop, not guess.
+    pub fn body_pose_at(&self, host: HostTime, max_extrapolation_s: f64) -> Option<lidarnav_core::Pose3> {
+        let t = host.0;
+        let max_ns = (max_extrapolation_s * 1e9) as i64;
+        let q_fix = self.q_fix?;
+        // attitude
+        let i = self.imu.partition_point(|s| s.t <= t);
+        let q = if i > 0 && i < self.imu.len() {
+            let (a, b) = (self.imu[i - 1], self.imu[i]);
+            if b.t - a.t > self.max_imu_gap {
+                return None;
+            }
+            let f = (t - a.t) as f64 / (b.t - a.t).max(1) as f64;
+            Slerp::new(a.q_body, b.q_body).at(f)
+        } else if i > 0 {
+            let a = self.imu[i - 1];
+            if t - a.t > max_ns {
+                return None;
+            }
+            a.q_body
+        } else {
+            return None;
+        };
+        let q = q_fix * q;
+        // antenna position from the usable fixes
+        let usable: Vec<&Rtk> = self
+            .rtk
+            .iter()
+            .rev()
+            .filter(|r| self.fix_allowed(r.fix) && r.p.is_finite())
+            .take(64)
+            .collect();
+        let j = usable.iter().position(|r| r.t <= t)?;
+        let a = usable[j];
+        let p = if j > 0 {
+            let b = usable[j - 1];
+            if b.t - a.t > self.max_rtk_gap {
+                return None;
+            }
+            lerp(a.p, b.p, (t - a.t) as f64 / (b.t - a.t).max(1) as f64)
+        } else {
+            if t - a.t > max_ns {
+                return None;
+            }
+            match usable.get(1) {
+                Some(o) if a.t - o.t > 0 && a.t - o.t <= self.max_rtk_gap => {
+                    let v = (a.p - o.p) / ((a.t - o.t) as f64 * 1e-9);
+                    a.p + v * ((t - a.t) as f64 * 1e-9)
+                }
+                _ => a.p,
+            }
+        };
+        // if the newest fix is not usable (float, lost), do not extrapolate across it
+        if let Some(newest) = self.rtk.back() {
+            if newest.t > a.t && newest.t <= t && !self.fix_allowed(newest.fix) {
+                return None;
+            }
+        }
+        Some(lidarnav_core::Pose3::new(q, p - q * self.lever))
+    }
+}

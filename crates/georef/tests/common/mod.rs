@@ -278,7 +278,7 @@ impl Scenario {
                 let xyz = u_l * rm;
                 pts.push(LidarPoint {
                     xyz: [xyz.x as f32, xyz.y as f32, xyz.z as f32],
-                    intensity: (ch * 10) as u8,
+                    intensity: ch * 10,
                     ring: ch,
                     return_type: ReturnType::Strongest,
                     time_s: clock(t),
