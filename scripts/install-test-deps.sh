@@ -10,3 +10,5 @@ python3 -m pip install --quiet "velodyne-decoder==3.1.0" || echo "velodyne-decod
 python3 -m pip install --quiet "sbp==6.5.2" || echo "sbp not installed: check-sbp.sh will skip"
 # record, cloudio: laspy+lazrs, the Python mcap reader, numpy/python-lzf for scripts/check-files.sh
 python3 -m pip install --quiet "laspy[lazrs]==2.7.0" "mcap==1.6.0" zstandard lz4 numpy python-lzf || echo "laspy/mcap not installed: check-files.sh will skip"
+# collision: FCL 0.7.0 (and liboctomap) for scripts/check-collision.sh; planning benches also use libompl-dev
+(apt-get install -y libfcl-dev liboctomap-dev libeigen3-dev g++ >/dev/null 2>&1 || { apt-get update >/dev/null 2>&1 && apt-get install -y libfcl-dev liboctomap-dev libeigen3-dev g++ >/dev/null 2>&1; }) || echo "libfcl-dev not installed: check-collision.sh will skip"
