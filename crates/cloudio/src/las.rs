@@ -303,11 +303,58 @@ impl<W: Write + Seek + Send + Sync + 'static> CloudWriter for LasWriter<W> {
 }
 
 /// Reads a whole LAS or LAZ file (the format is in the header).
-pub fn read_las<R: Read + Seek + Send + Sync + 'static>(r: R) -> Result<PointCloud> {
+pub fn read_las<R: Read + Seek + Send + Sync + 'static>(mut r: R) -> Result<PointCloud> {
+    let io = |e| CloudError::io("measuring the LAS file", e);
+    let file_len = r.seek(std::io::SeekFrom::End(0)).map_err(io)?;
+    r.seek(std::io::SeekFrom::Start(0)).map_err(io)?;
+    // the `las` crate multiplies header fields unchecked (a panic with overflow checks on):
+    // check the raw header first
+    let raw = las::raw::Header::read_from(&mut r)?;
+    let n_raw = raw
+        .large_file
+        .map_or(raw.number_of_point_records as u64, |l| {
+            l.number_of_point_records
+        });
+    if n_raw
+        .checked_mul(raw.point_data_record_length as u64)
+        .and_then(|b| b.checked_add(raw.offset_to_point_data as u64))
+        .is_none()
+    {
+        return Err(CloudError::Data {
+            format: Fmt::Las,
+            offset: 0,
+            msg: format!("header announces {n_raw} points: the file size overflows"),
+        });
+    }
+    r.seek(std::io::SeekFrom::Start(0)).map_err(io)?;
+    // and a last guard against other panics of the third-party decoders on corrupt input
+    let guarded = std::panic::catch_unwind(std::panic::AssertUnwindSafe(move || {
+        read_points(r, file_len)
+    }));
+    guarded.unwrap_or_else(|_| {
+        Err(CloudError::Data {
+            format: Fmt::Las,
+            offset: 0,
+            msg: "the LAS/LAZ decoder failed on corrupt data".into(),
+        })
+    })
+}
+
+fn read_points<R: Read + Seek + Send + Sync + 'static>(r: R, file_len: u64) -> Result<PointCloud> {
     let mut reader = las::Reader::new(r)?;
     let header = reader.header().clone();
     let ring_at = extra_bytes_offset(&header, "ring");
     let n = header.number_of_points();
+    let record_len = header.point_format().len() as u64;
+    if !header.point_format().is_compressed && n.saturating_mul(record_len) > file_len {
+        return Err(CloudError::Truncated {
+            format: Fmt::Las,
+            what: format!(
+                "the points: the header announces {n} points of {record_len} bytes, the file has {file_len} bytes"
+            ),
+            offset: file_len,
+        });
+    }
     let mut cloud = PointCloud {
         has_ring: ring_at.is_some(),
         ..Default::default()
@@ -321,10 +368,13 @@ pub fn read_las<R: Read + Seek + Send + Sync + 'static>(r: R) -> Result<PointClo
         Fmt::Las
     };
     let mut pd = las::PointDataBuilder::new().for_header(&header).build();
+    // batches of at most 16 MiB whatever the (possibly corrupt) record length says
+    let batch = (16usize << 20) / pd.record_len().max(1);
+    let batch = batch.clamp(1, 65_536) as u64;
     let mut index = 0u64;
     loop {
         let got = reader
-            .fill_points(65_536, &mut pd)
+            .fill_points(batch, &mut pd)
             .map_err(|e| CloudError::Data {
                 format: fmt,
                 offset: index,

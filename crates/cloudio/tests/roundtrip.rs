@@ -269,3 +269,27 @@ fn path_api_by_extension() {
     assert!(e.to_string().contains("missing.pcd"), "{e}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn las_header_lies_are_errors_not_panics_or_huge_allocations() {
+    let points: Vec<CloudPoint> = (0..20)
+        .map(|i| CloudPoint::xyz(i as f32, 0.0, 0.0))
+        .collect();
+    let good = las_bytes(&points, Fields::ALL, LasOptions::default(), false, 5);
+    // LAS 1.4 header: legacy point count (u32) at byte 107, point record length (u16) at 105,
+    // 64-bit point count at byte 247
+    for (at, bytes) in [
+        (247usize, (u64::MAX / 3).to_le_bytes().to_vec()),
+        (107, 1_000_000_000u32.to_le_bytes().to_vec()),
+        (105, 65_535u16.to_le_bytes().to_vec()),
+    ] {
+        let mut f = good.clone();
+        f[at..at + bytes.len()].copy_from_slice(&bytes);
+        let r = read_las(Cursor::new(f));
+        assert!(
+            r.is_err(),
+            "patch at {at} {bytes:?}: {:?}",
+            r.map(|c| c.len())
+        );
+    }
+}
