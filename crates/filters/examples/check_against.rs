@@ -3,7 +3,7 @@
 //!
 //! `cargo run -p lidarnav-filters --example check_against -- CLOUD.pcd DIR`
 use lidarnav_filters::{
-    fit_plane, statistical_outlier_removal, voxel_grid, PlaneRansacParams, SorParams, VoxelParams,
+    fit_plane, statistical_outlier_removal, PlaneRansacParams, SorParams, VoxelParams,
 };
 
 fn idx(path: &str) -> Result<Vec<u32>, Box<dyn std::error::Error>> {
@@ -22,8 +22,23 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let pts = lidarnav_cloudio::read_cloud(cloud)?.positions();
     let mut bad = 0;
     for leaf in [0.05f32, 0.2] {
-        let ours = voxel_grid(&pts, VoxelParams::cubic(leaf))?;
+        let mut vg = lidarnav_filters::VoxelGrid::new(VoxelParams::cubic(leaf))?;
+        let mut ours = Vec::new();
+        let st = vg.filter_positions(&pts, &mut ours);
         let pcl = lidarnav_cloudio::read_cloud(format!("{dir}/voxel_{leaf:.2}.pcd"))?.positions();
+        if st.pcl_would_overflow {
+            // PCL's int32 guard fired: VoxelGrid<PointT> returns the input unchanged (its
+            // documented behaviour); we filter normally. Check that PCL did exactly that.
+            let ok = pcl == pts;
+            println!(
+                "voxel {leaf}: PCL's overflow guard fired, PCL returned the input ({} points), ours {} voxels: {}",
+                pcl.len(),
+                ours.len(),
+                if ok { "OK (expected PCL behaviour)" } else { "MISMATCH" }
+            );
+            bad += usize::from(!ok);
+            continue;
+        }
         let worst = ours
             .iter()
             .zip(&pcl)
