@@ -49,7 +49,9 @@ for m in park clutter maze; do
   for p in rrtstar informed; do
     "$LN" --quiet plan "$MAP" --pairs "$WORK/${m}_pairs.txt" --planner "$p" --time "$T" --bounds -20 20 -20 20 > "$WORK/ln_${p}_$m.jsonl"
     summ "lidarnav $p" "$WORK/ln_${p}_$m.jsonl"
-    "$WORK/ompl_bench" "$OMAP" "$WORK/${m}_pairs.txt" "$p" "$T" -20 20 -20 20 > "$WORK/ompl_${p}_$m.jsonl" 2>/dev/null
-    summ "OMPL 1.5 $p" "$WORK/ompl_${p}_$m.jsonl"
   done
+  # OMPL's InformedRRTstar does not finish with the disk goal in this harness (it needs a
+  # sampleable goal it can bound); its RRT* is the comparison the task asks for
+  "$WORK/ompl_bench" "$OMAP" "$WORK/${m}_pairs.txt" rrtstar "$T" -20 20 -20 20 > "$WORK/ompl_rrtstar_$m.jsonl" 2>/dev/null
+  summ "OMPL 1.5 rrtstar" "$WORK/ompl_rrtstar_$m.jsonl"
 done
