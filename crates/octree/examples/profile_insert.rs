@@ -23,6 +23,20 @@ fn main() {
         std::process::exit(2);
     };
     let n: usize = args.get(3).and_then(|s| s.parse().ok()).unwrap_or(5);
+    let scans: Vec<(Vec<[f32; 3]>, [f32; 3])> = if path == "vlp16" {
+        (0..10)
+            .map(|i| {
+                let r = lidarnav_octree::vlp16::revolution(i);
+                (r.points, r.origin)
+            })
+            .collect()
+    } else {
+        read_graph(path)
+    };
+    run(&scans, res, n);
+}
+
+fn read_graph(path: &str) -> Vec<(Vec<[f32; 3]>, [f32; 3])> {
     let raw = match std::fs::read(path) {
         Ok(r) => r,
         Err(e) => {
@@ -37,7 +51,10 @@ fn main() {
             std::process::exit(2);
         }
     };
-    let scans: Vec<_> = g.nodes.iter().map(|s| s.to_world()).collect();
+    g.nodes.iter().map(|s| s.to_world()).collect()
+}
+
+fn run(scans: &[(Vec<[f32; 3]>, [f32; 3])], res: f64, n: usize) {
     let params = OccupancyParams::from_probabilities(0.63, 0.4, 0.12, 0.97, 0.5);
     let (mut best_keys, mut best_apply) = (f64::MAX, f64::MAX);
     let mut nkeys = 0;
@@ -46,7 +63,7 @@ fn main() {
             return;
         };
         let (mut tk, mut ta) = (0.0, 0.0);
-        for (pts, o) in &scans {
+        for (pts, o) in scans {
             let t0 = cpu();
             let k = t.compute_update(pts, *o, 60.0, false, 1);
             let t1 = cpu();
@@ -62,8 +79,8 @@ fn main() {
     let km = lidarnav_octree::KeyMap::new(res);
     let t0 = cpu();
     let mut steps = 0usize;
-    for (pts, o) in &scans {
-        for p in pts {
+    for (pts, o) in scans {
+        for p in pts.iter() {
             lidarnav_octree::compute_ray_keys(&km, *o, *p, |_| steps += 1);
         }
     }

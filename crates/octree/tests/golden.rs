@@ -43,11 +43,9 @@ fn build(c: &Case, lazy: bool, threads: usize) -> OcTree {
 
 /// Counts, bounding box and OctoMap's memoryUsage() against the reference's octo_bench.json.
 fn check_stats(c: &Case, tree: &OcTree) {
-    let j: serde_json::Value = serde_json::from_slice(&common::read(&format!(
-        "golden/{}/octo_bench.json",
-        c.name
-    )))
-    .unwrap();
+    let j: serde_json::Value =
+        serde_json::from_slice(&common::read(&format!("golden/{}/octo_bench.json", c.name)))
+            .unwrap();
     let r = &j["result"];
     let st = tree.stats();
     let n = |k: &str| r[k].as_u64().unwrap() as usize;
@@ -57,12 +55,20 @@ fn check_stats(c: &Case, tree: &OcTree) {
     assert_eq!(st.occupied_leaves, n("occupied_leaves"), "{}", c.name);
     assert_eq!(st.free_leaves, n("free_leaves"), "{}", c.name);
     assert_eq!(tree.memory_usage_octomap(), n("memory_usage"), "{}", c.name);
-    assert!(tree.memory_usage_nodes() < n("memory_usage"), "{} uses more memory", c.name);
+    assert!(
+        tree.memory_usage_nodes() < n("memory_usage"),
+        "{} uses more memory",
+        c.name
+    );
     let (lo, hi) = tree.metric_bounds().unwrap();
     for i in 0..3 {
         let a = r["metric_min"][i].as_f64().unwrap();
         let b = r["metric_max"][i].as_f64().unwrap();
-        assert!((lo[i] - a).abs() < 1e-9 && (hi[i] - b).abs() < 1e-9, "{} bounds", c.name);
+        assert!(
+            (lo[i] - a).abs() < 1e-9 && (hi[i] - b).abs() < 1e-9,
+            "{} bounds",
+            c.name
+        );
     }
 }
 
