@@ -202,3 +202,39 @@ proptest! {
         let _ = OcTree::parse_bt(&data[..cut.min(data.len())], OccupancyParams::default());
     }
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 60, ..ProptestConfig::default() })]
+
+    /// Change tracking reports exactly the voxels that were created or whose occupancy
+    /// state flipped, as seen by comparing queries before and after (what the planner relies
+    /// on to revalidate a plan).
+    #[test]
+    fn change_tracking_matches_query_differences(
+        first in prop::collection::vec(prop::array::uniform3(-1.0f32..1.0), 1..40),
+        second in prop::collection::vec(prop::array::uniform3(-1.0f32..1.0), 1..40),
+    ) {
+        let params = OccupancyParams::from_probabilities(0.7, 0.4, 0.12, 0.97, 0.5);
+        let mut t = OcTree::with_params(0.1, params).unwrap();
+        let o = [0.01f32, 0.02, 0.03];
+        t.insert_point_cloud(&first, o, -1.0, false, false);
+        let before = t.clone();
+        t.enable_change_detection(true);
+        t.insert_point_cloud(&second, o, -1.0, false, false);
+        t.insert_point_cloud(&first, o, -1.0, false, false);
+        let changed: std::collections::BTreeMap<OcTreeKey, bool> = t.changed_keys().into_iter().collect();
+        for x in 32757u16..32780 {
+            for y in 32757u16..32780 {
+                for z in 32757u16..32780 {
+                    let k = OcTreeKey::new(x, y, z);
+                    let (a, b) = (before.is_occupied_key(k), t.is_occupied_key(k));
+                    match (a, b) {
+                        (None, Some(_)) => prop_assert_eq!(changed.get(&k), Some(&true), "{:?}", k),
+                        (Some(p), Some(q)) if p != q => prop_assert_eq!(changed.get(&k), Some(&false), "{:?}", k),
+                        _ => prop_assert!(!changed.contains_key(&k), "{:?} reported but unchanged", k),
+                    }
+                }
+            }
+        }
+    }
+}
