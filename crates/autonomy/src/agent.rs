@@ -383,8 +383,10 @@ impl Agent {
 
     /// The body pose estimate at `host` in the map frame.
     fn estimate_pose(&self, host: HostTime) -> Option<Pose3> {
-        let p: Pose3 = None?;
-        let _ = host; // TEMP until georef exposes body_pose_at
+        let p = self
+            .georef
+            .core()
+            .body_pose_at(host, self.cfg.safety.max_pose_age_s)?;
         let o = DVec3::from_array(self.cfg.frame_offset);
         Some(Pose3::new(p.rotation, p.translation + o))
     }
@@ -489,6 +491,7 @@ impl Agent {
         if self.checker.apply_changes(&changed).is_err() {
             self.metrics.grid_changes_outside += 1;
         }
+        self.fill_above_known_floor(&changed);
         if !self.start_cleared {
             self.clear_start_zone();
         }
@@ -496,6 +499,32 @@ impl Agent {
         self.metrics.map_update.push(t0.elapsed().as_secs_f64());
         let voxels: Vec<VoxelIndex> = changed.iter().map(|c| c.0).collect();
         self.revalidate(now, &voxels);
+    }
+
+    /// Unknown space is an obstacle only on the floor: a column whose lowest layer in the
+    /// vehicle's height range (the ground it would stand on) has been seen free gets its
+    /// still-unknown upper layers taken as free in the collision grid (the map keeps them
+    /// unknown). The LiDAR sees free space above the ground only along rays that hit
+    /// something, so without this the open sky over every unseen patch would block the rover;
+    /// an obstacle in those layers is still seen by the near-horizontal lasers and then
+    /// overrides (map changes always win).
+    fn fill_above_known_floor(&mut self, changed: &[(VoxelIndex, Option<bool>)]) {
+        let (k0, k1) = self.checker.layers();
+        let mut fill = Vec::new();
+        for &(v, state) in changed {
+            if v[2] != k0 || state != Some(false) {
+                continue;
+            }
+            for k in k0 + 1..=k1 {
+                let u = [v[0], v[1], k];
+                if self.checker.grid().contains(u) && self.checker.grid().get(u).is_none() {
+                    fill.push((u, Some(false)));
+                }
+            }
+        }
+        if !fill.is_empty() {
+            let _ = self.checker.apply_changes(&fill);
+        }
     }
 
     /// Takes the still-unknown cells around the start as free (see
@@ -599,6 +628,42 @@ impl Agent {
                 }
             }
             Err(e) => {
+                if std::env::var_os("LIDARNAV_DEBUG_GOAL").is_some() {
+                    let res = self.cfg.map.resolution_m;
+                    let (k0, k1) = self.checker.layers();
+                    let (ci, cj) = ((gx / res).floor() as i32, (gy / res).floor() as i32);
+                    for z in [-0.1f32, 0.1, 0.3, 0.5, 0.7] {
+                        eprintln!(
+                            "tree at goal z={z}: {:?}  at (-3,-2.7): {:?}",
+                            self.tree.is_occupied_at([gx as f32, gy as f32, z]),
+                            self.tree.is_occupied_at([-3.0, gy as f32, z])
+                        );
+                    }
+                    eprintln!(
+                        "pose {:?} pts in {} ground {} obst {} updates {} tree {} grid occ {}",
+                        self.pose2(),
+                        self.metrics.points_in,
+                        self.metrics.points_ground,
+                        self.metrics.points_obstacle,
+                        self.metrics.map_updates,
+                        self.tree.size(),
+                        self.checker.grid().occupied_count()
+                    );
+                    for k in k0..=k1 {
+                        let mut row = String::new();
+                        for dj in (-3..=3).rev() {
+                            for di in -3..=3 {
+                                row.push(match self.checker.grid().get([ci + di, cj + dj, k]) {
+                                    None => '?',
+                                    Some(true) => '#',
+                                    Some(false) => '.',
+                                });
+                            }
+                            row.push('|');
+                        }
+                        eprintln!("layer {k}: {row}");
+                    }
+                }
                 self.metrics.plans_failed += 1;
                 self.plan = None;
                 self.stop(

@@ -99,11 +99,11 @@ pub struct RunResult {
 
 /// The agent's configuration for a scenario: the scenario's rover (mounts, vehicle), the
 /// base station where the scenario puts it, the scenario's area (plus a metre) for planning,
-/// and lidarnav's defaults for everything else.
+/// the rover's calibrated IMU heading misalignment, and lidarnav's defaults for everything else.
 pub fn agent_config_for(sc: &Scenario) -> AgentConfig {
     let frame = lidarnav_core::EnuFrame::new(sc.origin);
     let base = frame.to_llh(sc.base_station_enu);
-    let settings = lidarnav_georef::Settings {
+    let mut settings = lidarnav_georef::Settings {
         mounts: sc.rover.mounts,
         base: lidarnav_georef::BaseConfig {
             origin: lidarnav_georef::OriginMode::Base,
@@ -111,11 +111,15 @@ pub fn agent_config_for(sc: &Scenario) -> AgentConfig {
         },
         ..Default::default()
     };
+    // The rover configuration carries the IMU-to-RTK heading misalignment calibrated on an
+    // earlier straight drive (`lidarnav cloud --estimate-misalignment`); the estimator keeps
+    // running as a check. A rover cannot map before it knows its heading.
+    settings.georef.misalignment.heading_deg = Some(sc.sensors.imu_heading_misalignment_deg);
     AgentConfig {
         settings,
         vehicle: sc.rover.vehicle,
         map: crate::agent::MapConfig::default(),
-        filters: lidarnav_filters::ChainConfig::default(),
+        filters: loop_filters(),
         follower: crate::follow::FollowerConfig {
             cruise_speed_mps: sc.mission.speed_mps,
             ..Default::default()
@@ -131,6 +135,21 @@ pub fn agent_config_for(sc: &Scenario) -> AgentConfig {
         },
         frame_offset: sc.base_station_enu,
     }
+}
+
+/// The filter chain of the loop: the rover's default order (crop → voxel → outliers → ground)
+/// at settings that fit a quarter revolution in a few milliseconds: 0.5–30 m crop, 10 cm voxels
+/// (half the map's resolution), outlier removal with k = 10 and 1.0 σ, the local ground model.
+/// The thesis values (5 cm, k = 50, 0.55 σ) stay the defaults of `lidarnav filter`.
+pub fn loop_filters() -> lidarnav_filters::ChainConfig {
+    let mut c = lidarnav_filters::ChainConfig::default();
+    if let Some(crop) = c.crop.as_mut() {
+        crop.min_range = 0.5;
+        crop.max_range = 30.0;
+    }
+    c.voxel = Some(lidarnav_filters::VoxelParams::cubic(0.1));
+    c.outliers = Some(lidarnav_filters::SorParams::new(10, 1.0));
+    c
 }
 
 /// Obstacle ids whose first sighting still waits for a plan that avoids them.

@@ -78,7 +78,8 @@ pub struct CloudPoint {
     pub z: f32,
     /// Calibrated reflectivity 0–255 as the sensor reports it.
     pub intensity: u8,
-    /// Laser index (0–15 for a VLP-16), ordered by the sensor's own laser id.
+    /// Ring: the laser's rank by elevation (0 = lowest, 15 = highest for a VLP-16), as ROS drivers
+    /// and velodyne-decoder number rings.
     pub ring: u8,
     pub return_type: ReturnType,
     pub time: f64,

@@ -910,7 +910,11 @@ impl Georeferencer {
     /// `None` when there is no usable record within `max_extrapolation_s` of `host` (IMU or RTK
     /// silent, RTK not fixed — float only when allowed — or the misalignment still unknown):
     /// the caller must then stop, not guess.
-    pub fn body_pose_at(&self, host: HostTime, max_extrapolation_s: f64) -> Option<lidarnav_core::Pose3> {
+    pub fn body_pose_at(
+        &self,
+        host: HostTime,
+        max_extrapolation_s: f64,
+    ) -> Option<lidarnav_core::Pose3> {
         let t = host.0;
         let max_ns = (max_extrapolation_s * 1e9) as i64;
         let q_fix = self.q_fix?;

@@ -67,13 +67,18 @@ impl Ctx {
 
     /// Prints the summary: JSON on stdout with `--json`, otherwise the human text (unless quiet).
     pub fn summary<T: serde::Serialize>(&self, value: &T, human: impl FnOnce() -> String) {
+        use std::io::Write;
+        // a closed pipe (`| head`) is not an error worth a panic: the reader went away
+        let mut out = std::io::stdout().lock();
         if self.json {
             match serde_json::to_string_pretty(value) {
-                Ok(s) => println!("{s}"),
+                Ok(s) => {
+                    let _ = writeln!(out, "{s}");
+                }
                 Err(e) => eprintln!("error: cannot serialise summary: {e}"),
             }
         } else if !self.quiet {
-            println!("{}", human());
+            let _ = writeln!(out, "{}", human());
         }
     }
 }

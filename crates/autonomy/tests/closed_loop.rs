@@ -1,0 +1,82 @@
+//! A short on-the-fly experiment, the whole loop on simulated wire bytes: the rover must reach
+//! its waypoint around a box it only discovers with its LiDAR, without touching anything (the
+//! simulator's ground truth decides), and the metrics must say so.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+use lidarnav_autonomy::{agent_config_for, run_on_the_fly, AgentState, RunOptions};
+use lidarnav_sim::Scenario;
+
+const SCENE: &str = r#"
+name = "one box"
+description = "a 1 m box between the start and the goal"
+[area]
+min = [-1.0, -3.0]
+max = [11.0, 3.0]
+[[objects]]
+name = "box"
+reflectivity = 60
+[objects.shape]
+kind = "box"
+center = [5.0, 0.0]
+size = [1.0, 1.0, 1.0]
+yaw_deg = 20.0
+bottom = 0.0
+[[objects]]
+name = "low brick"
+reflectivity = 40
+[objects.shape]
+kind = "box"
+center = [7.5, 1.2]
+size = [0.4, 0.2, 0.12]
+yaw_deg = 0.0
+bottom = 0.0
+[mission]
+start = [0.5, 0.0, 0.0]
+waypoints = [[10.0, 0.0]]
+speed_mps = 1.0
+"#;
+
+#[test]
+fn rover_drives_around_an_obstacle_it_discovers() {
+    let sc = Scenario::from_toml(SCENE, "closed_loop.rs").unwrap();
+    let cfg = agent_config_for(&sc);
+    let mut n_out = 0u64;
+    let mut n_pts = 0u64;
+    let r = run_on_the_fly(
+        &sc,
+        cfg,
+        &RunOptions {
+            seed: 3,
+            max_time_s: 60.0,
+        },
+        &mut |_| {
+            n_out += 1;
+            Ok(())
+        },
+        &mut |p| {
+            n_pts += p.len() as u64;
+            Ok(())
+        },
+        &mut |_, _| {},
+    )
+    .unwrap();
+    let m = &r.metrics;
+    eprintln!("{}", serde_json::to_string_pretty(m).unwrap());
+    assert_eq!(m.final_state, AgentState::Done, "events: {:?}", m.events);
+    assert_eq!(m.waypoints_reached, 1);
+    assert_eq!(m.collisions, 0, "the ground truth saw a collision");
+    assert!(m.min_clearance_m > 0.0);
+    assert!(m.success);
+    // it had to go around: the straight line is 9.5 m
+    assert!(m.path_length_m > 9.5, "{}", m.path_length_m);
+    assert!(m.path_length_m < 16.0, "{}", m.path_length_m);
+    // the map saw the box: occupied columns near it were discovered
+    assert!(r
+        .discovered
+        .iter()
+        .any(|(p, _)| (p[0] - 5.0).abs() < 0.8 && p[1].abs() < 0.8));
+    assert!(m.map_updates > 100);
+    assert!(n_out > 1000 && n_pts > 100_000);
+    // and the figure renders
+    let png = lidarnav_autonomy::figure(&r).unwrap();
+    assert_eq!(&png[1..4], b"PNG");
+}
