@@ -90,6 +90,8 @@ pub struct VoxelGrid {
     inv: [f32; 3],
     keys64: Vec<(u64, u32)>,
     keys128: Vec<(u128, u32)>,
+    /// Radix-sort scratch.
+    tmp64: Vec<(u64, u32)>,
     /// Member point indices in output order (voxel after voxel).
     members: Vec<u32>,
     /// `members[starts[v]..starts[v + 1]]` are voxel v's points.
@@ -105,6 +107,7 @@ impl VoxelGrid {
             inv,
             keys64: Vec::new(),
             keys128: Vec::new(),
+            tmp64: Vec::new(),
             members: Vec::new(),
             starts: Vec::new(),
         })
@@ -215,7 +218,7 @@ impl VoxelGrid {
                     keys.push((k, i as u32));
                 }
             }
-            sort_keys(keys);
+            sort_keys(keys, &mut self.tmp64);
             let keys = std::mem::take(&mut self.keys64);
             self.runs(&keys, &mut stats);
             self.keys64 = keys;
@@ -261,9 +264,10 @@ impl VoxelGrid {
     }
 }
 
-/// Sorts (key, index) pairs by key then index: an LSD radix sort on the key bytes that vary,
-/// falling back to the standard sort for small inputs.
-fn sort_keys(keys: &mut Vec<(u64, u32)>) {
+/// Sorts (key, index) pairs by key then index: an LSD radix sort with 11-bit digits over the
+/// key bits that vary (all digit histograms in one pass, `tmp` reused between calls), falling
+/// back to the standard sort for small inputs.
+fn sort_keys(keys: &mut Vec<(u64, u32)>, tmp: &mut Vec<(u64, u32)>) {
     if keys.len() < 4096 {
         keys.sort_unstable();
         return;
@@ -274,29 +278,38 @@ fn sort_keys(keys: &mut Vec<(u64, u32)>) {
         and &= k;
     }
     let varying = or ^ and;
-    let mut tmp = vec![(0u64, 0u32); keys.len()];
+    if varying == 0 {
+        return;
+    }
+    const D: u32 = 11;
+    const R: usize = 1 << D;
+    let low = varying.trailing_zeros();
+    let span = 64 - varying.leading_zeros() - low;
+    let passes = span.div_ceil(D) as usize;
+    let mut counts = vec![[0u32; R]; passes];
+    for &(k, _) in keys.iter() {
+        let k = k >> low;
+        for (p, c) in counts.iter_mut().enumerate() {
+            c[((k >> (p as u32 * D)) as usize) & (R - 1)] += 1;
+        }
+    }
+    tmp.clear();
+    tmp.resize(keys.len(), (0, 0));
     // Input indices are ascending, and LSD radix sort is stable, so equal keys stay in index order.
-    for byte in 0..8 {
-        let shift = byte * 8;
-        if (varying >> shift) & 0xff == 0 {
-            continue;
-        }
-        let mut counts = [0usize; 256];
-        for &(k, _) in keys.iter() {
-            counts[((k >> shift) & 0xff) as usize] += 1;
-        }
-        let mut sum = 0;
-        for c in counts.iter_mut() {
-            let v = *c;
-            *c = sum;
-            sum += v;
+    for (p, c) in counts.iter_mut().enumerate() {
+        let shift = low + p as u32 * D;
+        let mut sum = 0u32;
+        for v in c.iter_mut() {
+            let x = *v;
+            *v = sum;
+            sum += x;
         }
         for &e in keys.iter() {
-            let b = ((e.0 >> shift) & 0xff) as usize;
-            tmp[counts[b]] = e;
-            counts[b] += 1;
+            let b = ((e.0 >> shift) as usize) & (R - 1);
+            tmp[c[b] as usize] = e;
+            c[b] += 1;
         }
-        std::mem::swap(keys, &mut tmp);
+        std::mem::swap(keys, tmp);
     }
 }
 
