@@ -628,42 +628,6 @@ impl Agent {
                 }
             }
             Err(e) => {
-                if std::env::var_os("LIDARNAV_DEBUG_GOAL").is_some() {
-                    let res = self.cfg.map.resolution_m;
-                    let (k0, k1) = self.checker.layers();
-                    let (ci, cj) = ((gx / res).floor() as i32, (gy / res).floor() as i32);
-                    for z in [-0.1f32, 0.1, 0.3, 0.5, 0.7] {
-                        eprintln!(
-                            "tree at goal z={z}: {:?}  at (-3,-2.7): {:?}",
-                            self.tree.is_occupied_at([gx as f32, gy as f32, z]),
-                            self.tree.is_occupied_at([-3.0, gy as f32, z])
-                        );
-                    }
-                    eprintln!(
-                        "pose {:?} pts in {} ground {} obst {} updates {} tree {} grid occ {}",
-                        self.pose2(),
-                        self.metrics.points_in,
-                        self.metrics.points_ground,
-                        self.metrics.points_obstacle,
-                        self.metrics.map_updates,
-                        self.tree.size(),
-                        self.checker.grid().occupied_count()
-                    );
-                    for k in k0..=k1 {
-                        let mut row = String::new();
-                        for dj in (-3..=3).rev() {
-                            for di in -3..=3 {
-                                row.push(match self.checker.grid().get([ci + di, cj + dj, k]) {
-                                    None => '?',
-                                    Some(true) => '#',
-                                    Some(false) => '.',
-                                });
-                            }
-                            row.push('|');
-                        }
-                        eprintln!("layer {k}: {row}");
-                    }
-                }
                 self.metrics.plans_failed += 1;
                 self.plan = None;
                 self.stop(

@@ -45,9 +45,9 @@ impl Default for FollowerConfig {
             lookahead_min_m: 0.6,
             lookahead_gain_s: 0.4,
             cruise_speed_mps: 1.0,
-            slow_clearance_m: 0.3,
-            full_speed_clearance_m: 1.5,
-            creep_speed_mps: 0.25,
+            slow_clearance_m: 0.15,
+            full_speed_clearance_m: 0.8,
+            creep_speed_mps: 0.3,
             goal_tolerance_m: 0.3,
         }
     }
@@ -277,7 +277,7 @@ mod tests {
         let path = [[0.0, 0.0], [20.0, 0.0]];
         let p = Pose2::new(1.0, 0.0, 0.0);
         let far = f.step(p, &path, 0, 1.0, 5.0).command.speed_mps;
-        let near = f.step(p, &path, 0, 1.0, 1.0).command.speed_mps;
+        let near = f.step(p, &path, 0, 1.0, 0.5).command.speed_mps;
         let touching = f.step(p, &path, 0, 1.0, 0.1).command.speed_mps;
         assert!(far > near && near > touching, "{far} {near} {touching}");
         assert!((touching - FollowerConfig::default().creep_speed_mps).abs() < 1e-12);

@@ -253,7 +253,10 @@ pub struct Sim {
     imu_next: u64,
     imu_err: [GaussMarkov; 3],
     rtk_next: u64,
-    rtk_err: [GaussMarkov; 3],
+    /// Error processes per solution kind (fixed, float, SPP): each runs all the time, so a
+    /// mode change switches to that kind's own (stationary) error instead of carrying, say, the
+    /// metres of an SPP error into the first seconds of a fixed solution.
+    rtk_err: [[GaussMarkov; 3]; 3],
     imu_line: SerialLine,
     rtk_line: SerialLine,
     rng_lidar: ChaCha8Rng,
@@ -323,7 +326,7 @@ impl Sim {
             imu_next: 0,
             imu_err: [GaussMarkov::default(); 3],
             rtk_next: 0,
-            rtk_err: [GaussMarkov::default(); 3],
+            rtk_err: [[GaussMarkov::default(); 3]; 3],
             imu_line: SerialLine::new(Channel::ImuSerial, sc.transport.imu_baud),
             rtk_line: SerialLine::new(Channel::GnssSerial, sc.transport.rtk_baud),
             rng_lidar,
@@ -891,18 +894,26 @@ impl Sim {
             let period = 1.0 / rate;
             let mode = self.rtk_mode(te);
             // error processes run regardless, so a mode change does not jump the others
-            let (sig_h, sig_v, tau, white) = match mode {
-                RtkMode::Fixed => (0.008, 0.012, 30.0, 0.006),
-                RtkMode::Float => (0.12, 0.18, 20.0, 0.02),
-                RtkMode::Spp => (1.2, 2.0, 60.0, 0.3),
-                RtkMode::None => (0.0, 0.0, 1.0, 0.0),
-            };
-            let mut err = [0.0; 3];
-            for (k, e) in err.iter_mut().enumerate() {
-                let s = if k == 2 { sig_v } else { sig_h };
-                let w: f64 = self.rng_rtk.sample(StandardNormal);
-                *e = self.rtk_err[k].step(&mut self.rng_rtk, s, tau, period) + white * w;
+            // (σ horizontal, σ vertical, correlation time, white noise) per kind
+            const KINDS: [(f64, f64, f64, f64); 3] = [
+                (0.008, 0.012, 30.0, 0.006), // fixed
+                (0.12, 0.18, 20.0, 0.02),    // float
+                (1.2, 2.0, 60.0, 0.3),       // SPP
+            ];
+            let mut errs = [[0.0; 3]; 3];
+            for (kind, (sig_h, sig_v, tau, white)) in KINDS.iter().enumerate() {
+                for (k, e) in errs[kind].iter_mut().enumerate() {
+                    let s = if k == 2 { *sig_v } else { *sig_h };
+                    let w: f64 = self.rng_rtk.sample(StandardNormal);
+                    *e = self.rtk_err[kind][k].step(&mut self.rng_rtk, s, *tau, period) + white * w;
+                }
             }
+            let err = match mode {
+                RtkMode::Fixed => errs[0],
+                RtkMode::Float => errs[1],
+                RtkMode::Spp => errs[2],
+                RtkMode::None => [0.0; 3],
+            };
             if self.in_dropout(SensorKind::Rtk, te) {
                 continue;
             }
