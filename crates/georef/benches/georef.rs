@@ -32,7 +32,10 @@ fn inputs(secs: f64) -> (Vec<In>, u64) {
         });
         let toh = ((t + 1000.0) * 1e6) as u32;
         let bytes = encode_data_packet(&blocks, toh, ReturnMode::Strongest, MODEL_VLP16).unwrap();
-        v.push(In::Lidar(HostTime::from_secs_f64(T0 + t + 0.0034), bytes.to_vec()));
+        v.push(In::Lidar(
+            HostTime::from_secs_f64(T0 + t + 0.0034),
+            bytes.to_vec(),
+        ));
     }
     for i in 0..(secs * 100.0) as usize {
         let t = i as f64 * 0.01;
