@@ -2,7 +2,6 @@
 # Installs the optional peers the cross-check scripts use. Every install may fail on a machine
 # without network; the checks then skip and say so.
 set -u
-echo "no extra test dependencies yet"
 # velodyne: velodyne-decoder for scripts/check-velodyne.sh and scripts/bench-velodyne.sh
 python3 -m pip install --quiet "velodyne-decoder==3.1.0" || echo "velodyne-decoder not installed: check-velodyne.sh will skip"
 # mip, sbp: Swift's Python sbp package for scripts/check-sbp.sh and scripts/bench-serial.sh
