@@ -1,8 +1,8 @@
-//! Exact k-nearest-neighbour mean distances for outlier removal: a uniform grid of cells sized
-//! to hold a few neighbours each, searched in growing cubic shells until the k-th distance is
-//! provably inside the searched cube; queries whose shell would grow too far (isolated points)
-//! go to an exact k-d tree (kiddo) instead. The grid touches ~100–300 candidates per query with
-//! no allocation, several times faster than a general k-d tree for k = 50.
+//! Exact k-nearest-neighbour mean distances for outlier removal, where every query is one of
+//! the points: a hierarchy of uniform grids processed cell by cell (one 3×3×3 block gather per
+//! cell serves all its points; a result is accepted only when the k-th distance provably lies
+//! inside the block), with kiddo's exact k-d tree for the few isolated points left over. No
+//! allocation per query.
 use kiddo::immutable::float::kdtree::ImmutableKdTree;
 use kiddo::SquaredEuclidean;
 use rayon::prelude::*;

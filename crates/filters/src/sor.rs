@@ -8,9 +8,9 @@
 //! `d_i > mean + std_mul·σ` (one-sided, strict). Non-finite points are kept, as PCL's filter
 //! does, and take no part in the statistics.
 //!
-//! The neighbour search is exact (a cell grid searched in shells, with kiddo's k-d tree for
-//! isolated points, see `knn.rs`); which of several equidistant k-th neighbours is chosen never
-//! changes `d_i`.
+//! The neighbour search is exact (a grid hierarchy processed cell by cell, with kiddo's k-d
+//! tree for isolated points, see `knn.rs`); which of several equidistant k-th neighbours is
+//! chosen never changes `d_i`.
 use crate::error::{invalid, FilterError};
 use serde::{Deserialize, Serialize};
 
