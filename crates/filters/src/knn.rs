@@ -38,7 +38,9 @@ fn mean_of_sorted_tail(d: &mut [f32], k: usize) -> f32 {
 #[inline]
 fn mean_of_head(d: &mut [f32], k: usize) -> f32 {
     let head = &mut d[..k + 1];
-    head.sort_unstable_by(f32::total_cmp);
+    // Squared distances are ≥ 0 (or +0/−0, NaN-free), whose bit patterns order like the values:
+    // an integer sort gives the same ascending order as `total_cmp`.
+    head.sort_unstable_by_key(|v| v.to_bits());
     let s: f64 = head.iter().skip(1).map(|&v| (v as f64).sqrt()).sum();
     (s / k as f64) as f32
 }
@@ -91,7 +93,9 @@ impl Grid {
             let k = g.key_of(c).unwrap_or(u64::MAX);
             g.keys.push((k, i as u32));
         }
-        g.keys.sort_unstable();
+        // Indices are pushed ascending and the radix sort is stable: the same order as sorting
+        // the (key, index) pairs.
+        crate::voxel::sort_keys(&mut g.keys, &mut Vec::new());
         let mut prev = None;
         for (j, &(k, _)) in g.keys.iter().enumerate() {
             if prev != Some(k) {

@@ -267,7 +267,7 @@ impl VoxelGrid {
 /// Sorts (key, index) pairs by key then index: an LSD radix sort with 11-bit digits over the
 /// key bits that vary (all digit histograms in one pass, `tmp` reused between calls), falling
 /// back to the standard sort for small inputs.
-fn sort_keys(keys: &mut Vec<(u64, u32)>, tmp: &mut Vec<(u64, u32)>) {
+pub(crate) fn sort_keys(keys: &mut Vec<(u64, u32)>, tmp: &mut Vec<(u64, u32)>) {
     if keys.len() < 4096 {
         keys.sort_unstable();
         return;
