@@ -207,7 +207,8 @@ fn cell_pass(
             }
         }
         let buf: &mut [f32] = if m > k { &mut cand[..m] } else { &mut d[..] };
-        buf.select_nth_unstable_by(k, f32::total_cmp);
+        // Squared distances are ≥ +0 and never NaN: their bit patterns order like the values.
+        buf.select_nth_unstable_by_key(k, |v| v.to_bits());
         let kth = (buf[k] as f64).sqrt();
         if margin > 0.0 && kth < margin {
             out[j] = mean_of_head(buf, k);
