@@ -19,8 +19,8 @@ python3 -c 'import laspy, lazrs, mcap, zstandard, lz4, numpy' 2>/dev/null ||
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 
-cargo run --quiet -p lidarnav-cloudio --example write_sample -- "$tmp" >"$tmp/cloud.json" || exit 1
-cargo run --quiet -p lidarnav-record --example write_sample -- "$tmp/sample.mcap" >"$tmp/mcap.json" || exit 1
+cargo run --quiet -p lidarnav-cloudio --example write_cloud_sample -- "$tmp" >"$tmp/cloud.json" || exit 1
+cargo run --quiet -p lidarnav-record --example write_mcap_sample -- "$tmp/sample.mcap" >"$tmp/mcap.json" || exit 1
 
 python3 - "$tmp" <<'PY'
 import json, sys
