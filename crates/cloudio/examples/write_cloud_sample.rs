@@ -1,12 +1,12 @@
 //! Writes a deterministic sample cloud as LAS, LAZ, PCD and PLY into a directory, for the
 //! cross-checks of scripts/check-files.sh, and prints what a reader must find as JSON.
 //!
-//! `cargo run -p lidarnav-cloudio --example write_sample -- DIR`
+//! `cargo run -p lidarnav-cloudio --example write_cloud_sample -- DIR`
 use lidarnav_cloudio::{create_writer, Fields, LasOptions, WriteOptions};
 use lidarnav_core::{CloudPoint, ReturnType};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let dir = std::env::args().nth(1).ok_or("usage: write_sample DIR")?;
+    let dir = std::env::args().nth(1).ok_or("usage: write_cloud_sample DIR")?;
     let n = 5000u32;
     let points: Vec<CloudPoint> = (0..n)
         .map(|i| CloudPoint {

@@ -1,14 +1,14 @@
 //! Writes a deterministic sample recording for the cross-checks of scripts/check-files.sh and
 //! prints what a reader must find as JSON.
 //!
-//! `cargo run -p lidarnav-record --example write_sample -- FILE.mcap`
+//! `cargo run -p lidarnav-record --example write_mcap_sample -- FILE.mcap`
 use lidarnav_core::{CloudPoint, HostTime, Pose3};
 use lidarnav_record::{RecordWriter, Stream};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let path = std::env::args()
         .nth(1)
-        .ok_or("usage: write_sample FILE.mcap")?;
+        .ok_or("usage: write_mcap_sample FILE.mcap")?;
     let mut w = RecordWriter::create(&path)?;
     let t0 = 1_700_000_000_000_000_000i64;
     let mut raw = 0;
