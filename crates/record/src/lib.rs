@@ -45,6 +45,7 @@
 pub mod foxglove;
 mod reader;
 mod source;
+mod validate;
 mod writer;
 
 /// Chunk compression of [`WriterOptions`] (re-exported from the `mcap` crate).

@@ -1,5 +1,6 @@
 //! [`McapReader`]: MCAP files as any tool writes them, in log-time order, tolerant of cut
 //! files.
+use crate::validate;
 use crate::{RawMessage, RecordError, Result, Stream, JSON_ENCODING, RAW_ENCODING};
 use lidarnav_core::{HostTime, SkipStats};
 use mcap::records::Record;
@@ -365,6 +366,11 @@ impl<R: Read> McapReader<R> {
             }
             LinearReadEvent::Record { data, opcode } => {
                 let len = data.len() as u64;
+                // the mcap crate allocates from declared lengths: check them first
+                if let Err(e) = validate::check_record(opcode, data) {
+                    self.stop(format!("record with opcode {opcode:#04x} is corrupt: {e}"));
+                    return;
+                }
                 let rec = match mcap::parse_record(opcode, data) {
                     Ok(r) => r.into_owned(),
                     Err(e) => {
@@ -392,13 +398,17 @@ impl<R: Read> McapReader<R> {
                 let at = self.complete_bytes;
                 let mut msgs = Vec::new();
                 let mut failed = None;
-                match mcap::read::ChunkReader::new(header, &data) {
-                    Err(e) => failed = Some(e.to_string()),
-                    Ok(cr) => {
-                        for r in cr {
-                            match r {
+                match validate::decode_chunk(&header, &data) {
+                    Err(e) => failed = Some(e),
+                    Ok(records) => {
+                        for framed in validate::chunk_records(&records) {
+                            let parsed = framed.and_then(|(opcode, body)| {
+                                mcap::parse_record(opcode, body)
+                                    .map_err(|e| format!("record with opcode {opcode:#04x}: {e}"))
+                            });
+                            match parsed {
                                 Err(e) => {
-                                    failed = Some(e.to_string());
+                                    failed = Some(e);
                                     break;
                                 }
                                 Ok(Record::Message { header, data }) => {
