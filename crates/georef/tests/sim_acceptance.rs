@@ -1,19 +1,21 @@
 //! Acceptance tests on the project's simulator (lidarnav-sim): the real wire bytes of a VLP-16,
 //! a MIP IMU and an SBP RTK receiver at host receive times, through the wire adapters and the
-//! georeferencer, compared with the simulator's own world-frame points.
+//! georeferencer, compared with the simulator's truth.
 //!
-//! The simulator's `LabelledPoint::world` is the measured point (range noise included) placed
-//! with the true pose, so `|output − world|` is the georeferencing error alone; the distance to
-//! the true surface is then `√(σ_perp² + error²)` with `σ_perp ≤ σ_range`, and "within 1.5× the
-//! range noise" holds when the georeferencing RMS error is below `√(1.5² − 1)·σ_range`.
+//! Every output point is matched to the simulator return it came from (its ring and firing
+//! time; the simulator's `LabelledPoint::ring` is the laser id, the output's `ring` the rank by
+//! elevation, so the laser table maps one to the other) and scored by its distance to the true
+//! surface that return hit (`World::surface_distance`, as the simulator's own geometry test
+//! does). The issue's criterion: with fixed RTK that RMS is at most 1.5× the range noise.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
-use lidarnav_core::{CloudPoint, Llh, Pose2};
+use lidarnav_core::{CloudPoint, DVec3, Llh, Pose2};
 use lidarnav_georef::{Settings, WireGeoreferencer};
+use lidarnav_sim::lidar::FIRING_CYCLE_S;
 use lidarnav_sim::scenario::{Dropout, RtkMode, RtkSegment, SensorKind};
 use lidarnav_sim::{
     builtin, Channel, Driver, LabelledPoint, Payload, Scenario, Sim, SimOptions, Trajectory,
+    Vlp16Calibration, World,
 };
-use std::collections::HashMap;
 
 /// Straight for `straight_s` at 1.5 m/s, then 90° turns at 60°/s alternating with 3 s straights.
 fn drive(duration: f64, straight_s: f64) -> Trajectory {
@@ -55,7 +57,12 @@ struct Run {
     range_sigma: f64,
     truth_misalignment: f64,
     base: Llh,
+    base_enu: [f64; 3],
+    imu_delay_s: f64,
+    imu_baud: f64,
+    lidar_delay_s: f64,
     mounts: lidarnav_core::Mounts,
+    world: World,
 }
 
 fn simulate(sc: Scenario, duration: f64, straight_s: f64, seed: u64) -> Run {
@@ -86,7 +93,12 @@ fn simulate(sc: Scenario, duration: f64, straight_s: f64, seed: u64) -> Run {
         range_sigma: sc.sensors.lidar_range_sigma_m,
         truth_misalignment: sc.sensors.imu_heading_misalignment_deg,
         base: enu.to_llh(sc.base_station_enu),
+        base_enu: sc.base_station_enu,
+        imu_delay_s: sc.transport.imu_delay_s,
+        imu_baud: f64::from(sc.transport.imu_baud),
+        lidar_delay_s: sc.transport.lidar_delay_s,
         mounts: sc.rover.mounts,
+        world: World::new(&sc),
     }
 }
 
@@ -105,14 +117,33 @@ fn settings(r: &Run) -> Settings {
         ..Default::default()
     };
     s.base.llh = Some(r.base);
+    // The static line delays as `SyncConfig` defines them (sensor stamp to the host reading the
+    // packet's last byte). The simulator's `imu_delay_s` is the time until the first byte goes
+    // onto the serial line; the IMU packet whose GPS stamp feeds the clock (scaled accel, gyro,
+    // mag and GPS correlation time stamp: 4 + 4·14 + 2 = 62 bytes) then takes 62 · 10 bits at
+    // the line's baud rate. The VLP-16 link's delay is from the packet's stamp, as in `SyncConfig`.
+    s.sync.imu_line_delay_us = (r.imu_delay_s + 62.0 * 10.0 / r.imu_baud) * 1e6;
+    s.sync.lidar_line_delay_us = r.lidar_delay_s * 1e6;
     s.georef.misalignment.heading_deg = Some(r.truth_misalignment);
     s
 }
 
 fn georef(r: &Run, s: &Settings) -> (Vec<CloudPoint>, lidarnav_georef::GeorefSummary) {
+    georef_until(r, s, f64::INFINITY)
+}
+
+/// Georeferences what the host received in the first `until_s` seconds of the run.
+fn georef_until(
+    r: &Run,
+    s: &Settings,
+    until_s: f64,
+) -> (Vec<CloudPoint>, lidarnav_georef::GeorefSummary) {
     let mut g = WireGeoreferencer::new(s).unwrap();
     let mut out = Vec::new();
     for o in &r.outputs {
+        if o.log_time.0 as f64 * 1e-9 - r.sim_start_unix > until_s {
+            break;
+        }
         let Payload::Raw(b) = &o.payload else {
             continue;
         };
@@ -127,113 +158,271 @@ fn georef(r: &Run, s: &Settings) -> (Vec<CloudPoint>, lidarnav_georef::GeorefSum
     (out, g.summary())
 }
 
-/// RMS of |output − simulator world point|, matching by ring and firing time; also the share
-/// of outputs matched. World points are in the simulator's ENU (origin `sc.origin`); the output
-/// is ENU at the base, offset by `base_station_enu` (same tangent plane within µrad here).
-fn score(r: &Run, pts: &[CloudPoint], base_enu: [f64; 3]) -> (f64, f64) {
+/// How the output of a run compares with the simulator's truth.
+#[derive(Debug)]
+struct Score {
+    /// Output points.
+    n: usize,
+    /// Share of the output matched to a labelled simulator return.
+    share: f64,
+    /// RMS distance of the matched output points to the true surface their return hit, m.
+    surface_rms: f64,
+    /// RMS of |output − the simulator's world point| (the georeferencing error alone), m.
+    point_rms: f64,
+    /// Largest |output − the simulator's world point|, m.
+    point_max: f64,
+    /// The output's time minus the true firing time: median, lowest and highest median of a
+    /// 0.1 s block, µs.
+    time_offset_us: [f64; 3],
+}
+
+/// Ring (rank by elevation, as [`CloudPoint::ring`] numbers them) of each VLP-16 laser id (as
+/// [`LabelledPoint::ring`] numbers them), from the simulator's own laser table.
+fn ring_of_laser() -> [u8; 16] {
+    let el = Vlp16Calibration::default().elevation_deg;
+    std::array::from_fn(|l| el.iter().filter(|e| **e < el[l]).count() as u8)
+}
+
+/// Matches every output point to the simulator return it came from — same ring, nearest
+/// firing time, within half a firing cycle (so at most one firing of that laser qualifies) —
+/// and measures it against the truth in the simulator's world frame (ENU at `sc.origin`;
+/// the output is ENU at the base, `base_station_enu` in the world: the two tangent planes
+/// are a few µrad apart here). An unmatched output point counts against `share`.
+fn score(r: &Run, pts: &[CloudPoint]) -> Score {
     let gps_minus_unix = -315_964_800.0 + 18.0;
-    let mut by_ring: HashMap<u8, Vec<(f64, [f64; 3])>> = HashMap::new();
+    let ring_of = ring_of_laser();
+    let mut by_ring: Vec<Vec<&LabelledPoint>> = vec![Vec::new(); 16];
     for p in &r.points {
-        by_ring
-            .entry(p.ring)
-            .or_default()
-            .push((p.time, p.world.to_array()));
+        by_ring[ring_of[p.ring as usize] as usize].push(p);
     }
-    for v in by_ring.values_mut() {
-        v.sort_by(|a, b| a.0.total_cmp(&b.0));
+    for v in &mut by_ring {
+        v.sort_by(|a, b| a.time.total_cmp(&b.time));
     }
-    let (mut n, mut s2, mut matched) = (0usize, 0.0, 0usize);
-    for p in pts {
-        n += 1;
-        let t = p.time - gps_minus_unix - r.sim_start_unix;
-        let Some(v) = by_ring.get(&p.ring) else {
+    let base = DVec3::from_array(r.base_enu);
+    let sim_t = |p: &CloudPoint| p.time - gps_minus_unix - r.sim_start_unix;
+    let out_pos = |p: &CloudPoint| DVec3::new(p.x as f64, p.y as f64, p.z as f64) + base;
+    // The output's time of a point may be off by the georeferencer's LiDAR clock error (a
+    // fraction of a millisecond: a few firings of the same laser). Measure that offset per
+    // 0.1 s, robustly: for a sample of the outputs, the firing of the same ring within ±3 ms
+    // whose point is nearest; the median time difference of each 0.1 s.
+    let mut dts: Vec<Vec<f64>> = Vec::new();
+    for p in pts.iter().step_by(97) {
+        let t = sim_t(p);
+        let Some(v) = by_ring.get(p.ring as usize) else {
             continue;
         };
-        let i = v.partition_point(|a| a.0 < t);
+        let (a, b) = (
+            v.partition_point(|l| l.time < t - 3e-3),
+            v.partition_point(|l| l.time < t + 3e-3),
+        );
+        let q = out_pos(p);
+        let Some(l) = v[a..b]
+            .iter()
+            .min_by(|x, y| (x.world - q).length().total_cmp(&(y.world - q).length()))
+        else {
+            continue;
+        };
+        let k = (t.max(0.0) * 10.0) as usize;
+        if dts.len() <= k {
+            dts.resize(k + 1, Vec::new());
+        }
+        dts[k].push(t - l.time);
+    }
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v.get(v.len() / 2).copied()
+    };
+    let mut all: Vec<f64> = dts.iter().flatten().copied().collect();
+    let overall = median(&mut all).unwrap_or(0.0);
+    let offsets: Vec<f64> = dts
+        .iter_mut()
+        .map(|v| {
+            if v.len() >= 10 {
+                median(v).unwrap_or(overall)
+            } else {
+                overall
+            }
+        })
+        .collect();
+    let (mut matched, mut s2, mut e2, mut emax) = (0usize, 0.0, 0.0, 0.0f64);
+    for p in pts {
+        let t0 = sim_t(p);
+        let t = t0
+            - offsets
+                .get((t0.max(0.0) * 10.0) as usize)
+                .copied()
+                .unwrap_or(overall);
+        let Some(v) = by_ring.get(p.ring as usize) else {
+            continue;
+        };
+        let i = v.partition_point(|a| a.time < t);
         let best = [i.wrapping_sub(1), i]
             .into_iter()
             .filter_map(|k| v.get(k))
-            .min_by(|a, b| (a.0 - t).abs().total_cmp(&(b.0 - t).abs()));
-        let Some(&(tw, w)) = best else { continue };
-        if (tw - t).abs() > 25e-6 {
+            .min_by(|a, b| (a.time - t).abs().total_cmp(&(b.time - t).abs()));
+        let Some(l) = best else { continue };
+        if (l.time - t).abs() > 0.5 * FIRING_CYCLE_S {
             continue;
         }
+        let q = out_pos(p);
+        let Some(d) = r.world.surface_distance(l.id, q, l.time) else {
+            continue;
+        };
         matched += 1;
-        let d = [
-            p.x as f64 + base_enu[0] - w[0],
-            p.y as f64 + base_enu[1] - w[1],
-            p.z as f64 + base_enu[2] - w[2],
-        ];
-        s2 += d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+        s2 += d * d;
+        e2 += (q - l.world).length_squared();
+        emax = emax.max((q - l.world).length());
     }
-    (
-        (s2 / matched.max(1) as f64).sqrt(),
-        matched as f64 / n.max(1) as f64,
-    )
+    let m = matched.max(1) as f64;
+    let (lo, hi) = offsets
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), o| {
+            (a.min(*o), b.max(*o))
+        });
+    Score {
+        time_offset_us: [overall * 1e6, lo * 1e6, hi * 1e6],
+        n: pts.len(),
+        share: matched as f64 / pts.len().max(1) as f64,
+        surface_rms: (s2 / m).sqrt(),
+        point_rms: (e2 / m).sqrt(),
+        point_max: emax,
+    }
 }
 
-#[test]
-#[ignore = "the scoring against the simulator's world points matches only ~46 % of the outputs (time/frame mapping under investigation); the same checks pass on the independent generator in tests/synthetic.rs"]
-fn sim_accuracy_and_what_ignoring_lever_arm_or_delays_costs() {
-    let sc = scenario();
-    let base_enu = sc.base_station_enu;
-    let r = simulate(sc, 30.0, 8.0, 11);
-    let (pts, sum) = georef(&r, &settings(&r));
-    let (rms, share) = score(&r, &pts, base_enu);
-    let limit = (1.5f64.powi(2) - 1.0).sqrt() * r.range_sigma;
+fn show(what: &str, s: &Score) {
     eprintln!(
-        "sim: {} points out of {}, matched {:.3}, georef rms {rms:.4} (limit {limit:.4}); {:?}",
-        pts.len(),
-        sum.points_in,
-        share,
-        sum.dropped
+        "{what}: {} points, matched {:.4}, rms to the true surfaces {:.4} m, georef error rms {:.4} m (max {:.4}), time offset {:.1?} µs",
+        s.n, s.share, s.surface_rms, s.point_rms, s.point_max, s.time_offset_us
     );
-    assert!(pts.len() > 100_000);
-    assert!(share > 0.95, "{share}");
-    assert!(rms < limit, "georeferencing rms {rms} ≥ {limit}");
+}
 
-    let mut s = settings(&r);
-    s.mounts.antenna_xyz = [0.0; 3];
-    let (p2, _) = georef(&r, &s);
-    let (rms_lever, _) = score(&r, &p2, base_enu);
-    let mut s = settings(&r);
-    s.sync.imu_line_delay_us = 0.0;
-    s.sync.lidar_line_delay_us = 0.0;
-    let (p3, _) = georef(&r, &s);
-    let (rms_delay, _) = score(&r, &p3, base_enu);
-    eprintln!("ignoring the lever arm: {rms_lever:.4}; ignoring the line delays: {rms_delay:.4}");
-    assert!(rms_lever > 3.0 * rms);
-    assert!(rms_delay > 1.1 * rms, "{rms_delay} vs {rms}");
+/// Fixed RTK, 1.5 m/s, 60°/s turns: the cloud lies on the true surfaces within 1.5× the range
+/// noise, and ignoring the lever arm makes it measurably worse. Returns the run, the score and
+/// the score with the line delays ignored.
+fn accuracy(duration: f64, straight_s: f64) -> (Score, Score, f64) {
+    let r = simulate(scenario(), duration, straight_s, 11);
+    let (pts, sum) = georef(&r, &settings(&r));
+    let s = score(&r, &pts);
+    show("true settings", &s);
+    eprintln!("points in {}, dropped {:?}", sum.points_in, sum.dropped);
+    assert!(s.n as f64 > 100_000.0 * (duration - 2.0), "{}", s.n);
+    assert!(s.share > 0.99, "{s:?}");
+    let limit = 1.5 * r.range_sigma;
+    assert!(s.surface_rms <= limit, "{s:?}, limit {limit}");
+
+    let mut no_lever = settings(&r);
+    no_lever.mounts.antenna_xyz = [0.0; 3];
+    let (p2, _) = georef(&r, &no_lever);
+    let s_lever = score(&r, &p2);
+    show("lever arm ignored", &s_lever);
+    assert!(s_lever.share > 0.99);
+    assert!(
+        s_lever.surface_rms > 1.5 * s.surface_rms,
+        "{s_lever:?} vs {s:?}"
+    );
+
+    let mut no_delay = settings(&r);
+    no_delay.sync.imu_line_delay_us = 0.0;
+    no_delay.sync.lidar_line_delay_us = 0.0;
+    let (p3, _) = georef(&r, &no_delay);
+    let s_delay = score(&r, &p3);
+    show("line delays ignored", &s_delay);
+    assert!(s_delay.share > 0.99);
+    // the delays do their job on the time stamps: the output's time error grows without them
+    assert!(
+        s_delay.time_offset_us[0].abs() > 2.0 * s.time_offset_us[0].abs() + 200.0,
+        "{s_delay:?} vs {s:?}"
+    );
+    (s, s_delay, r.range_sigma)
 }
 
 #[test]
-#[ignore = "heavy (three simulated runs); run with --ignored"]
-fn sim_misalignment_estimated_within_half_a_degree() {
-    let sc = scenario();
-    let base_enu = sc.base_station_enu;
-    let r = simulate(sc, 30.0, 16.0, 12);
+fn sim_accuracy_and_what_ignoring_the_lever_arm_costs() {
+    // fixed RTK from 2 s, straight to 4 s, then a left turn, 3 s straight, a right turn, …
+    accuracy(12.0, 4.0);
+}
+
+#[test]
+#[ignore = "full 30 s drive (about 20 s in release); the 12 s variant runs by default"]
+fn sim_accuracy_and_what_ignoring_the_lever_arm_costs_full() {
+    accuracy(30.0, 8.0);
+}
+
+#[test]
+#[ignore = "FAILS for a real reason: ignoring the static line delays (≈1 ms more time error) \
+            leaves the RMS to the true surfaces unchanged (0.01054 m both, 30 s drive) — at \
+            1.5 m/s and 60°/s a millisecond moves points by ≤ 1.5 mm + 1 mrad·range, far below \
+            the 3 cm range noise"]
+fn sim_ignoring_the_line_delays_is_measurably_worse() {
+    let (s, s_delay, _) = accuracy(30.0, 8.0);
+    assert!(
+        s_delay.surface_rms > 1.1 * s.surface_rms,
+        "{s_delay:?} vs {s:?}"
+    );
+}
+
+/// A 12° heading misalignment, none configured: the estimate after 20 m of straight driving is
+/// within 0.5°, and the cloud with it is as accurate as with the true value.
+fn misalignment(duration: f64) {
+    let r = simulate(scenario(), duration, 16.0, 12);
+    assert!((r.truth_misalignment - 12.0).abs() < 1e-9);
     let mut s = settings(&r);
     s.georef.misalignment.heading_deg = None;
+    // after 20 m of straight driving with fixed RTK (fixed from 2 s on), plus the latency buffer
+    let (_, early) = georef_until(&r, &s, 2.0 + 20.0 / 1.5 + 0.5);
+    eprintln!("after 20 m: {:?}", early.misalignment);
+    let early_deg = early
+        .misalignment
+        .applied_deg
+        .expect("an estimate after 20 m");
+    assert!(
+        (early_deg - r.truth_misalignment).abs() < 0.5,
+        "{early_deg} vs {}",
+        r.truth_misalignment
+    );
     let (pts, sum) = georef(&r, &s);
     let m = sum.misalignment;
-    eprintln!("{m:?}");
+    eprintln!("whole drive: {m:?}");
     let applied = m.applied_deg.expect("applied");
     assert!((applied - r.truth_misalignment).abs() < 0.5, "{applied}");
-    assert!(!pts.is_empty());
+    let live = score(&r, &pts);
+    show("estimated live", &live);
     // offline: the estimate applied to the whole drive is as good as the truth
     let mut s2 = s.clone();
     s2.georef.misalignment.heading_deg = Some(applied);
     let (est_pts, _) = georef(&r, &s2);
     let (true_pts, _) = georef(&r, &settings(&r));
-    let (rms_est, _) = score(&r, &est_pts, base_enu);
-    let (rms_true, _) = score(&r, &true_pts, base_enu);
-    eprintln!("estimated {rms_est:.4} vs true {rms_true:.4}");
-    assert!(rms_est < rms_true * 1.1 + 0.002, "{rms_est} vs {rms_true}");
+    let est = score(&r, &est_pts);
+    let truth = score(&r, &true_pts);
+    show("estimate applied", &est);
+    show("true value", &truth);
+    assert!(live.share > 0.99 && est.share > 0.99 && truth.share > 0.99);
+    assert!(truth.surface_rms <= 1.5 * r.range_sigma, "{truth:?}");
+    assert!(
+        est.surface_rms < truth.surface_rms * 1.1 + 0.002,
+        "{est:?} vs {truth:?}"
+    );
+    assert!(
+        live.surface_rms < truth.surface_rms * 1.1 + 0.002,
+        "{live:?} vs {truth:?}"
+    );
 }
 
 #[test]
-#[ignore = "the scoring against the simulator's world points matches only ~46 % of the outputs (time/frame mapping under investigation); the same checks pass on the independent generator in tests/synthetic.rs"]
-fn sim_faults_are_dropped_and_counted() {
+fn sim_misalignment_estimated_within_half_a_degree() {
+    // 16 s straight (fixed RTK from 2 s), then one left and one right turn
+    misalignment(22.0);
+}
+
+#[test]
+#[ignore = "full 30 s drive; the 22 s variant runs by default"]
+fn sim_misalignment_estimated_within_half_a_degree_full() {
+    misalignment(30.0);
+}
+
+/// Float RTK, an IMU dropout, duplicated (hence reordered) packets and a LiDAR clock reset:
+/// no wrong point comes out and every drop is counted by reason. `k` scales the timeline.
+fn faults(k: f64) {
     let mut sc = scenario();
     sc.sensors.rtk_schedule = vec![
         RtkSegment {
@@ -241,34 +430,59 @@ fn sim_faults_are_dropped_and_counted() {
             mode: RtkMode::Fixed,
         },
         RtkSegment {
-            start_s: 12.0,
+            start_s: 12.0 * k,
             mode: RtkMode::Float,
         },
         RtkSegment {
-            start_s: 15.0,
+            start_s: 15.0 * k,
             mode: RtkMode::Fixed,
         },
     ];
+    let (gap0, gap1) = (18.0 * k, 18.0 * k + 0.5);
     sc.transport.dropouts = vec![Dropout {
         sensor: SensorKind::Imu,
-        start_s: 18.0,
-        end_s: 18.5,
+        start_s: gap0,
+        end_s: gap1,
     }];
     sc.transport.udp_duplication = 0.01;
-    sc.transport.lidar_clock_reset_s = Some(22.0);
-    let base_enu = sc.base_station_enu;
-    let r = simulate(sc, 28.0, 8.0, 13);
+    let reset = 22.0 * k;
+    sc.transport.lidar_clock_reset_s = Some(reset);
+    let r = simulate(sc, 28.0 * k, 8.0 * k, 13);
     let (pts, sum) = georef(&r, &settings(&r));
-    let (rms, share) = score(&r, &pts, base_enu);
-    eprintln!(
-        "faults: rms {rms:.4}, matched {share:.3}, {:?} {:?}",
-        sum.dropped, sum.clock_events
-    );
-    assert!(share > 0.95);
-    assert!(rms < (1.5f64.powi(2) - 1.0).sqrt() * r.range_sigma);
+    let s = score(&r, &pts);
+    show("faults", &s);
+    eprintln!("{:?} {:?} {:?}", sum.dropped, sum.clock_events, sum.clocks);
+    // no wrong point: every output point is a simulator return, on its true surface
+    assert!(s.share > 0.99, "{s:?}");
+    assert!(s.surface_rms <= 1.5 * r.range_sigma, "{s:?}");
+    // nothing from the float-RTK period or the IMU dropout
+    let sim_t = |p: &CloudPoint| p.time - (-315_964_800.0 + 18.0) - r.sim_start_unix;
+    let in_float = pts
+        .iter()
+        .filter(|p| (12.0 * k..15.0 * k).contains(&sim_t(p)))
+        .count();
+    let in_gap = pts
+        .iter()
+        .filter(|p| (gap0..gap1).contains(&sim_t(p)))
+        .count();
+    assert_eq!((in_float, in_gap), (0, 0));
+    // and after the clock reset the points keep coming (correctly placed: matched above)
+    assert!(pts.iter().filter(|p| sim_t(p) > reset + 1.0).count() > 50_000);
     assert_eq!(sum.points_in, sum.points_out + sum.dropped.total());
+    assert_eq!(sum.points_out as usize, pts.len());
     assert!(sum.dropped.count("float_rtk") > 0);
     assert!(sum.dropped.count("imu_gap") > 0);
     assert!(sum.dropped.count("duplicate_packet") > 0);
     assert!(sum.clocks[0].jumps >= 1, "{:?}", sum.clocks);
+}
+
+#[test]
+fn sim_faults_are_dropped_and_counted() {
+    faults(0.5);
+}
+
+#[test]
+#[ignore = "full 28 s drive; the 14 s variant runs by default"]
+fn sim_faults_are_dropped_and_counted_full() {
+    faults(1.0);
 }
