@@ -297,8 +297,9 @@ fn show(what: &str, s: &Score) {
 }
 
 /// Fixed RTK, 1.5 m/s, 60°/s turns: the cloud lies on the true surfaces within 1.5× the range
-/// noise, and ignoring the lever arm makes it measurably worse. Returns the run, the score and
-/// the score with the line delays ignored.
+/// noise, and ignoring the lever arm makes it measurably worse; ignoring the line delays makes
+/// the output's time stamps measurably worse. Returns the score, the score with the line delays
+/// ignored and the range noise.
 fn accuracy(duration: f64, straight_s: f64) -> (Score, Score, f64) {
     let r = simulate(scenario(), duration, straight_s, 11);
     let (pts, sum) = georef(&r, &settings(&r));
@@ -338,13 +339,8 @@ fn accuracy(duration: f64, straight_s: f64) -> (Score, Score, f64) {
 
 #[test]
 fn sim_accuracy_and_what_ignoring_the_lever_arm_costs() {
-    // fixed RTK from 2 s, straight to 4 s, then a left turn, 3 s straight, a right turn, …
-    accuracy(12.0, 4.0);
-}
-
-#[test]
-#[ignore = "full 30 s drive (about 20 s in release); the 12 s variant runs by default"]
-fn sim_accuracy_and_what_ignoring_the_lever_arm_costs_full() {
+    // fixed RTK from 2 s, straight to 8 s, then 90° turns at 60°/s (left, right, …) with 3 s
+    // straights between them
     accuracy(30.0, 8.0);
 }
 
@@ -410,13 +406,7 @@ fn misalignment(duration: f64) {
 
 #[test]
 fn sim_misalignment_estimated_within_half_a_degree() {
-    // 16 s straight (fixed RTK from 2 s), then one left and one right turn
-    misalignment(22.0);
-}
-
-#[test]
-#[ignore = "full 30 s drive; the 22 s variant runs by default"]
-fn sim_misalignment_estimated_within_half_a_degree_full() {
+    // 16 s straight (fixed RTK from 2 s), then turns
     misalignment(30.0);
 }
 
@@ -478,11 +468,5 @@ fn faults(k: f64) {
 
 #[test]
 fn sim_faults_are_dropped_and_counted() {
-    faults(0.5);
-}
-
-#[test]
-#[ignore = "full 28 s drive; the 14 s variant runs by default"]
-fn sim_faults_are_dropped_and_counted_full() {
     faults(1.0);
 }
