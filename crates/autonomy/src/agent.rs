@@ -203,7 +203,10 @@ pub struct Agent {
     georef: WireGeoreferencer,
     chain: FilterChain,
     tree: OcTree,
+    /// The conservative view (unknown floor = obstacle): what the rover may drive now.
     checker: CollisionChecker,
+    /// The optimistic view (unknown = free, occupied = obstacle): what the planner plans in.
+    planner: CollisionChecker,
     follower: PurePursuit,
     mission: Mission,
     wp: usize,
@@ -270,6 +273,7 @@ impl Agent {
         } else {
             UnknownSpace::Free
         };
+        let planner = CollisionChecker::new(grid.clone(), vb, UnknownSpace::Free)?;
         let checker = CollisionChecker::new(grid, vb, unknown)?;
         let follower = PurePursuit::new(cfg.follower, cfg.vehicle);
         Ok(Agent {
@@ -277,6 +281,7 @@ impl Agent {
             chain,
             tree,
             checker,
+            planner,
             follower,
             mission,
             wp: 0,
@@ -491,6 +496,7 @@ impl Agent {
         if self.checker.apply_changes(&changed).is_err() {
             self.metrics.grid_changes_outside += 1;
         }
+        let _ = self.planner.apply_changes(&changed);
         self.fill_above_known_floor(&changed);
         if !self.start_cleared {
             self.clear_start_zone();
@@ -561,7 +567,7 @@ impl Agent {
     fn revalidate(&mut self, now: HostTime, changed: &[VoxelIndex]) {
         let Some(plan) = &self.plan else { return };
         let t0 = Instant::now();
-        let v = plan.revalidate(&self.checker, changed);
+        let v = plan.revalidate(&self.planner, changed);
         self.metrics.revalidation.push(t0.elapsed().as_secs_f64());
         if let Validity::Invalid { first_bad_segment } = v {
             if first_bad_segment + 1 >= self.seg {
@@ -602,14 +608,14 @@ impl Agent {
         };
         let cfg = self.rrt_config();
         let t0 = Instant::now();
-        let res = plan_rrt(&self.checker, start, goal, &cfg);
+        let res = plan_rrt(&self.planner, start, goal, &cfg);
         self.metrics.planning.push(t0.elapsed().as_secs_f64());
         if is_replan {
             self.metrics.replans += 1;
         }
         match res {
             Ok(out) => {
-                let plan = Plan::new(&self.checker, out.path);
+                let plan = Plan::new(&self.planner, out.path);
                 self.event(
                     now,
                     if is_replan { "replanned" } else { "planned" },
@@ -714,6 +720,19 @@ impl Agent {
             self.replan(now, false);
             return DriveCommand::STOP;
         }
+        // the stretch just ahead must be free in the conservative view (seen floor, nothing
+        // occupied): beyond it the plan may run through space not seen yet
+        if let Some(bad) = self.horizon_blocked(pose, poses) {
+            if bad {
+                self.event(
+                    now,
+                    "safety",
+                    "the path just ahead is blocked; replanning".into(),
+                );
+                self.replan(now, true);
+            }
+            return DriveCommand::STOP;
+        }
         // predicted pose half a second ahead must not collide
         let ahead = predict(pose, out.command, self.cfg.vehicle.wheelbase_m, 0.5);
         if self.checker.motion_collides(pose, ahead) && !self.checker.collides(pose) {
@@ -726,6 +745,39 @@ impl Agent {
             return DriveCommand::STOP;
         }
         out.command
+    }
+}
+
+impl Agent {
+    /// Checks the plan's next `HORIZON_M` metres from `pose` in the conservative view:
+    /// `None` when free, `Some(true)` when it is blocked by something occupied (replan),
+    /// `Some(false)` when it only runs over floor not seen yet (wait).
+    fn horizon_blocked(&self, pose: Pose2, poses: &[Pose2]) -> Option<bool> {
+        const HORIZON_M: f64 = 1.2;
+        let mut from = pose;
+        let mut left = HORIZON_M;
+        for p in poses.iter().skip(self.seg + 1) {
+            let d = from.distance(p);
+            let to = if d > left && d > 0.0 {
+                let f = left / d;
+                Pose2::new(
+                    from.x + f * (p.x - from.x),
+                    from.y + f * (p.y - from.y),
+                    p.yaw,
+                )
+            } else {
+                *p
+            };
+            if self.checker.motion_collides(from, to) {
+                return Some(self.planner.motion_collides(from, to));
+            }
+            left -= d;
+            if left <= 0.0 {
+                break;
+            }
+            from = *p;
+        }
+        None
     }
 }
 

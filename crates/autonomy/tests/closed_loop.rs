@@ -66,8 +66,18 @@ fn rover_drives_around_an_obstacle_it_discovers() {
     assert_eq!(m.collisions, 0, "the ground truth saw a collision");
     assert!(m.min_clearance_m > 0.0);
     assert!(m.success);
-    // it had to go around: the straight line is 9.5 m
-    assert!(m.path_length_m > 9.5, "{}", m.path_length_m);
+    // it had to go around: beside the box (x 4.3–5.7) the rover was off the straight line by
+    // more than the box's half extent plus its own half width
+    let off = r
+        .trajectory
+        .iter()
+        .filter(|(_, p, _)| (p.x - 5.0).abs() < 0.3)
+        .map(|(_, p, _)| p.y.abs())
+        .fold(0.0f64, f64::max);
+    assert!(
+        off > 0.75,
+        "passed the box only {off:.2} m off the straight line"
+    );
     assert!(m.path_length_m < 16.0, "{}", m.path_length_m);
     // the map saw the box: occupied columns near it were discovered
     assert!(r
