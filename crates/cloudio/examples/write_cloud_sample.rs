@@ -6,7 +6,9 @@ use lidarnav_cloudio::{create_writer, Fields, LasOptions, WriteOptions};
 use lidarnav_core::{CloudPoint, ReturnType};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let dir = std::env::args().nth(1).ok_or("usage: write_cloud_sample DIR")?;
+    let dir = std::env::args()
+        .nth(1)
+        .ok_or("usage: write_cloud_sample DIR")?;
     let n = 5000u32;
     let points: Vec<CloudPoint> = (0..n)
         .map(|i| CloudPoint {
