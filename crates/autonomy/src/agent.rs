@@ -17,6 +17,7 @@
 use crate::follow::{DriveCommand, FollowerConfig, PurePursuit};
 use crate::metrics::Latency;
 use crate::mission::Mission;
+use crate::terrain::GroundMap;
 use lidarnav_collision::octomap::voxel_index;
 use lidarnav_collision::{
     CollisionChecker, OccupancyGrid, UnknownSpace, Vehicle as VehicleBox, VoxelIndex,
@@ -24,9 +25,10 @@ use lidarnav_collision::{
 use lidarnav_core::{CloudPoint, DVec3, HostTime, Mounts, Pose2, Pose3, VehicleParams};
 use lidarnav_filters::{ChainConfig, FilterChain};
 use lidarnav_georef::{Settings, WireGeoreferencer};
-use lidarnav_octree::{OcTree, OccupancyParams, ScanKeys};
+use lidarnav_octree::{OcTree, OcTreeKey, OccupancyParams, ScanKeys, TREE_MAX_VAL};
 use lidarnav_planning::{plan_rrt, Bounds, Goal, Plan, RrtConfig, Validity};
 use serde::{Deserialize, Serialize};
+use std::collections::HashSet;
 use std::time::Instant;
 
 /// Errors that keep an agent from starting.
@@ -82,6 +84,8 @@ pub struct LoopPlannerConfig {
     pub max_iterations: usize,
     /// Radius of the goal disk around a waypoint, m.
     pub goal_radius_m: f64,
+    /// While stopped without a path, the agent replans at most this often, s.
+    pub retry_s: f64,
     pub seed: u64,
 }
 
@@ -91,6 +95,7 @@ impl Default for LoopPlannerConfig {
             time_limit_s: 0.25,
             max_iterations: 6000,
             goal_radius_m: 0.35,
+            retry_s: 0.3,
             seed: 1,
         }
     }
@@ -100,8 +105,13 @@ impl Default for LoopPlannerConfig {
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SafetyConfig {
-    /// Added to every side of the vehicle box for planning and checks, m.
+    /// Added to every side of the vehicle box for every check, m.
     pub margin_m: f64,
+    /// Further clearance the planner keeps from known obstacles, m: a voxel found later a
+    /// little closer than the plan assumed then does not put the rover inside an obstacle.
+    /// Where the rover already is closer (start inside the inflated box), the plan is made
+    /// with `margin_m` alone.
+    pub plan_margin_m: f64,
     /// Unknown space counts as occupied (the safe choice) — else as free (FCL's choice).
     pub unknown_is_occupied: bool,
     /// The LiDAR cannot see the ground right around the rover; the map cells within this
@@ -120,6 +130,7 @@ impl Default for SafetyConfig {
     fn default() -> Self {
         SafetyConfig {
             margin_m: 0.05,
+            plan_margin_m: 0.12,
             unknown_is_occupied: true,
             clear_start_radius_m: 2.2,
             ground_clearance_m: 0.06,
@@ -205,8 +216,14 @@ pub struct Agent {
     tree: OcTree,
     /// The conservative view (unknown floor = obstacle): what the rover may drive now.
     checker: CollisionChecker,
-    /// The optimistic view (unknown = free, occupied = obstacle): what the planner plans in.
+    /// The optimistic view (unknown = free, occupied = obstacle) with the vehicle box grown by
+    /// the plan margin: what the planner plans in.
     planner: CollisionChecker,
+    /// The optimistic view with the plain margin: plans from poses too close for `planner`,
+    /// and the clearance that sets the speed.
+    tight: CollisionChecker,
+    /// The current plan was made (and is revalidated) in `tight`.
+    plan_tight: bool,
     follower: PurePursuit,
     mission: Mission,
     wp: usize,
@@ -226,6 +243,11 @@ pub struct Agent {
     kept: Vec<CloudPoint>,
     ground: Vec<CloudPoint>,
     plan_seq: u64,
+    /// The ground height per column; the collision grids count layers from it.
+    ground_map: GroundMap,
+    /// Columns around the start whose unknown cells the conservative view takes as free.
+    start_clear: HashSet<(i32, i32)>,
+    last_retry: Option<HostTime>,
 }
 
 impl Agent {
@@ -273,7 +295,16 @@ impl Agent {
         } else {
             UnknownSpace::Free
         };
-        let planner = CollisionChecker::new(grid.clone(), vb, UnknownSpace::Free)?;
+        let ground_map = GroundMap::new(
+            res,
+            [idx(a.xmin) - 2, idx(a.ymin) - 2],
+            [idx(a.xmax) + 2, idx(a.ymax) + 2],
+        );
+        let vb_plan = VehicleBox::new(v.box_size_m[0], v.box_size_m[1], v.box_size_m[2])?
+            .with_margin(cfg.safety.margin_m + cfg.safety.plan_margin_m.max(0.0))
+            .at_z(cfg.safety.ground_clearance_m + cfg.safety.margin_m + v.box_size_m[2] / 2.0);
+        let planner = CollisionChecker::new(grid.clone(), vb_plan, UnknownSpace::Free)?;
+        let tight = CollisionChecker::new(grid.clone(), vb, UnknownSpace::Free)?;
         let checker = CollisionChecker::new(grid, vb, unknown)?;
         let follower = PurePursuit::new(cfg.follower, cfg.vehicle);
         Ok(Agent {
@@ -282,6 +313,8 @@ impl Agent {
             tree,
             checker,
             planner,
+            tight,
+            plan_tight: false,
             follower,
             mission,
             wp: 0,
@@ -301,12 +334,25 @@ impl Agent {
             kept: Vec::new(),
             ground: Vec::new(),
             plan_seq: 0,
+            ground_map,
+            start_clear: HashSet::new(),
+            last_retry: None,
             cfg,
         })
     }
 
     pub fn state(&self) -> &AgentState {
         &self.state
+    }
+    pub fn config(&self) -> &AgentConfig {
+        &self.cfg
+    }
+    pub fn mission(&self) -> &Mission {
+        &self.mission
+    }
+    /// The ground height map under the collision grids.
+    pub fn ground_map(&self) -> &GroundMap {
+        &self.ground_map
     }
     pub fn tree(&self) -> &OcTree {
         &self.tree
@@ -398,6 +444,52 @@ impl Agent {
 
     /// One control tick at host time `now`: map update when due, plan upkeep, and the command.
     pub fn tick(&mut self, now: HostTime) -> DriveCommand {
+        self.update_pose(now);
+        if self.packets_since_update >= self.cfg.update_every_packets {
+            self.packets_since_update = 0;
+            self.update_map(now);
+        }
+        let cmd = self.control(now);
+        self.last_cmd = cmd;
+        cmd
+    }
+
+    /// Mapping only, for building a map in advance from a recording: the pose estimate and
+    /// the map update when due, no plan and no command. Call after each message.
+    pub fn ingest(&mut self, now: HostTime) {
+        self.update_pose(now);
+        if self.packets_since_update >= self.cfg.update_every_packets {
+            self.packets_since_update = 0;
+            self.update_map(now);
+        }
+    }
+
+    /// Starts over on a new recording or a new drive — fresh georeferencing (clocks, pose)
+    /// and a fresh mission state — keeping the map, the ground map and the collision grids.
+    /// Points not yet in the map are put in first.
+    pub fn restart(&mut self, mission: Mission) -> Result<(), AgentError> {
+        if let Some((t, _)) = self.pose {
+            self.update_map(t);
+        }
+        self.georef = WireGeoreferencer::new(&self.cfg.settings)?;
+        self.mission = mission;
+        self.wp = 0;
+        self.plan = None;
+        self.seg = 0;
+        self.state = AgentState::Initialising;
+        self.pending.clear();
+        self.packets_since_update = 0;
+        self.first_host = None;
+        self.start_cleared = false;
+        self.pose = None;
+        self.speed = 0.0;
+        self.last_cmd = DriveCommand::STOP;
+        self.follower = PurePursuit::new(self.cfg.follower, self.cfg.vehicle);
+        self.metrics = AgentMetrics::default();
+        Ok(())
+    }
+
+    fn update_pose(&mut self, now: HostTime) {
         if let Some(p) = self.estimate_pose(now) {
             if let Some((t0, p0)) = self.pose {
                 let dt = now.secs_since(t0);
@@ -408,20 +500,10 @@ impl Agent {
             }
             self.pose = Some((now, p));
         }
-        if self.packets_since_update >= self.cfg.update_every_packets {
-            self.packets_since_update = 0;
-            self.update_map(now);
-        }
-        let cmd = self.control(now);
-        self.last_cmd = cmd;
-        cmd
     }
 
     fn pose2(&self) -> Option<Pose2> {
-        self.pose.map(|(_, p)| {
-            let (_, _, yaw) = p.rpy();
-            Pose2::new(p.translation.x, p.translation.y, yaw)
-        })
+        self.pose.map(|(_, p)| pose2_of(&p))
     }
 
     fn update_map(&mut self, now: HostTime) {
@@ -486,88 +568,147 @@ impl Agent {
             },
             false,
         );
-        let changed: Vec<(VoxelIndex, Option<bool>)> = self
+        let mut cols: Vec<(i32, i32)> = self
             .tree
             .changed_keys()
             .into_iter()
-            .map(|(k, _)| (voxel_index(k), self.tree.is_occupied_key(k)))
+            .map(|(k, _)| {
+                let v = voxel_index(k);
+                (v[0], v[1])
+            })
             .collect();
         self.tree.reset_change_detection();
-        if self.checker.apply_changes(&changed).is_err() {
-            self.metrics.grid_changes_outside += 1;
-        }
-        let _ = self.planner.apply_changes(&changed);
-        self.fill_above_known_floor(&changed);
-        if !self.start_cleared {
-            self.clear_start_zone();
-        }
-        self.metrics.map_updates += 1;
-        self.metrics.map_update.push(t0.elapsed().as_secs_f64());
-        let voxels: Vec<VoxelIndex> = changed.iter().map(|c| c.0).collect();
-        self.revalidate(now, &voxels);
-    }
-
-    /// Unknown space is an obstacle only on the floor: a column whose lowest layer in the
-    /// vehicle's height range (the ground it would stand on) has been seen free gets its
-    /// still-unknown upper layers taken as free in the collision grid (the map keeps them
-    /// unknown). The LiDAR sees free space above the ground only along rays that hit
-    /// something, so without this the open sky over every unseen patch would block the rover;
-    /// an obstacle in those layers is still seen by the near-horizontal lasers and then
-    /// overrides (map changes always win).
-    fn fill_above_known_floor(&mut self, changed: &[(VoxelIndex, Option<bool>)]) {
-        let (k0, k1) = self.checker.layers();
-        let mut fill = Vec::new();
-        for &(v, state) in changed {
-            if v[2] != k0 || state != Some(false) {
-                continue;
+        // the ground under the columns: the ground points, and the rover's own footprint
+        // (which the LiDAR cannot see) while the pose is fresh
+        for p in &ground {
+            if let Some(c) = self
+                .ground_map
+                .add(f64::from(p[0]), f64::from(p[1]), f64::from(p[2]))
+            {
+                cols.push(c);
             }
-            for k in k0 + 1..=k1 {
-                let u = [v[0], v[1], k];
-                if self.checker.grid().contains(u) && self.checker.grid().get(u).is_none() {
-                    fill.push((u, Some(false)));
+        }
+        if let Some((t, pose)) = self.pose {
+            if now.secs_since(t) <= self.cfg.safety.max_pose_age_s {
+                let p2 = pose2_of(&pose);
+                let z = pose.translation.z;
+                let foot = self.checker.segment_columns(p2, p2);
+                let res = self.cfg.map.resolution_m;
+                for (i, j) in foot {
+                    let (x, y) = ((f64::from(i) + 0.5) * res, (f64::from(j) + 0.5) * res);
+                    if let Some(c) = self.ground_map.add(x, y, z) {
+                        cols.push(c);
+                    }
                 }
             }
         }
-        if !fill.is_empty() {
-            let _ = self.checker.apply_changes(&fill);
+        // every column that got map changes or ground observations is rebuilt
+        if !self.start_cleared {
+            self.clear_start_zone(&mut cols);
         }
+        let voxels = self.rebuild_columns(&mut cols);
+        self.metrics.map_updates += 1;
+        self.metrics.map_update.push(t0.elapsed().as_secs_f64());
+        self.revalidate(now, &voxels);
     }
 
-    /// Takes the still-unknown cells around the start as free (see
-    /// [`SafetyConfig::clear_start_radius_m`]); the map itself is not changed.
-    fn clear_start_zone(&mut self) {
+    /// The occupancy of the map voxel `v` (`None` = unknown).
+    fn tree_state(&self, v: VoxelIndex) -> Option<bool> {
+        let mut k = [0u16; 3];
+        for (d, &c) in v.iter().enumerate() {
+            let u = c + TREE_MAX_VAL;
+            if !(0..=i32::from(u16::MAX)).contains(&u) {
+                return None;
+            }
+            k[d] = u as u16;
+        }
+        self.tree.is_occupied_key(OcTreeKey(k))
+    }
+
+    /// Rebuilds the collision grids' columns `cols` from the map, in layers counted from each
+    /// column's ground layer; returns the grid voxels whose state changed.
+    ///
+    /// Per column: the planner's (optimistic) view takes the map's states as they are; the
+    /// conservative view also takes unknown cells as free where the column's ground layer has
+    /// been seen free (the LiDAR sees free space above the ground only along rays that hit
+    /// something, so without this the open sky over every unseen patch would block the rover;
+    /// an obstacle in those layers is seen by the near-horizontal lasers and then wins), and in
+    /// the start zone (see [`SafetyConfig::clear_start_radius_m`]). The map itself is not changed.
+    fn rebuild_columns(&mut self, cols: &mut Vec<(i32, i32)>) -> Vec<VoxelIndex> {
+        cols.sort_unstable();
+        cols.dedup();
+        let (k0, k1) = self.checker.layers();
+        let fallback = self.pose.map_or(0.0, |(_, p)| p.translation.z);
+        let mut ch_checker = Vec::new();
+        let mut ch_planner = Vec::new();
+        let mut changed = Vec::new();
+        for &(i, j) in cols.iter() {
+            if !self.checker.grid().contains([i, j, k0]) {
+                continue;
+            }
+            let (kg, _) = self.ground_map.layer(i, j, fallback);
+            let floor_free = self.tree_state([i, j, kg]) == Some(false);
+            let start = self.start_clear.contains(&(i, j));
+            for k in k0..=k1 {
+                let v = [i, j, k];
+                let st = self.tree_state([i, j, k + kg]);
+                if self.planner.grid().get(v) != st {
+                    ch_planner.push((v, st));
+                    changed.push(v);
+                }
+                let sc = if st.is_none() && (floor_free || start) {
+                    Some(false)
+                } else {
+                    st
+                };
+                if self.checker.grid().get(v) != sc {
+                    ch_checker.push((v, sc));
+                    changed.push(v);
+                }
+            }
+        }
+        if self.checker.apply_changes(&ch_checker).is_err() {
+            self.metrics.grid_changes_outside += 1;
+        }
+        let _ = self.planner.apply_changes(&ch_planner);
+        let _ = self.tight.apply_changes(&ch_planner);
+        changed.sort_unstable();
+        changed.dedup();
+        changed
+    }
+
+    /// Marks the columns around the rover's first pose as the start zone and queues them for
+    /// a rebuild (see [`SafetyConfig::clear_start_radius_m`]).
+    fn clear_start_zone(&mut self, cols: &mut Vec<(i32, i32)>) {
         let Some(p) = self.pose2() else { return };
         let r = self.cfg.safety.clear_start_radius_m;
         let res = self.cfg.map.resolution_m;
         let n = (r / res).ceil() as i32;
         let (ci, cj) = ((p.x / res).floor() as i32, (p.y / res).floor() as i32);
-        let (k0, k1) = self.checker.layers();
-        let mut changes = Vec::new();
         for di in -n..=n {
             for dj in -n..=n {
                 let (x, y) = (
-                    (ci + di) as f64 * res + res / 2.0,
-                    (cj + dj) as f64 * res + res / 2.0,
+                    f64::from(ci + di) * res + res / 2.0,
+                    f64::from(cj + dj) * res + res / 2.0,
                 );
-                if (x - p.x).hypot(y - p.y) > r {
-                    continue;
-                }
-                for k in k0..=k1 {
-                    let v = [ci + di, cj + dj, k];
-                    if self.checker.grid().get(v).is_none() {
-                        changes.push((v, Some(false)));
-                    }
+                if (x - p.x).hypot(y - p.y) <= r {
+                    self.start_clear.insert((ci + di, cj + dj));
+                    cols.push((ci + di, cj + dj));
                 }
             }
         }
-        let _ = self.checker.apply_changes(&changes);
         self.start_cleared = true;
     }
 
     fn revalidate(&mut self, now: HostTime, changed: &[VoxelIndex]) {
         let Some(plan) = &self.plan else { return };
         let t0 = Instant::now();
-        let v = plan.revalidate(&self.planner, changed);
+        let view = if self.plan_tight {
+            &self.tight
+        } else {
+            &self.planner
+        };
+        let v = plan.revalidate(view, changed);
         self.metrics.revalidation.push(t0.elapsed().as_secs_f64());
         if let Validity::Invalid { first_bad_segment } = v {
             if first_bad_segment + 1 >= self.seg {
@@ -608,14 +749,21 @@ impl Agent {
         };
         let cfg = self.rrt_config();
         let t0 = Instant::now();
-        let res = plan_rrt(&self.planner, start, goal, &cfg);
+        let mut tight = false;
+        let mut res = plan_rrt(&self.planner, start, goal, &cfg);
+        if matches!(res, Err(lidarnav_planning::PlanError::StartInCollision(_))) {
+            // too close for the plan margin already: plan with the plain margin
+            tight = true;
+            res = plan_rrt(&self.tight, start, goal, &cfg);
+        }
         self.metrics.planning.push(t0.elapsed().as_secs_f64());
         if is_replan {
             self.metrics.replans += 1;
         }
         match res {
             Ok(out) => {
-                let plan = Plan::new(&self.planner, out.path);
+                let plan = Plan::new(if tight { &self.tight } else { &self.planner }, out.path);
+                self.plan_tight = tight;
                 self.event(
                     now,
                     if is_replan { "replanned" } else { "planned" },
@@ -686,8 +834,13 @@ impl Agent {
                 }
             }
             AgentState::Stopped(_) => {
-                // try again on every new map update (cheap when the map did not change much)
-                if self.metrics.map_updates > 0 && self.packets_since_update == 0 {
+                // try again after a map update, at most every `retry_s` (a failing RRT*
+                // spends its whole budget, and the map changes little in a quarter turn)
+                let due = self
+                    .last_retry
+                    .is_none_or(|t| now.secs_since(t) >= self.cfg.planner.retry_s);
+                if self.metrics.map_updates > 0 && self.packets_since_update == 0 && due {
+                    self.last_retry = Some(now);
                     self.replan(now, true);
                 }
                 if self.state != AgentState::Driving {
@@ -702,7 +855,10 @@ impl Agent {
         // safety: the stretch ahead must still be free
         let poses = plan.poses();
         let path: Vec<[f64; 2]> = poses.iter().map(|p| [p.x, p.y]).collect();
-        let clearance = self.checker.clearance(pose, 3.0);
+        // speed follows the distance to known obstacles; unknown space is handled by the
+        // horizon rule below (the next 1.2 m must be free in the conservative view, more than
+        // the braking distance at the top speed)
+        let clearance = self.tight.clearance(pose, 3.0);
         let out = self
             .follower
             .step(pose, &path, self.seg, self.speed, clearance);
@@ -749,13 +905,20 @@ impl Agent {
 }
 
 impl Agent {
-    /// Checks the plan's next `HORIZON_M` metres from `pose` in the conservative view:
+    /// Checks the plan's next stretch from `pose` (1.2 m, or the braking distance at cruise
+    /// speed plus 0.4 m when that is longer) in the conservative view:
     /// `None` when free, `Some(true)` when it is blocked by something occupied (replan),
     /// `Some(false)` when it only runs over floor not seen yet (wait).
     fn horizon_blocked(&self, pose: Pose2, poses: &[Pose2]) -> Option<bool> {
-        const HORIZON_M: f64 = 1.2;
+        // at least 1.2 m, and always 0.4 m more than the braking distance at cruise speed
+        let v = self
+            .cfg
+            .follower
+            .cruise_speed_mps
+            .min(self.cfg.vehicle.max_speed_mps);
+        let brake = v * v / (2.0 * self.cfg.vehicle.max_accel_mps2.max(0.1));
         let mut from = pose;
-        let mut left = HORIZON_M;
+        let mut left = (brake + 0.4).max(1.2);
         for p in poses.iter().skip(self.seg + 1) {
             let d = from.distance(p);
             let to = if d > left && d > 0.0 {
@@ -769,7 +932,7 @@ impl Agent {
                 *p
             };
             if self.checker.motion_collides(from, to) {
-                return Some(self.planner.motion_collides(from, to));
+                return Some(self.tight.motion_collides(from, to));
             }
             left -= d;
             if left <= 0.0 {
@@ -779,6 +942,12 @@ impl Agent {
         }
         None
     }
+}
+
+/// The x-y-yaw part of a pose.
+fn pose2_of(p: &Pose3) -> Pose2 {
+    let (_, _, yaw) = p.rpy();
+    Pose2::new(p.translation.x, p.translation.y, yaw)
 }
 
 /// Where the bicycle model is after `dt` at a constant command.

@@ -9,6 +9,7 @@ use crate::follow::DriveCommand;
 use crate::metrics::{Latency, LatencySummary};
 use crate::mission::{Mission, MissionError};
 use crate::truth::TrueBox;
+use crate::vehicle::{Vehicle, VehicleError};
 use lidarnav_core::{CloudPoint, Pose2};
 use lidarnav_sim::{Channel, Payload, Scenario, SensorOutput, Sim, SimOptions};
 use lidarnav_topview::{Canvas, Color, TopviewError};
@@ -95,6 +96,8 @@ pub struct RunResult {
     /// Occupied map columns in the vehicle's height range, with the sim time they appeared.
     pub discovered: Vec<([f64; 2], f64)>,
     pub scenario: Scenario,
+    /// Every reaction sample (s), for batch statistics.
+    pub reaction: Latency,
 }
 
 /// The agent's configuration for a scenario: the scenario's rover (mounts, vehicle), the
@@ -152,6 +155,50 @@ pub fn loop_filters() -> lidarnav_filters::ChainConfig {
     c
 }
 
+/// The simulated rover behind the [`Vehicle`] interface (the MAVLink autopilot will be the
+/// other implementation): a command holds until the next one and is applied at the next
+/// simulator step; commands that are not finite are refused (and the rover stops).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct SimVehicle {
+    held: DriveCommand,
+}
+
+impl SimVehicle {
+    /// The command in force.
+    pub fn held(&self) -> DriveCommand {
+        self.held
+    }
+}
+
+impl Vehicle for SimVehicle {
+    fn command(&mut self, cmd: DriveCommand) -> Result<(), VehicleError> {
+        if !(cmd.speed_mps.is_finite() && cmd.steer_rad.is_finite()) {
+            self.held = DriveCommand::STOP;
+            return Err(VehicleError::Refused(format!(
+                "not a finite command: speed {} m/s, steering {} rad",
+                cmd.speed_mps, cmd.steer_rad
+            )));
+        }
+        self.held = cmd;
+        Ok(())
+    }
+}
+
+/// What the runner shows an observer after every control tick (for recordings and clouds).
+pub struct TickView<'a> {
+    /// Simulation time, s.
+    pub t: f64,
+    /// The host clock at `t`.
+    pub host: lidarnav_core::HostTime,
+    pub agent: &'a Agent,
+    /// The georeferenced points of the map updates in this tick (map frame).
+    pub new_points: &'a [CloudPoint],
+    /// A new plan was adopted in this tick.
+    pub plan_changed: bool,
+    /// The rover's true body pose.
+    pub true_pose: lidarnav_core::Pose3,
+}
+
 /// Obstacle ids whose first sighting still waits for a plan that avoids them.
 struct Reaction {
     seen: HashMap<u16, f64>,
@@ -161,22 +208,35 @@ struct Reaction {
 
 /// Runs the on-the-fly experiment on a scenario: mapping runs while the rover drives.
 ///
-/// `sink` gets every simulator output (the recording); `points` gets the georeferenced
-/// points after every map update (the cloud).
+/// `sink` gets every simulator output (the recording); `observe` sees the agent after every
+/// control tick, with the georeferenced points of its map updates (the cloud).
 pub fn run_on_the_fly(
     sc: &Scenario,
     cfg: AgentConfig,
     opts: &RunOptions,
     sink: &mut dyn FnMut(&SensorOutput) -> Result<(), ExperimentError>,
-    points: &mut dyn FnMut(&[CloudPoint]) -> Result<(), ExperimentError>,
+    observe: &mut dyn FnMut(&TickView) -> Result<(), ExperimentError>,
+    progress: &mut dyn FnMut(f64, &AgentState),
+) -> Result<RunResult, ExperimentError> {
+    let mission = Mission::new(sc.mission.waypoints.clone(), 0.35)?;
+    let agent = Agent::new(cfg, mission)?;
+    run_agent(sc, agent, opts, sink, observe, progress)
+}
+
+/// Runs `agent` (fresh, or with a map built in advance) through a scenario's mission in the
+/// simulator; see [`run_on_the_fly`].
+pub fn run_agent(
+    sc: &Scenario,
+    mut agent: Agent,
+    opts: &RunOptions,
+    sink: &mut dyn FnMut(&SensorOutput) -> Result<(), ExperimentError>,
+    observe: &mut dyn FnMut(&TickView) -> Result<(), ExperimentError>,
     progress: &mut dyn FnMut(f64, &AgentState),
 ) -> Result<RunResult, ExperimentError> {
     let wall0 = Instant::now();
-    let mission = Mission::new(sc.mission.waypoints.clone(), 0.35)?;
-    let waypoints_total = mission.waypoints.len();
-    let size = cfg.vehicle.box_size_m;
-    let center = cfg.vehicle.box_center_m;
-    let mut agent = Agent::new(cfg, mission)?;
+    let waypoints_total = agent.mission().waypoints.len();
+    let size = agent.config().vehicle.box_size_m;
+    let center = agent.config().vehicle.box_center_m;
     let mut sim = Sim::new(
         sc,
         SimOptions {
@@ -189,6 +249,7 @@ pub fn run_on_the_fly(
         .flat_map(|id| world.object_prims(id).iter().map(move |p| (id, *p)))
         .collect();
     let mut cmd = DriveCommand::STOP;
+    let mut vehicle = SimVehicle::default();
     let mut trajectory = Vec::new();
     let mut plans: Vec<(f64, Vec<Pose2>)> = Vec::new();
     let mut last_seq = 0;
@@ -247,11 +308,24 @@ pub fn run_on_the_fly(
         }
         let now = sim.host_time(t);
         let wall_tick = Instant::now();
-        cmd = agent.tick(now);
+        let c = agent.tick(now);
+        if let Err(e) = vehicle.command(c) {
+            tracing::error!(error = %e, "the vehicle refused a command; stopping");
+            let _ = vehicle.stop(&e.to_string());
+        }
+        cmd = vehicle.held();
         let tick_wall = wall_tick.elapsed().as_secs_f64();
         let new_pts = agent.take_points();
+        let plan_changed = agent.plan_seq() != last_seq;
+        observe(&TickView {
+            t,
+            host: now,
+            agent: &agent,
+            new_points: &new_pts,
+            plan_changed,
+            true_pose: sim.true_pose(),
+        })?;
         if !new_pts.is_empty() {
-            points(&new_pts)?;
             // newly occupied columns in the vehicle's height range, for the figure
             let (k0, k1) = agent.checker().layers();
             let grid = agent.checker().grid();
@@ -339,7 +413,14 @@ pub fn run_on_the_fly(
     }
     let rest = agent.take_points();
     if !rest.is_empty() {
-        points(&rest)?;
+        observe(&TickView {
+            t: end_time,
+            host: sim.host_time(end_time),
+            agent: &agent,
+            new_points: &rest,
+            plan_changed: false,
+            true_pose: sim.true_pose(),
+        })?;
     }
     let m = agent.metrics();
     let waypoints_reached = m.waypoints_reached;
@@ -385,7 +466,58 @@ pub fn run_on_the_fly(
         plans,
         discovered,
         scenario: sc.clone(),
+        reaction: reaction.latency,
     })
+}
+
+/// The stations of a survey in `parts` parts, for the prepared experiment: the mission's start
+/// and waypoints (places the rover can stand), evenly subsampled to `parts`, as (x, y, yaw°).
+pub fn survey_stations(sc: &Scenario, parts: usize) -> Vec<[f64; 3]> {
+    let m = &sc.mission;
+    let mut all = vec![m.start];
+    all.extend(m.waypoints.iter().map(|w| [w[0], w[1], m.start[2]]));
+    let parts = parts.clamp(1, all.len());
+    (0..parts)
+        .map(|k| {
+            let i = if parts == 1 {
+                0
+            } else {
+                k * (all.len() - 1) / (parts - 1)
+            };
+            all[i]
+        })
+        .collect()
+}
+
+/// Records part `part` of a survey: the rover stands at `station` for `duration_s` while its
+/// sensors run (the parts are recorded ten minutes apart); every output goes to `sink`.
+pub fn record_survey_part(
+    sc: &Scenario,
+    part: usize,
+    station: [f64; 3],
+    seed: u64,
+    duration_s: f64,
+    sink: &mut dyn FnMut(&SensorOutput) -> Result<(), ExperimentError>,
+) -> Result<(), ExperimentError> {
+    let mut s = sc.clone();
+    s.mission.start = station;
+    s.transport.start_unix_s += 600.0 * part as f64;
+    let mut sim = Sim::new(
+        &s,
+        SimOptions {
+            seed: seed.wrapping_add(7919 * (part as u64 + 1)),
+            ..SimOptions::default()
+        },
+    )?;
+    while sim.time() < duration_s {
+        for o in sim.step(lidarnav_sim::DriveCommand {
+            steer_rad: 0.0,
+            speed_mps: 0.0,
+        })? {
+            sink(&o)?;
+        }
+    }
+    Ok(())
 }
 
 /// Whether the vehicle box swept along `poses` (sampled every 5 cm) touches any primitive.
@@ -502,4 +634,41 @@ pub fn figure(r: &RunResult) -> Result<Vec<u8>, ExperimentError> {
         ("start", Color::GREEN),
     ]);
     Ok(c.encode_png()?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sim_vehicle_holds_and_refuses() {
+        let mut v = SimVehicle::default();
+        assert_eq!(v.held(), DriveCommand::STOP);
+        let c = DriveCommand {
+            steer_rad: 0.1,
+            speed_mps: 0.8,
+        };
+        assert!(v.command(c).is_ok());
+        assert_eq!(v.held(), c);
+        let bad = DriveCommand {
+            steer_rad: f64::NAN,
+            speed_mps: 0.8,
+        };
+        assert!(matches!(v.command(bad), Err(VehicleError::Refused(_))));
+        assert_eq!(v.held(), DriveCommand::STOP);
+    }
+
+    #[test]
+    fn survey_stations_spread_over_the_mission() {
+        let sc = lidarnav_sim::builtin::benches();
+        let st = survey_stations(&sc, 3);
+        assert_eq!(st.len(), 3);
+        assert_eq!(st[0], sc.mission.start);
+        let last = sc.mission.waypoints.last().copied().unwrap_or_default();
+        assert_eq!([st[2][0], st[2][1]], last);
+        assert_eq!(
+            survey_stations(&sc, 100).len(),
+            sc.mission.waypoints.len() + 1
+        );
+    }
 }

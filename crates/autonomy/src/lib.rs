@@ -6,10 +6,12 @@
 //! collision-free in the current map; when no such plan exists it stops and says why.
 
 pub mod agent;
+pub mod batch;
 pub mod experiment;
 pub mod follow;
 pub mod metrics;
 pub mod mission;
+pub mod terrain;
 pub mod truth;
 pub mod vehicle;
 
@@ -17,7 +19,8 @@ pub use agent::{
     Agent, AgentConfig, AgentError, AgentState, LoopPlannerConfig, MapConfig, SafetyConfig,
 };
 pub use experiment::{
-    agent_config_for, figure, run_on_the_fly, ExperimentError, RunMetrics, RunOptions, RunResult,
+    agent_config_for, figure, record_survey_part, run_agent, run_on_the_fly, survey_stations,
+    ExperimentError, RunMetrics, RunOptions, RunResult, TickView,
 };
 pub use follow::{DriveCommand, FollowOutput, FollowerConfig, PurePursuit};
 pub use metrics::{Latency, LatencySummary};

@@ -52,8 +52,8 @@ fn rover_drives_around_an_obstacle_it_discovers() {
             n_out += 1;
             Ok(())
         },
-        &mut |p| {
-            n_pts += p.len() as u64;
+        &mut |v| {
+            n_pts += v.new_points.len() as u64;
             Ok(())
         },
         &mut |_, _| {},
@@ -89,4 +89,138 @@ fn rover_drives_around_an_obstacle_it_discovers() {
     // and the figure renders
     let png = lidarnav_autonomy::figure(&r).unwrap();
     assert_eq!(&png[1..4], b"PNG");
+}
+
+/// The same mission across a 6 % slope with a 12 cm brick in the way: the ground rises 0.6 m
+/// over the run, so a vehicle box at a fixed height would meet the ground itself uphill. The
+/// collision grids count layers from the local ground, so the rover drives up the slope and
+/// still treats the brick as an obstacle.
+#[test]
+fn rover_climbs_a_slope_and_avoids_a_low_brick() {
+    let scene = r#"
+name = "slope and brick"
+description = "a 6 % slope with a 12 cm brick across the straight line"
+[area]
+min = [-1.0, -3.0]
+max = [11.0, 3.0]
+[terrain]
+slope = [0.06, 0.0]
+roughness = 0.02
+[[objects]]
+name = "brick"
+reflectivity = 40
+[objects.shape]
+kind = "box"
+center = [5.0, 0.0]
+size = [0.3, 0.9, 0.12]
+yaw_deg = 0.0
+bottom = 0.0
+[mission]
+start = [0.5, 0.0, 0.0]
+waypoints = [[10.0, 0.0]]
+speed_mps = 1.0
+"#;
+    let sc = Scenario::from_toml(scene, "closed_loop.rs").unwrap();
+    let cfg = agent_config_for(&sc);
+    let r = run_on_the_fly(
+        &sc,
+        cfg,
+        &RunOptions {
+            seed: 5,
+            max_time_s: 60.0,
+        },
+        &mut |_| Ok(()),
+        &mut |_| Ok(()),
+        &mut |_, _| {},
+    )
+    .unwrap();
+    let m = &r.metrics;
+    eprintln!("{}", serde_json::to_string_pretty(m).unwrap());
+    assert_eq!(m.final_state, AgentState::Done, "events: {:?}", m.events);
+    assert_eq!(m.collisions, 0, "the ground truth saw a collision");
+    assert!(m.success);
+    // around the brick (x 4.85–5.15, |y| ≤ 0.45), not over it
+    let off = r
+        .trajectory
+        .iter()
+        .filter(|(_, p, _)| (p.x - 5.0).abs() < 0.3)
+        .map(|(_, p, _)| p.y.abs())
+        .fold(0.0f64, f64::max);
+    assert!(
+        off > 0.6,
+        "passed the brick only {off:.2} m off the straight line"
+    );
+    // the brick is in the map as an obstacle
+    assert!(r
+        .discovered
+        .iter()
+        .any(|(p, _)| (p[0] - 5.0).abs() < 0.4 && p[1].abs() < 0.5));
+}
+
+/// The one-box mission with every fault of the batch injected while the rover drives: a 1 s
+/// IMU dropout, 5 s of float RTK, 5 % LiDAR packet loss and a LiDAR clock reset. The ground
+/// truth must see no collision; the rover must stop while it has no trustworthy pose, say
+/// why, and still finish.
+#[test]
+fn rover_stays_safe_under_faults() {
+    use lidarnav_sim::scenario::{Dropout, RtkMode, RtkSegment, SensorKind};
+    let mut sc = Scenario::from_toml(SCENE, "closed_loop.rs").unwrap();
+    sc.transport.dropouts.push(Dropout {
+        sensor: SensorKind::Imu,
+        start_s: 4.0,
+        end_s: 5.0,
+    });
+    sc.sensors.rtk_schedule.push(RtkSegment {
+        start_s: 6.5,
+        mode: RtkMode::Float,
+    });
+    sc.sensors.rtk_schedule.push(RtkSegment {
+        start_s: 11.5,
+        mode: RtkMode::Fixed,
+    });
+    sc.transport.udp_loss = 0.05;
+    sc.transport.lidar_clock_reset_s = Some(13.0);
+    sc.validate().unwrap();
+    let cfg = agent_config_for(&sc);
+    let r = run_on_the_fly(
+        &sc,
+        cfg,
+        &RunOptions {
+            seed: 11,
+            max_time_s: 90.0,
+        },
+        &mut |_| Ok(()),
+        &mut |_| Ok(()),
+        &mut |_, _| {},
+    )
+    .unwrap();
+    let m = &r.metrics;
+    eprintln!("{}", serde_json::to_string_pretty(m).unwrap());
+    assert_eq!(m.collisions, 0, "the ground truth saw a collision");
+    assert_eq!(m.final_state, AgentState::Done, "events: {:?}", m.events);
+    let pose_stops = m
+        .events
+        .iter()
+        .filter(|e| e.kind == "stop" && e.detail.contains("pose"))
+        .count();
+    assert!(
+        pose_stops >= 2,
+        "expected stops for the IMU dropout and the float RTK, events: {:?}",
+        m.events
+    );
+    // while RTK was float the rover did not move (no fixed pose, no driving): once it had
+    // braked (by 7.5 s) the true trajectory stays put until the fix returns at 11.5 s
+    let during: Vec<_> = r
+        .trajectory
+        .iter()
+        .filter(|(t, _, _)| (7.5..11.4).contains(t))
+        .map(|(_, p, _)| *p)
+        .collect();
+    if let (Some(a), Some(b)) = (during.first(), during.last()) {
+        assert!(
+            a.distance(b) < 0.1,
+            "moved {:.2} m during float RTK",
+            a.distance(b)
+        );
+    }
 }

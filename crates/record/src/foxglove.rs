@@ -1,5 +1,5 @@
 //! JSON-encoded Foxglove schemas, so a recorded run replays in Foxglove: `foxglove.PointCloud`,
-//! `foxglove.PoseInFrame` and `foxglove.FrameTransform`, as JSON messages with their JSON
+//! `foxglove.PoseInFrame`, `foxglove.PosesInFrame` and `foxglove.FrameTransform`, as JSON messages with their JSON
 //! schemas (the field layout of Foxglove's published schemas; `bytes` fields are base64).
 use crate::{RecordWriter, Result};
 use base64::Engine as _;
@@ -73,6 +73,14 @@ pub struct PoseInFrame {
     pub timestamp: Time,
     pub frame_id: String,
     pub pose: Pose,
+}
+
+/// `foxglove.PosesInFrame`: a path (a plan) as poses in one frame.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct PosesInFrame {
+    pub timestamp: Time,
+    pub frame_id: String,
+    pub poses: Vec<Pose>,
 }
 
 /// `foxglove.FrameTransform`: the pose of `child_frame_id` in `parent_frame_id`.
@@ -168,6 +176,14 @@ pub fn pose_in_frame_schema() -> String {
     )
 }
 
+/// JSON schema of `foxglove.PosesInFrame`.
+pub fn poses_in_frame_schema() -> String {
+    format!(
+        r#"{{"title":"foxglove.PosesInFrame","type":"object","properties":{{"timestamp":{TIME},"frame_id":{{"type":"string"}},"poses":{{"type":"array","items":{}}}}}}}"#,
+        pose_schema()
+    )
+}
+
 /// JSON schema of `foxglove.FrameTransform`.
 pub fn frame_transform_schema() -> String {
     format!(
@@ -225,6 +241,28 @@ impl<W: Write + Seek> RecordWriter<W> {
         )
     }
 
+    /// Writes a `foxglove.PosesInFrame` on `topic` (a planned path).
+    pub fn write_poses(
+        &mut self,
+        topic: &str,
+        log_time: HostTime,
+        frame_id: &str,
+        poses: &[Pose3],
+    ) -> Result<()> {
+        let msg = PosesInFrame {
+            timestamp: log_time.into(),
+            frame_id: frame_id.into(),
+            poses: poses.iter().map(Pose::from).collect(),
+        };
+        self.write_json_with_schema(
+            topic,
+            "foxglove.PosesInFrame",
+            &poses_in_frame_schema(),
+            log_time,
+            &msg,
+        )
+    }
+
     /// Writes a `foxglove.FrameTransform` (`child` in `parent`, i.e. the [`Pose3`] mapping child
     /// to parent) on `topic` (Foxglove's convention is `/tf`).
     pub fn write_frame_transform(
@@ -250,5 +288,74 @@ impl<W: Write + Seek> RecordWriter<W> {
             log_time,
             &msg,
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+    use lidarnav_core::DVec3;
+
+    /// Every message's JSON has exactly the properties its schema lists (recursively for
+    /// nested objects), and every schema is valid JSON titled with the Foxglove name.
+    fn same_shape(schema: &serde_json::Value, msg: &serde_json::Value, at: &str) {
+        let props = schema["properties"].as_object().unwrap();
+        let obj = msg.as_object().unwrap();
+        let mut a: Vec<_> = props.keys().collect();
+        let mut b: Vec<_> = obj.keys().collect();
+        a.sort();
+        b.sort();
+        assert_eq!(a, b, "{at}");
+        for (k, s) in props {
+            if s.get("properties").is_some() {
+                same_shape(s, &obj[k], &format!("{at}.{k}"));
+            }
+            if let (Some(items), Some(arr)) = (s.get("items"), obj[k].as_array()) {
+                if items.get("properties").is_some() {
+                    for v in arr {
+                        same_shape(items, v, &format!("{at}.{k}[]"));
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn messages_match_their_schemas() {
+        let p = Pose3::new(lidarnav_core::DQuat::IDENTITY, DVec3::new(1.0, 2.0, 3.0));
+        let t = HostTime::from_secs_f64(1.5);
+        let cases: Vec<(String, &str, serde_json::Value)> = vec![
+            (
+                pose_in_frame_schema(),
+                "foxglove.PoseInFrame",
+                serde_json::to_value(PoseInFrame {
+                    timestamp: t.into(),
+                    frame_id: "map".into(),
+                    pose: (&p).into(),
+                })
+                .unwrap(),
+            ),
+            (
+                poses_in_frame_schema(),
+                "foxglove.PosesInFrame",
+                serde_json::to_value(PosesInFrame {
+                    timestamp: t.into(),
+                    frame_id: "map".into(),
+                    poses: vec![(&p).into(), (&p).into()],
+                })
+                .unwrap(),
+            ),
+            (
+                point_cloud_schema(),
+                "foxglove.PointCloud",
+                serde_json::to_value(point_cloud(t, "map", &p, &[])).unwrap(),
+            ),
+        ];
+        for (schema, title, msg) in cases {
+            let s: serde_json::Value = serde_json::from_str(&schema).unwrap();
+            assert_eq!(s["title"], title);
+            same_shape(&s, &msg, title);
+        }
     }
 }

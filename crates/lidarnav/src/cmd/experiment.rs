@@ -2,9 +2,12 @@
 use crate::ui::Ctx;
 use anyhow::Context;
 use lidarnav_autonomy::{
-    agent_config_for, figure, run_on_the_fly, ExperimentError, RunOptions, RunResult,
+    agent_config_for, figure, record_survey_part, run_agent, survey_stations, Agent,
+    ExperimentError, Mission, RunOptions, RunResult, TickView,
 };
 use lidarnav_cloudio::{create_writer, CloudWriter, Fields, WriteOptions};
+use lidarnav_core::{CloudPoint, DQuat, DVec3, Pose3};
+use lidarnav_record::McapReader;
 use lidarnav_record::{RecordWriter, Stream};
 use lidarnav_sim::{Channel, Payload, SensorOutput};
 use std::path::{Path, PathBuf};
@@ -19,6 +22,13 @@ pub struct Args {
 enum Which {
     /// Mapping runs alongside planning: the rover discovers the area while it drives.
     OnTheFly(OnTheFlyArgs),
+    /// The map is built in advance from a survey recorded in parts (the rover stands at
+    /// several stations while its sensors record), then the rover plans through the known
+    /// map and drives its mission; the map keeps updating from the live sensors.
+    Prepared(PreparedArgs),
+    /// Randomised worlds and missions (`random:SEED` plus obstacles across the route), with
+    /// optional faults; the ground truth judges collisions and feasibility.
+    Batch(crate::cmd::batch::BatchArgs),
 }
 
 #[derive(clap::Args, Debug, Clone)]
@@ -39,6 +49,19 @@ pub struct OnTheFlyArgs {
     pub no_recording: bool,
 }
 
+#[derive(clap::Args, Debug, Clone)]
+pub struct PreparedArgs {
+    #[command(flatten)]
+    pub run: OnTheFlyArgs,
+    /// Parts of the survey (stations along the mission: its start and waypoints).
+    #[arg(long, default_value_t = 4)]
+    pub parts: usize,
+    /// Seconds recorded at each station (the receiver reaches a fixed RTK solution about 2 s
+    /// after power-on; only fixed solutions georeference).
+    #[arg(long, default_value_t = 6.0)]
+    pub survey_time: f64,
+}
+
 pub fn run(ctx: &Ctx, args: Args) -> anyhow::Result<()> {
     match args.which {
         Which::OnTheFly(a) => {
@@ -46,41 +69,169 @@ pub fn run(ctx: &Ctx, args: Args) -> anyhow::Result<()> {
             print_summary(ctx, &r, &a.out);
             Ok(())
         }
+        Which::Prepared(p) => {
+            let r = prepared(ctx, &p)?;
+            print_summary(ctx, &r, &p.run.out);
+            Ok(())
+        }
+        Which::Batch(b) => crate::cmd::batch::run(ctx, &b).map(|_| ()),
     }
+}
+
+/// The files a run writes while it runs: run.mcap (every sensor byte, plus the agent's pose,
+/// plan, point clouds and map on Foxglove channels) and cloud.las.
+struct Outputs {
+    rec: Option<RecordWriter>,
+    cloud: Box<dyn CloudWriter>,
+    cloud_path: PathBuf,
+    last_pose_t: f64,
+    last_cloud_t: f64,
+    last_map_t: f64,
+    rev: Vec<CloudPoint>,
+}
+
+/// Foxglove topics of run.mcap (frame `map`: the scenario frame; `base_link`: the rover body).
+pub const TOPIC_POSE: &str = "/lidarnav/pose";
+pub const TOPIC_TRUE_POSE: &str = "/lidarnav/true_pose";
+pub const TOPIC_PLAN: &str = "/lidarnav/plan";
+pub const TOPIC_POINTS: &str = "/lidarnav/points";
+pub const TOPIC_MAP: &str = "/lidarnav/map";
+
+impl Outputs {
+    fn create(out: &Path, record: bool) -> anyhow::Result<Outputs> {
+        std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+        let rec = if record {
+            let p = out.join("run.mcap");
+            Some(RecordWriter::create(&p).with_context(|| format!("creating {}", p.display()))?)
+        } else {
+            None
+        };
+        let cloud_path = out.join("cloud.las");
+        let wopts = WriteOptions {
+            fields: Fields::ALL,
+            ..Default::default()
+        };
+        let cloud = create_writer(&cloud_path, &wopts)
+            .with_context(|| format!("creating {}", cloud_path.display()))?;
+        Ok(Outputs {
+            rec,
+            cloud,
+            cloud_path,
+            last_pose_t: f64::NEG_INFINITY,
+            last_cloud_t: f64::NEG_INFINITY,
+            last_map_t: f64::NEG_INFINITY,
+            rev: Vec::new(),
+        })
+    }
+
+    fn sink(&mut self, o: &SensorOutput) -> Result<(), ExperimentError> {
+        if let Some(w) = self.rec.as_mut() {
+            write_output(w, o).map_err(|e| ExperimentError::Output(format!("run.mcap: {e:#}")))?;
+        }
+        Ok(())
+    }
+
+    fn observe(&mut self, v: &TickView) -> Result<(), ExperimentError> {
+        self.cloud
+            .write_points(v.new_points)
+            .map_err(|e| ExperimentError::Output(format!("cloud.las: {e}")))?;
+        self.record(v)
+            .map_err(|e| ExperimentError::Output(format!("run.mcap: {e:#}")))
+    }
+
+    fn record(&mut self, v: &TickView) -> anyhow::Result<()> {
+        let Some(w) = self.rec.as_mut() else {
+            return Ok(());
+        };
+        let id = Pose3::new(DQuat::IDENTITY, DVec3::ZERO);
+        // poses at 20 Hz: the estimate (and its transform), the truth beside it
+        if v.t - self.last_pose_t >= 0.05 {
+            self.last_pose_t = v.t;
+            if let Some((_, p)) = v.agent.pose() {
+                w.write_pose(TOPIC_POSE, v.host, "map", &p)?;
+                w.write_frame_transform("/tf", v.host, "map", "base_link", &p)?;
+            }
+            w.write_pose(TOPIC_TRUE_POSE, v.host, "map", &v.true_pose)?;
+        }
+        if v.plan_changed {
+            if let Some(plan) = v.agent.plan() {
+                let z = v.agent.pose().map_or(0.0, |(_, p)| p.translation.z);
+                let poses: Vec<Pose3> = plan
+                    .poses()
+                    .iter()
+                    .map(|q| Pose3::new(DQuat::from_rotation_z(q.yaw), DVec3::new(q.x, q.y, z)))
+                    .collect();
+                w.write_poses(TOPIC_PLAN, v.host, "map", &poses)?;
+            }
+        }
+        // one revolution of georeferenced points every 0.5 s
+        if v.t - self.last_cloud_t >= 0.4 {
+            self.rev.extend_from_slice(v.new_points);
+        }
+        if v.t - self.last_cloud_t >= 0.5 && !self.rev.is_empty() {
+            self.last_cloud_t = v.t;
+            w.write_point_cloud(TOPIC_POINTS, v.host, "map", &id, &self.rev)?;
+            self.rev.clear();
+        }
+        // the occupied voxels of the map (centres) every second
+        if v.t - self.last_map_t >= 1.0 {
+            self.last_map_t = v.t;
+            let pts = occupied_centres(v.agent);
+            w.write_point_cloud(TOPIC_MAP, v.host, "map", &id, &pts)?;
+        }
+        Ok(())
+    }
+
+    fn finish(mut self) -> anyhow::Result<()> {
+        self.cloud
+            .finish()
+            .with_context(|| format!("finishing {}", self.cloud_path.display()))?;
+        if let Some(mut w) = self.rec.take() {
+            w.finish().context("finishing run.mcap")?;
+        }
+        Ok(())
+    }
+}
+
+/// The centres of the map's occupied leaves.
+fn occupied_centres(agent: &Agent) -> Vec<CloudPoint> {
+    let tree = agent.tree();
+    let res = tree.resolution();
+    tree.leaves()
+        .filter(|l| tree.is_occupied_log_odds(l.log_odds))
+        .map(|l| {
+            let v = lidarnav_collision::octomap::voxel_index(l.min_key);
+            let h = f64::from(l.span()) / 2.0;
+            CloudPoint {
+                x: ((f64::from(v[0]) + h) * res) as f32,
+                y: ((f64::from(v[1]) + h) * res) as f32,
+                z: ((f64::from(v[2]) + h) * res) as f32,
+                ..Default::default()
+            }
+        })
+        .collect()
 }
 
 /// Runs the on-the-fly experiment and writes its outputs into `a.out`.
 pub fn on_the_fly(ctx: &Ctx, a: &OnTheFlyArgs) -> anyhow::Result<RunResult> {
     let sc = lidarnav_sim::load_scenario(&a.scenario, a.seed)
         .with_context(|| format!("loading scenario {}", a.scenario))?;
-    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let mut cfg = agent_config_for(&sc);
     cfg.planner.seed = a.seed;
-    let mut rec = if a.no_recording {
-        None
-    } else {
-        let p = a.out.join("run.mcap");
-        Some(RecordWriter::create(&p).with_context(|| format!("creating {}", p.display()))?)
-    };
-    let cloud_path = a.out.join("cloud.las");
-    let wopts = WriteOptions {
-        fields: Fields::ALL,
-        ..Default::default()
-    };
-    let mut cloud: Box<dyn CloudWriter> = create_writer(&cloud_path, &wopts)
-        .with_context(|| format!("creating {}", cloud_path.display()))?;
+    let mission = Mission::new(sc.mission.waypoints.clone(), 0.35)?;
+    let agent = Agent::new(cfg, mission).context("setting up the agent")?;
+    drive(ctx, &sc, agent, a)
+}
+
+/// Drives `agent` through the scenario's mission, writing every output into `a.out`.
+fn drive(
+    ctx: &Ctx,
+    sc: &lidarnav_sim::Scenario,
+    agent: Agent,
+    a: &OnTheFlyArgs,
+) -> anyhow::Result<RunResult> {
+    let outs = std::cell::RefCell::new(Outputs::create(&a.out, !a.no_recording)?);
     let pb = ctx.progress((a.max_time * 10.0) as u64, "simulated s");
-    let mut sink = |o: &SensorOutput| -> Result<(), ExperimentError> {
-        if let Some(w) = rec.as_mut() {
-            write_output(w, o).map_err(|e| ExperimentError::Output(e.to_string()))?;
-        }
-        Ok(())
-    };
-    let mut points = |p: &[lidarnav_core::CloudPoint]| -> Result<(), ExperimentError> {
-        cloud
-            .write_points(p)
-            .map_err(|e| ExperimentError::Output(e.to_string()))
-    };
     let mut progress = |t: f64, state: &lidarnav_autonomy::AgentState| {
         pb.set_position((t * 10.0) as u64);
         if let lidarnav_autonomy::AgentState::Stopped(r) = state {
@@ -91,15 +242,101 @@ pub fn on_the_fly(ctx: &Ctx, a: &OnTheFlyArgs) -> anyhow::Result<RunResult> {
         seed: a.seed,
         max_time_s: a.max_time,
     };
-    let result = run_on_the_fly(&sc, cfg, &opts, &mut sink, &mut points, &mut progress)
-        .context("running the experiment")?;
+    let result = run_agent(
+        sc,
+        agent,
+        &opts,
+        &mut |o| outs.borrow_mut().sink(o),
+        &mut |v| outs.borrow_mut().observe(v),
+        &mut progress,
+    )
+    .context("running the experiment")?;
     pb.finish_and_clear();
-    cloud.finish().context("finishing cloud.las")?;
-    if let Some(mut w) = rec {
-        w.finish().context("finishing run.mcap")?;
-    }
+    outs.into_inner().finish()?;
     write_outputs(&a.out, &result)?;
     Ok(result)
+}
+
+/// The prepared experiment: survey in parts → map from the recordings → plan and drive.
+pub fn prepared(ctx: &Ctx, p: &PreparedArgs) -> anyhow::Result<RunResult> {
+    let a = &p.run;
+    let sc = lidarnav_sim::load_scenario(&a.scenario, a.seed)
+        .with_context(|| format!("loading scenario {}", a.scenario))?;
+    anyhow::ensure!(
+        p.survey_time > 0.5 && p.survey_time.is_finite(),
+        "--survey-time must be more than 0.5 s"
+    );
+    let dir = a.out.join("survey");
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    let stations = survey_stations(&sc, p.parts);
+    let mut cfg = agent_config_for(&sc);
+    cfg.planner.seed = a.seed;
+    let mission = Mission::new(sc.mission.waypoints.clone(), 0.35)?;
+    let mut agent = Agent::new(cfg, mission.clone()).context("setting up the agent")?;
+    let pb = ctx.progress(stations.len() as u64 * 2, "survey parts recorded / mapped");
+    let mut paths = Vec::new();
+    for (k, st) in stations.iter().enumerate() {
+        let path = dir.join(format!("part-{}.mcap", k + 1));
+        let mut w =
+            RecordWriter::create(&path).with_context(|| format!("creating {}", path.display()))?;
+        record_survey_part(&sc, k, *st, a.seed, p.survey_time, &mut |o| {
+            write_output(&mut w, o).map_err(|e| ExperimentError::Output(format!("{e:#}")))
+        })
+        .with_context(|| format!("recording survey part {}", k + 1))?;
+        w.finish()
+            .with_context(|| format!("finishing {}", path.display()))?;
+        pb.inc(1);
+        paths.push(path);
+    }
+    // the map, from the recordings only
+    let t0 = std::time::Instant::now();
+    let mut messages = 0u64;
+    for path in &paths {
+        agent.restart(mission.clone())?;
+        let mut r =
+            McapReader::open(path).with_context(|| format!("opening {}", path.display()))?;
+        while let Some(m) = r.next_message() {
+            let m = m.with_context(|| format!("reading {}", path.display()))?;
+            let t = m.log_time;
+            match m.stream() {
+                lidarnav_record::Stream::VlpData => agent.on_lidar_packet(t, &m.data),
+                lidarnav_record::Stream::Mip => agent.on_imu_bytes(t, &m.data),
+                lidarnav_record::Stream::Sbp => agent.on_gnss_bytes(t, &m.data),
+                _ => continue,
+            }
+            agent.ingest(t);
+            messages += 1;
+        }
+        if let Some(loss) = r.report().loss.as_ref() {
+            tracing::warn!(path = %path.display(), ?loss, "survey recording ended early");
+        }
+        pb.inc(1);
+    }
+    agent.restart(mission)?;
+    pb.finish_and_clear();
+    let map_s = t0.elapsed().as_secs_f64();
+    let bt = a.out.join("prepared-map.bt");
+    {
+        let mut f = std::io::BufWriter::new(
+            std::fs::File::create(&bt).with_context(|| format!("creating {}", bt.display()))?,
+        );
+        agent
+            .tree()
+            .clone()
+            .write_bt(&mut f)
+            .with_context(|| format!("writing {}", bt.display()))?;
+    }
+    if !ctx.json && !ctx.quiet {
+        eprintln!(
+            "prepared map: {} survey parts ({} messages) mapped in {:.1} s: {} leaves; {}",
+            paths.len(),
+            messages,
+            map_s,
+            agent.tree().num_leaf_nodes(),
+            bt.display()
+        );
+    }
+    drive(ctx, &sc, agent, a)
 }
 
 fn write_output(w: &mut RecordWriter, o: &SensorOutput) -> anyhow::Result<()> {
@@ -140,7 +377,7 @@ fn write_outputs(dir: &Path, r: &RunResult) -> anyhow::Result<()> {
 }
 
 /// CPU time of this process so far (user + system), s; Linux only.
-fn cpu_time_s() -> Option<f64> {
+pub fn cpu_time_s() -> Option<f64> {
     let s = std::fs::read_to_string("/proc/self/stat").ok()?;
     let rest = s.rsplit_once(')')?.1;
     let f: Vec<&str> = rest.split_whitespace().collect();

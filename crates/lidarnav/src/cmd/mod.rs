@@ -1,4 +1,5 @@
 //! One module per subcommand.
+pub mod batch;
 pub mod cloud;
 pub mod collide;
 pub mod convert;

@@ -1,0 +1,393 @@
+//! Randomised batches: worlds with obstacles across the route, injected faults, and a
+//! ground-truth check that a mission can be driven at all.
+//!
+//! A batch world is the simulator's `random:SEED` (terrain with slope, roughness and bumps;
+//! 20–80 boxes, posts, boulders and trees kept off the straight route) plus `blockers` boxes
+//! placed *across* legs of the route, 10 cm to 1 m tall, so that the rover meets obstacles in
+//! the way of its current plan and must react. Every world is then checked against the ground
+//! truth ([`corridor_feasible`]): the mission counts as feasible when a corridor as wide as
+//! the vehicle's circumscribed circle plus margins connects the start and every waypoint;
+//! blockers that would close the route are moved or dropped.
+use lidarnav_core::{DVec3, Pose2, VehicleParams};
+use lidarnav_sim::scenario::{Dropout, Object, RtkMode, RtkSegment, SensorKind, Shape};
+use lidarnav_sim::terrain::Terrain;
+use lidarnav_sim::world::Prim;
+use lidarnav_sim::{Scenario, World};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::Serialize;
+use std::collections::VecDeque;
+
+use crate::truth::TrueBox;
+
+/// The faults a batch run can inject (the list).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+pub struct Faults {
+    /// The IMU sends nothing for 1 s.
+    pub imu_dropout: bool,
+    /// 5 s of float RTK.
+    pub float_rtk: bool,
+    /// 5 % of the LiDAR's UDP packets are lost (all run long).
+    pub packet_loss: bool,
+    /// The LiDAR's clock resets to 0 (a power glitch).
+    pub clock_reset: bool,
+}
+
+impl Faults {
+    pub const NAMES: [&'static str; 4] = ["imu-dropout", "float-rtk", "packet-loss", "clock-reset"];
+
+    pub fn all() -> Faults {
+        Faults {
+            imu_dropout: true,
+            float_rtk: true,
+            packet_loss: true,
+            clock_reset: true,
+        }
+    }
+
+    /// Parses a comma-separated list of [`Faults::NAMES`], `all` or `none`.
+    pub fn parse(s: &str) -> Result<Faults, String> {
+        let mut f = Faults::default();
+        for w in s.split(',').map(str::trim).filter(|w| !w.is_empty()) {
+            match w {
+                "all" => f = Faults::all(),
+                "none" => {}
+                "imu-dropout" => f.imu_dropout = true,
+                "float-rtk" => f.float_rtk = true,
+                "packet-loss" => f.packet_loss = true,
+                "clock-reset" => f.clock_reset = true,
+                other => {
+                    return Err(format!(
+                        "unknown fault {other:?}: expected all, none or a list of {}",
+                        Faults::NAMES.join(", ")
+                    ))
+                }
+            }
+        }
+        Ok(f)
+    }
+
+    pub fn any(&self) -> bool {
+        self.imu_dropout || self.float_rtk || self.packet_loss || self.clock_reset
+    }
+}
+
+/// A fault as injected into one run (simulation seconds).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct InjectedFault {
+    pub kind: &'static str,
+    pub start_s: f64,
+    pub end_s: f64,
+}
+
+/// Injects `faults` into a scenario at times drawn from `seed`, while the rover drives
+/// (between 6 and 20 s of simulation time).
+pub fn apply_faults(sc: &mut Scenario, faults: &Faults, seed: u64) -> Vec<InjectedFault> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xFA17_5EED);
+    let mut out = Vec::new();
+    if faults.imu_dropout {
+        let t = rng.gen_range(6.0..20.0);
+        sc.transport.dropouts.push(Dropout {
+            sensor: SensorKind::Imu,
+            start_s: t,
+            end_s: t + 1.0,
+        });
+        out.push(InjectedFault {
+            kind: "imu-dropout",
+            start_s: t,
+            end_s: t + 1.0,
+        });
+    }
+    if faults.float_rtk {
+        let t: f64 = rng.gen_range(6.0..20.0);
+        // the schedule's mode at t+5 continues after the float period
+        let after = sc
+            .sensors
+            .rtk_schedule
+            .iter()
+            .rfind(|s| s.start_s <= t + 5.0)
+            .map_or(RtkMode::Fixed, |s| s.mode);
+        sc.sensors
+            .rtk_schedule
+            .retain(|s| s.start_s < t || s.start_s > t + 5.0);
+        sc.sensors.rtk_schedule.push(RtkSegment {
+            start_s: t,
+            mode: RtkMode::Float,
+        });
+        sc.sensors.rtk_schedule.push(RtkSegment {
+            start_s: t + 5.0,
+            mode: after,
+        });
+        sc.sensors
+            .rtk_schedule
+            .sort_by(|a, b| a.start_s.total_cmp(&b.start_s));
+        out.push(InjectedFault {
+            kind: "float-rtk",
+            start_s: t,
+            end_s: t + 5.0,
+        });
+    }
+    if faults.packet_loss {
+        sc.transport.udp_loss = 0.05;
+        out.push(InjectedFault {
+            kind: "packet-loss",
+            start_s: 0.0,
+            end_s: f64::INFINITY,
+        });
+    }
+    if faults.clock_reset {
+        let t = rng.gen_range(6.0..20.0);
+        sc.transport.lidar_clock_reset_s = Some(t);
+        out.push(InjectedFault {
+            kind: "clock-reset",
+            start_s: t,
+            end_s: t,
+        });
+    }
+    out
+}
+
+/// The batch world of `seed`: `random:SEED` plus up to `blockers` boxes across the route,
+/// each kept only if the mission stays feasible ([`corridor_feasible`]). Returns the scenario
+/// and how many blockers were placed.
+pub fn batch_world(
+    seed: u64,
+    blockers: usize,
+) -> Result<(Scenario, usize), lidarnav_sim::SimError> {
+    let mut sc = lidarnav_sim::builtin::random(seed);
+    sc.name = format!("batch:{seed}");
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xB10C_4E25);
+    let v = sc.rover.vehicle;
+    let mut legs = Vec::new();
+    let mut from = [sc.mission.start[0], sc.mission.start[1]];
+    for w in &sc.mission.waypoints {
+        legs.push((from, *w));
+        from = *w;
+    }
+    let mut placed = 0;
+    for _ in 0..blockers {
+        for _try in 0..12 {
+            let (a, b) = legs[rng.gen_range(0..legs.len())];
+            let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+            let len = dx.hypot(dy);
+            if len < 6.0 {
+                continue;
+            }
+            let f = rng.gen_range(3.0 / len..1.0 - 2.0 / len);
+            let c = [a[0] + f * dx, a[1] + f * dy];
+            let yaw = dy.atan2(dx).to_degrees() + 90.0 + rng.gen_range(-25.0..25.0);
+            let size = [
+                rng.gen_range(0.6..2.0),
+                rng.gen_range(0.2..0.6),
+                rng.gen_range(0.1..1.0),
+            ];
+            let mut trial = sc.clone();
+            trial.objects.push(Object {
+                name: format!("blocker {}", placed + 1),
+                reflectivity: rng.gen_range(10..90),
+                shape: Shape::Box {
+                    center: c,
+                    size,
+                    yaw_deg: yaw,
+                    bottom: 0.0,
+                },
+            });
+            trial.validate()?;
+            if corridor_feasible(&trial, &v).is_ok() {
+                sc = trial;
+                placed += 1;
+                break;
+            }
+        }
+    }
+    Ok((sc, placed))
+}
+
+/// Why [`corridor_feasible`] found no corridor.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Infeasible {
+    /// The leg (0 = start → waypoint 1) with no corridor.
+    pub leg: usize,
+}
+
+/// Whether the mission can be driven by the ground truth: on a 10 cm grid over the scenario's
+/// area, a cell is blocked when an obstacle part that overlaps the vehicle's height range above
+/// the local ground lies within the box's circumscribed radius plus 10 cm of the cell centre;
+/// the mission is feasible when free cells connect the start and each waypoint in turn (within
+/// the 0.35 m goal radius). The vehicle is treated as a disk, so turning limits are not
+/// checked: a pass says a corridor exists, not that a particular plan does.
+pub fn corridor_feasible(sc: &Scenario, v: &VehicleParams) -> Result<(), Infeasible> {
+    const CELL: f64 = 0.1;
+    let world = World::new(sc);
+    let terrain = Terrain::new(&sc.terrain, sc.area);
+    let r = 0.5 * v.box_size_m[0].hypot(v.box_size_m[1]) + 0.1;
+    let (x0, y0) = (sc.area.min[0] - 1.0, sc.area.min[1] - 1.0);
+    let nx = ((sc.area.max[0] + 1.0 - x0) / CELL).ceil() as usize;
+    let ny = ((sc.area.max[1] + 1.0 - y0) / CELL).ceil() as usize;
+    let mut blocked = vec![false; nx * ny];
+    let centre = |i: usize, j: usize| (x0 + (i as f64 + 0.5) * CELL, y0 + (j as f64 + 0.5) * CELL);
+    for id in 1..=world.object_count() as u16 {
+        for p in world.object_prims(id) {
+            let (cx, cy, rad) = match *p {
+                Prim::Box { c, half, .. } => (c.x, c.y, half.x.hypot(half.y)),
+                Prim::Cylinder { x, y, r, .. } => (x, y, r),
+                Prim::Sphere { c, r } => (c.x, c.y, r),
+            };
+            let reach = rad + r;
+            let i_lo = (((cx - reach - x0) / CELL).floor().max(0.0)) as usize;
+            let j_lo = (((cy - reach - y0) / CELL).floor().max(0.0)) as usize;
+            let i_hi = (((cx + reach - x0) / CELL).ceil().max(0.0) as usize).min(nx);
+            let j_hi = (((cy + reach - y0) / CELL).ceil().max(0.0) as usize).min(ny);
+            for j in j_lo..j_hi {
+                for i in i_lo..i_hi {
+                    if blocked[j * nx + i] {
+                        continue;
+                    }
+                    let (x, y) = centre(i, j);
+                    let g = terrain.height(x, y);
+                    // a vertical segment over the cell through the vehicle's height range
+                    let probe = TrueBox {
+                        center: DVec3::new(x, y, g + 0.03 + v.box_size_m[2] / 2.0),
+                        half: DVec3::new(0.0, 0.0, v.box_size_m[2] / 2.0),
+                        yaw: 0.0,
+                    };
+                    if probe.distance(p) < r {
+                        blocked[j * nx + i] = true;
+                    }
+                }
+            }
+        }
+    }
+    let cell_of = |x: f64, y: f64| -> Option<usize> {
+        let (i, j) = (((x - x0) / CELL).floor(), ((y - y0) / CELL).floor());
+        (i >= 0.0 && j >= 0.0 && (i as usize) < nx && (j as usize) < ny)
+            .then(|| j as usize * nx + i as usize)
+    };
+    let mut from = [sc.mission.start[0], sc.mission.start[1]];
+    for (leg, w) in sc.mission.waypoints.iter().enumerate() {
+        let (Some(s), Some(_)) = (cell_of(from[0], from[1]), cell_of(w[0], w[1])) else {
+            return Err(Infeasible { leg });
+        };
+        let goal = |k: usize| {
+            let (x, y) = centre(k % nx, k / nx);
+            (x - w[0]).hypot(y - w[1]) <= 0.35
+        };
+        let mut seen = vec![false; nx * ny];
+        let mut q = VecDeque::new();
+        seen[s] = true;
+        q.push_back(s);
+        let mut ok = false;
+        while let Some(k) = q.pop_front() {
+            if goal(k) {
+                ok = true;
+                break;
+            }
+            let (i, j) = ((k % nx) as i64, (k / nx) as i64);
+            for (di, dj) in [
+                (1, 0),
+                (-1, 0),
+                (0, 1),
+                (0, -1),
+                (1, 1),
+                (1, -1),
+                (-1, 1),
+                (-1, -1),
+            ] {
+                let (a, b) = (i + di, j + dj);
+                if a < 0 || b < 0 || a as usize >= nx || b as usize >= ny {
+                    continue;
+                }
+                let n = b as usize * nx + a as usize;
+                if !seen[n] && !blocked[n] {
+                    seen[n] = true;
+                    q.push_back(n);
+                }
+            }
+        }
+        if !ok {
+            return Err(Infeasible { leg });
+        }
+        from = *w;
+    }
+    Ok(())
+}
+
+/// The start pose of a scenario's mission.
+pub fn start_pose(sc: &Scenario) -> Pose2 {
+    let s = sc.mission.start;
+    Pose2::new(s[0], s[1], s[2].to_radians())
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+
+    #[test]
+    fn faults_parse() {
+        assert_eq!(Faults::parse("all").unwrap(), Faults::all());
+        assert_eq!(Faults::parse("none").unwrap(), Faults::default());
+        let f = Faults::parse("imu-dropout, clock-reset").unwrap();
+        assert!(f.imu_dropout && f.clock_reset && !f.float_rtk && !f.packet_loss);
+        assert!(Faults::parse("gremlins").is_err());
+    }
+
+    #[test]
+    fn faults_change_the_scenario() {
+        let mut sc = lidarnav_sim::builtin::random(3);
+        let inj = apply_faults(&mut sc, &Faults::all(), 3);
+        assert_eq!(inj.len(), 4);
+        assert_eq!(sc.transport.udp_loss, 0.05);
+        assert!(sc.transport.lidar_clock_reset_s.is_some());
+        assert_eq!(sc.transport.dropouts.len(), 1);
+        let fl = inj.iter().find(|f| f.kind == "float-rtk").unwrap();
+        let mode_at = |t: f64| {
+            sc.sensors
+                .rtk_schedule
+                .iter()
+                .rfind(|s| s.start_s <= t)
+                .unwrap()
+                .mode
+        };
+        assert_eq!(mode_at(fl.start_s + 0.1), RtkMode::Float);
+        assert_eq!(mode_at(fl.end_s + 0.1), RtkMode::Fixed);
+        assert_eq!(mode_at(fl.start_s - 0.1), RtkMode::Fixed);
+        sc.validate().unwrap();
+    }
+
+    #[test]
+    fn corridor_check_sees_a_wall() {
+        let mut sc = lidarnav_sim::builtin::random(5);
+        let v = sc.rover.vehicle;
+        corridor_feasible(&sc, &v).unwrap();
+        // a wall across the whole area between the start and the first waypoint
+        let s = sc.mission.start;
+        let w = sc.mission.waypoints[0];
+        let (dx, dy) = (w[0] - s[0], w[1] - s[1]);
+        let yaw = dy.atan2(dx).to_degrees() + 90.0;
+        sc.objects.push(Object {
+            name: "wall".into(),
+            reflectivity: 50,
+            shape: Shape::Box {
+                center: [(s[0] + w[0]) / 2.0, (s[1] + w[1]) / 2.0],
+                size: [200.0, 0.3, 1.0],
+                yaw_deg: yaw,
+                bottom: 0.0,
+            },
+        });
+        assert_eq!(corridor_feasible(&sc, &v), Err(Infeasible { leg: 0 }));
+    }
+
+    #[test]
+    fn blockers_stay_on_the_route_and_feasible() {
+        let (sc, placed) = batch_world(7, 3).unwrap();
+        assert!(placed >= 1, "no blocker placed");
+        corridor_feasible(&sc, &sc.rover.vehicle).unwrap();
+        let n = sc
+            .objects
+            .iter()
+            .filter(|o| o.name.starts_with("blocker"))
+            .count();
+        assert_eq!(n, placed);
+    }
+}
