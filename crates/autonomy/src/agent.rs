@@ -722,6 +722,19 @@ impl Agent {
         }
     }
 
+    /// The planning area, grown to hold the rover with a metre around it (a rover pushed out
+    /// of the area must still be able to plan its way back).
+    fn planning_bounds(&self) -> Bounds {
+        let mut b = self.cfg.area;
+        if let Some(p) = self.pose2() {
+            b.xmin = b.xmin.min(p.x - 1.0);
+            b.xmax = b.xmax.max(p.x + 1.0);
+            b.ymin = b.ymin.min(p.y - 1.0);
+            b.ymax = b.ymax.max(p.y + 1.0);
+        }
+        b
+    }
+
     fn rrt_config(&self) -> RrtConfig {
         RrtConfig {
             time_limit: Some(self.cfg.planner.time_limit_s),
@@ -731,7 +744,7 @@ impl Agent {
                 .planner
                 .seed
                 .wrapping_add(self.metrics.replans as u64),
-            bounds: Some(self.cfg.area),
+            bounds: Some(self.planning_bounds()),
             ..RrtConfig::default()
         }
     }
@@ -793,13 +806,19 @@ impl Agent {
     }
 
     fn stop(&mut self, now: HostTime, reason: String) {
-        if self.state != AgentState::Stopped(reason.clone()) {
-            if !matches!(self.state, AgentState::Stopped(_)) {
-                self.metrics.stops += 1;
-            }
-            self.event(now, "stop", reason.clone());
-            self.state = AgentState::Stopped(reason);
+        let same_kind = match &self.state {
+            AgentState::Stopped(r) => reason_kind(r) == reason_kind(&reason),
+            _ => false,
+        };
+        if !matches!(self.state, AgentState::Stopped(_)) {
+            self.metrics.stops += 1;
         }
+        // one event per cause: a retry that fails for the same reason with other numbers
+        // (pose, iterations) only updates the state
+        if !same_kind {
+            self.event(now, "stop", reason.clone());
+        }
+        self.state = AgentState::Stopped(reason);
     }
 
     fn control(&mut self, now: HostTime) -> DriveCommand {
@@ -944,6 +963,26 @@ impl Agent {
     }
 }
 
+/// A reason with its numbers replaced by `#`, so that equal causes compare equal.
+pub fn reason_kind(r: &str) -> String {
+    let mut out = String::with_capacity(r.len());
+    let mut in_num = false;
+    let mut chars = r.chars().peekable();
+    while let Some(ch) = chars.next() {
+        let sign = ch == '-' && chars.peek().is_some_and(|c| c.is_ascii_digit());
+        if ch.is_ascii_digit() || sign || (in_num && ch == '.') {
+            if !in_num {
+                out.push('#');
+            }
+            in_num = true;
+        } else {
+            in_num = false;
+            out.push(ch);
+        }
+    }
+    out
+}
+
 /// The x-y-yaw part of a pose.
 fn pose2_of(p: &Pose3) -> Pose2 {
     let (_, _, yaw) = p.rpy();
@@ -964,4 +1003,22 @@ pub fn predict(p: Pose2, cmd: DriveCommand, wheelbase: f64, dt: f64) -> Pose2 {
         );
     }
     q
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn reasons_group_by_kind() {
+        assert_eq!(
+            reason_kind("no path found after 6000 iterations in 0.104 s (58 tree nodes)"),
+            "no path found after # iterations in # s (# tree nodes)"
+        );
+        assert_eq!(
+            reason_kind("the start (4.410, 11.171) is outside"),
+            reason_kind("the start (4.413, -11.175) is outside")
+        );
+        assert_ne!(reason_kind("waypoint 1"), reason_kind("pose 1"));
+    }
 }

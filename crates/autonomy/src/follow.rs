@@ -145,9 +145,20 @@ impl PurePursuit {
         let l2 = (lx * lx + ly * ly).max(1e-9);
         let curvature = 2.0 * ly / l2;
         let max_steer = self.vehicle.max_steer_deg.to_radians();
-        let steer = (curvature * self.vehicle.wheelbase_m)
-            .atan()
-            .clamp(-max_steer, max_steer);
+        let steer = if lx < 0.3 * l2.sqrt() {
+            // the target is more than ≈ 73° off the heading (beside or behind): pure pursuit's
+            // arc degenerates (straight on for a target dead behind), so turn as hard as
+            // the steering allows towards the target's side
+            if ly >= 0.0 {
+                max_steer
+            } else {
+                -max_steer
+            }
+        } else {
+            (curvature * self.vehicle.wheelbase_m)
+                .atan()
+                .clamp(-max_steer, max_steer)
+        };
         // speed: cruise, slowed by clearance, by curvature, and to stop at the end
         let vmax = cfg.cruise_speed_mps.min(self.vehicle.max_speed_mps);
         let mut v = vmax * clearance_factor(clearance_m, cfg);
@@ -269,6 +280,18 @@ mod tests {
             (end.x - 5.0).abs() < 0.35 && (end.y - 5.0).abs() < 0.35,
             "{end:?}"
         );
+    }
+
+    /// A path that starts behind the rover (it just reached a waypoint heading the other way):
+    /// the rover turns round within a few turning radii instead of driving on.
+    #[test]
+    fn turns_round_for_a_path_behind() {
+        let path = [[0.0, 0.0], [0.0, -6.0]];
+        let start = Pose2::new(0.0, 0.0, std::f64::consts::FRAC_PI_2);
+        let (ok, dev, end, _) = run(&path, start, 10.0);
+        assert!(ok, "did not reach the end: {end:?}");
+        // the turning radius is 0.32 / tan 30° = 0.55 m: the loop stays within ~2 m
+        assert!(dev < 2.0, "deviation {dev}");
     }
 
     #[test]

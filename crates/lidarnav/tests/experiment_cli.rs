@@ -40,7 +40,7 @@ fn prepared_experiment_maps_first_then_drives_around() {
             "--parts",
             "2",
             "--survey-time",
-            "1.5",
+            "4.5",
             "--max-time",
             "60",
             "--seed",

@@ -1,6 +1,7 @@
 //! `lidarnav experiment batch`: randomised worlds and missions, optionally with faults.
 use crate::ui::Ctx;
 use anyhow::Context;
+use lidarnav_autonomy::agent::reason_kind;
 use lidarnav_autonomy::batch::{
     apply_faults, batch_world, corridor_feasible, Faults, InjectedFault,
 };
@@ -119,24 +120,6 @@ fn parse_seeds(s: &str) -> anyhow::Result<Vec<u64>> {
                 .with_context(|| format!("seed {w:?} is not a number"))
         })
         .collect()
-}
-
-/// A stop reason with its numbers removed, so that equal causes count together.
-fn reason_kind(r: &str) -> String {
-    let mut out = String::new();
-    let mut in_num = false;
-    for ch in r.chars() {
-        if ch.is_ascii_digit() || (in_num && (ch == '.' || ch == '-')) {
-            if !in_num {
-                out.push('#');
-            }
-            in_num = true;
-        } else {
-            in_num = false;
-            out.push(ch);
-        }
-    }
-    out
 }
 
 pub fn run(ctx: &Ctx, a: &BatchArgs) -> anyhow::Result<BatchSummary> {
@@ -436,13 +419,5 @@ mod tests {
         assert_eq!(parse_seeds("4,9").unwrap(), vec![4, 9]);
         assert!(parse_seeds("3..1").is_err());
         assert!(parse_seeds("x").is_err());
-    }
-
-    #[test]
-    fn reasons_group() {
-        assert_eq!(
-            reason_kind("no path found after 6000 iterations in 0.104 s (58 tree nodes)"),
-            "no path found after # iterations in # s (# tree nodes)"
-        );
     }
 }

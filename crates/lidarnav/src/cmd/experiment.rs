@@ -314,6 +314,12 @@ pub fn prepared(ctx: &Ctx, p: &PreparedArgs) -> anyhow::Result<RunResult> {
     }
     agent.restart(mission)?;
     pb.finish_and_clear();
+    anyhow::ensure!(
+        agent.tree().num_leaf_nodes() > 0,
+        "the survey produced no georeferenced points (no fixed RTK during the {} s at each \
+         station? the simulated receiver needs about 2 s to fix): try a longer --survey-time",
+        p.survey_time
+    );
     let map_s = t0.elapsed().as_secs_f64();
     let bt = a.out.join("prepared-map.bt");
     {
