@@ -7,8 +7,9 @@
 //! max of its children once, when the walk leaves its subtree. The result is the same tree
 //! OctoMap builds by updating key after key (see `ARCHITECTURE.md` for the argument), which
 //! the golden tests check byte for byte.
-use crate::key::{OcTreeKey, TREE_DEPTH};
-use crate::ray::{compute_ray_keys, norm, normalized, sub};
+use crate::dedup::{self, PageSet, Window};
+use crate::key::{KeyMap, OcTreeKey, TREE_DEPTH};
+use crate::ray::{norm, normalized, sub, KeySink, RayLane};
 use crate::tree::{OcTree, ROOT};
 use rayon::prelude::*;
 
@@ -77,6 +78,20 @@ const EMPTY_SLOT: u64 = u64::MAX;
 /// Morton spread of a 3-bit coordinate (bits at positions 0, 3, 6).
 const LUT3: [u16; 8] = [0, 1, 8, 9, 64, 65, 72, 73];
 
+impl KeySink for BrickSet {
+    #[inline(always)]
+    fn insert(&mut self, k: OcTreeKey) {
+        BrickSet::insert(self, k);
+    }
+}
+
+impl KeySink for PageSet {
+    #[inline(always)]
+    fn insert(&mut self, k: OcTreeKey) {
+        PageSet::insert(self, k);
+    }
+}
+
 impl BrickSet {
     pub(crate) fn new() -> Self {
         let cap = 1 << 12;
@@ -138,7 +153,7 @@ impl BrickSet {
     }
 
     #[inline]
-    pub(crate) fn insert(&mut self, k: OcTreeKey) {
+    fn insert(&mut self, k: OcTreeKey) {
         let i = self.brick_index([k.0[0] >> 3, k.0[1] >> 3, k.0[2] >> 3]);
         let bit = (LUT3[(k.0[0] & 7) as usize]
             | (LUT3[(k.0[1] & 7) as usize] << 1)
@@ -213,39 +228,137 @@ fn bricks_to_keys(bricks: &[(u64, [u64; 8])], minus: &[(u64, [u64; 8])]) -> Vec<
     out
 }
 
-/// Collects free/occupied keys of a chunk of points.
-fn collect_chunk(
-    tree: &OcTree,
+/// The page window holding every key a scan's rays can touch: the key box of the origin
+/// and the in-range endpoints, widened to the max-range cube around the origin when some
+/// ray is truncated. `None` when the origin is outside the cube or the window is too big.
+fn scan_window(
+    km: &KeyMap,
     points: &[[f32; 3]],
     origin: [f32; 3],
     max_range: f64,
-    free: &mut BrickSet,
-    occ: &mut BrickSet,
-) -> usize {
-    let km = tree.key_map();
-    let mut oob = 0usize;
+) -> Option<Window> {
+    let ko = km.point_to_key(origin)?;
+    let (mut lo, mut hi) = (ko.0, ko.0);
+    let mut truncated = false;
     for &p in points {
         if max_range < 0.0 || norm(sub(p, origin)) <= max_range {
-            if !compute_ray_keys(km, origin, p, |k| free.insert(k)) {
-                oob += 1;
+            if let Some(k) = km.point_to_key(p) {
+                for i in 0..3 {
+                    lo[i] = lo[i].min(k.0[i]);
+                    hi[i] = hi[i].max(k.0[i]);
+                }
             }
+        } else {
+            truncated = true;
+        }
+    }
+    if truncated {
+        let r = (max_range * km.resolution_factor).ceil();
+        if r > 65536.0 {
+            return None;
+        }
+        let r = r as i64 + 2;
+        for i in 0..3 {
+            let c = i64::from(ko.0[i]);
+            lo[i] = lo[i].min((c - r).max(0) as u16);
+            hi[i] = hi[i].max((c + r).min(65535) as u16);
+        }
+    }
+    Window::covering(lo, hi, 2)
+}
+
+/// Collects free/occupied keys of a chunk of points.
+fn collect_chunk<S: KeySink>(
+    km: &KeyMap,
+    points: &[[f32; 3]],
+    origin: [f32; 3],
+    max_range: f64,
+    free: &mut S,
+    occ: &mut S,
+) -> usize {
+    let key_origin = km.point_to_key(origin);
+    let mut oob = 0usize;
+    for &p in points {
+        let end = if max_range < 0.0 || norm(sub(p, origin)) <= max_range {
+            // occupied even when the ray fails because the origin is outside (OctoMap)
             if let Some(k) = km.point_to_key(p) {
                 occ.insert(k);
             }
+            p
         } else {
             let d = normalized(sub(p, origin));
             let r = max_range as f32;
-            let new_end = [
+            [
                 origin[0] + d[0] * r,
                 origin[1] + d[1] * r,
                 origin[2] + d[2] * r,
-            ];
-            if !compute_ray_keys(km, origin, new_end, |k| free.insert(k)) {
-                oob += 1;
-            }
+            ]
+        };
+        let Some(ko) = key_origin else {
+            oob += 1;
+            continue;
+        };
+        match RayLane::start(km, origin, ko, end, free) {
+            Err(()) => oob += 1,
+            Ok(None) => {}
+            Ok(Some(mut lane)) => while lane.step(free) {},
         }
     }
     oob
+}
+
+/// [`OcTree::compute_update`] with paged bitmaps over the scan's window.
+fn collect_paged(
+    km: &KeyMap,
+    points: &[[f32; 3]],
+    origin: [f32; 3],
+    max_range: f64,
+    parallel: bool,
+    win: Window,
+) -> ScanKeys {
+    let (mut f, mut o, oob) = if parallel {
+        let chunk = points
+            .len()
+            .div_ceil(rayon::current_num_threads().max(1) * 4)
+            .max(2048);
+        let parts: Vec<(PageSet, PageSet, usize)> = points
+            .par_chunks(chunk)
+            .fold(
+                || (dedup::take(win), dedup::take(win), 0usize),
+                |(mut f, mut o, n), c| {
+                    let m = collect_chunk(km, c, origin, max_range, &mut f, &mut o);
+                    (f, o, n + m)
+                },
+            )
+            .collect();
+        let mut it = parts.into_iter();
+        let (mut f, mut o, mut oob) = it
+            .next()
+            .unwrap_or_else(|| (dedup::take(win), dedup::take(win), 0));
+        for (mut f2, mut o2, n) in it {
+            f.absorb(&mut f2);
+            o.absorb(&mut o2);
+            oob += n;
+            dedup::give_back(f2);
+            dedup::give_back(o2);
+        }
+        (f, o, oob)
+    } else {
+        let mut f = dedup::take(win);
+        let mut o = dedup::take(win);
+        let oob = collect_chunk(km, points, origin, max_range, &mut f, &mut o);
+        (f, o, oob)
+    };
+    o.sort_overflow();
+    let free = f.drain_sorted(Some(&o));
+    let occupied = o.drain_sorted(None);
+    dedup::give_back(f);
+    dedup::give_back(o);
+    ScanKeys {
+        free,
+        occupied,
+        rays_out_of_bounds: oob,
+    }
 }
 
 impl OcTree {
@@ -267,6 +380,10 @@ impl OcTree {
             points
         };
         let parallel = threads != 1 && points.len() > 4096;
+        let km = self.key_map();
+        if let Some(win) = scan_window(km, points, origin, max_range) {
+            return collect_paged(km, points, origin, max_range, parallel, win);
+        }
         let (free_b, occ_b, oob) = if parallel {
             let chunk = points
                 .len()
@@ -277,7 +394,7 @@ impl OcTree {
                 .map(|c| {
                     let mut f = BrickSet::new();
                     let mut o = BrickSet::new();
-                    let oob = collect_chunk(self, c, origin, max_range, &mut f, &mut o);
+                    let oob = collect_chunk(km, c, origin, max_range, &mut f, &mut o);
                     (f.into_sorted(), o.into_sorted(), oob)
                 })
                 .collect();
@@ -287,7 +404,7 @@ impl OcTree {
         } else {
             let mut f = BrickSet::new();
             let mut o = BrickSet::new();
-            let oob = collect_chunk(self, points, origin, max_range, &mut f, &mut o);
+            let oob = collect_chunk(km, points, origin, max_range, &mut f, &mut o);
             (f.into_sorted(), o.into_sorted(), oob)
         };
         let occ = bricks_to_keys(&occ_b, &[]);

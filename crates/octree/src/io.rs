@@ -384,9 +384,10 @@ impl OcTree {
                     continue;
                 }
                 let blk = &self.blocks[c as usize];
+                let blk_mask = self.masks[c as usize];
                 let mut bits = 0u16;
                 for i in 0..8 {
-                    if blk.mask >> i & 1 == 0 {
+                    if blk_mask >> i & 1 == 0 {
                         continue;
                     }
                     let n = &blk.nodes[i];
@@ -401,7 +402,7 @@ impl OcTree {
                 }
                 out.extend_from_slice(&bits.to_le_bytes());
                 for i in (0..8u32).rev() {
-                    if blk.mask >> i & 1 == 1 && blk.nodes[i as usize].children != NONE {
+                    if blk_mask >> i & 1 == 1 && blk.nodes[i as usize].children != NONE {
                         stack.push(c * 8 + i);
                     }
                 }
@@ -514,7 +515,7 @@ impl OcTree {
                     out.push(0);
                     continue;
                 }
-                let mask = self.blocks[n.children as usize].mask;
+                let mask = self.masks[n.children as usize];
                 out.push(mask);
                 for i in (0..8u32).rev() {
                     if mask >> i & 1 == 1 {

@@ -13,6 +13,7 @@
 //! The crate does no file or socket I/O: readers take [`std::io::Read`], writers
 //! [`std::io::Write`].
 
+mod dedup;
 pub mod error;
 pub mod graph;
 pub mod insert;

@@ -33,75 +33,154 @@ pub fn compute_ray_keys<F: FnMut(OcTreeKey)>(
     km: &KeyMap,
     origin: [f32; 3],
     end: [f32; 3],
-    mut emit: F,
+    emit: F,
 ) -> bool {
-    let (Some(key_origin), Some(key_end)) = (km.point_to_key(origin), km.point_to_key(end)) else {
+    ray_walk(km, origin, end, &mut FnSink(emit))
+}
+
+/// Receiver of the voxels of a ray walk.
+pub(crate) trait KeySink {
+    /// Called for every voxel, in ray order.
+    fn insert(&mut self, k: OcTreeKey);
+}
+
+struct FnSink<F>(F);
+
+impl<F: FnMut(OcTreeKey)> KeySink for FnSink<F> {
+    #[inline(always)]
+    fn insert(&mut self, k: OcTreeKey) {
+        (self.0)(k)
+    }
+}
+
+/// [`compute_ray_keys`] into a sink; always inlined so that the sink's marking code sits in
+/// the DDA loop.
+#[inline(always)]
+pub(crate) fn ray_walk<S: KeySink>(
+    km: &KeyMap,
+    origin: [f32; 3],
+    end: [f32; 3],
+    emit: &mut S,
+) -> bool {
+    let Some(key_origin) = km.point_to_key(origin) else {
         return false;
     };
-    if key_origin == key_end {
-        return true;
-    }
-    emit(key_origin);
-    let mut direction = sub(end, origin);
-    let length = norm(direction) as f32;
-    direction = [
-        direction[0] / length,
-        direction[1] / length,
-        direction[2] / length,
-    ];
-    let res = km.resolution;
-    let mut step = [0i32; 3];
-    let mut t_max = [f64::MAX; 3];
-    let mut t_delta = [f64::MAX; 3];
-    let cur = key_origin.0;
-    for i in 0..3 {
-        let d = direction[i];
-        step[i] = if d > 0.0 {
-            1
-        } else if d < 0.0 {
-            -1
-        } else {
-            0
-        };
-        if step[i] != 0 {
-            let mut border = km.key_to_coord(cur[i]);
-            border += (f64::from(step[i]) * res * 0.5) as f32 as f64;
-            t_max[i] = (border - f64::from(origin[i])) / f64::from(d);
-            t_delta[i] = res / f64::from(d.abs());
+    match RayLane::start(km, origin, key_origin, end, emit) {
+        Err(()) => false,
+        Ok(None) => true,
+        Ok(Some(mut lane)) => {
+            while lane.step(emit) {}
+            true
         }
     }
-    let length = f64::from(length);
-    // The axis choice and the per-axis updates are written as selects rather than an
-    // indexed store so the loop compiles without data-dependent branches; adding 0.0 where
-    // OctoMap adds nothing changes no comparison (only -0.0 could become +0.0).
-    let [mut t0, mut t1, mut t2] = t_max;
-    let [d0, d1, d2] = t_delta;
-    let (mut k0, mut k1, mut k2) = (i32::from(cur[0]), i32::from(cur[1]), i32::from(cur[2]));
-    let (e0, e1, e2) = (
-        i32::from(key_end.0[0]),
-        i32::from(key_end.0[1]),
-        i32::from(key_end.0[2]),
-    );
-    loop {
+}
+
+/// The state of one ray's DDA walk after its first (origin) voxel, so that several rays
+/// can be stepped in an interleaved loop (their dependency chains then overlap).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct RayLane {
+    t: [f64; 3],
+    d: [f64; 3],
+    k: [i32; 3],
+    s: [i32; 3],
+    e: [i32; 3],
+    len: f64,
+}
+
+impl RayLane {
+    /// Starts `computeRayKeys(origin, end)` (`key_origin` = the origin's checked key):
+    /// `Err` if `end` is outside the cube (nothing emitted), `Ok(None)` for an empty ray,
+    /// else emits the origin voxel and returns the lane for the remaining voxels.
+    #[inline(always)]
+    pub(crate) fn start<S: KeySink>(
+        km: &KeyMap,
+        origin: [f32; 3],
+        key_origin: OcTreeKey,
+        end: [f32; 3],
+        emit: &mut S,
+    ) -> Result<Option<RayLane>, ()> {
+        let Some(key_end) = km.point_to_key(end) else {
+            return Err(());
+        };
+        if key_origin == key_end {
+            return Ok(None);
+        }
+        emit.insert(key_origin);
+        let mut direction = sub(end, origin);
+        let length = norm(direction) as f32;
+        direction = [
+            direction[0] / length,
+            direction[1] / length,
+            direction[2] / length,
+        ];
+        let res = km.resolution;
+        let mut step = [0i32; 3];
+        let mut t_max = [f64::MAX; 3];
+        let mut t_delta = [f64::MAX; 3];
+        let cur = key_origin.0;
+        for i in 0..3 {
+            let d = direction[i];
+            step[i] = if d > 0.0 {
+                1
+            } else if d < 0.0 {
+                -1
+            } else {
+                0
+            };
+            if step[i] != 0 {
+                let mut border = km.key_to_coord(cur[i]);
+                border += (f64::from(step[i]) * res * 0.5) as f32 as f64;
+                t_max[i] = (border - f64::from(origin[i])) / f64::from(d);
+                t_delta[i] = res / f64::from(d.abs());
+            }
+        }
+        Ok(Some(RayLane {
+            t: t_max,
+            d: t_delta,
+            k: [i32::from(cur[0]), i32::from(cur[1]), i32::from(cur[2])],
+            s: step,
+            e: [
+                i32::from(key_end.0[0]),
+                i32::from(key_end.0[1]),
+                i32::from(key_end.0[2]),
+            ],
+            len: f64::from(length),
+        }))
+    }
+
+    /// One DDA step: emits the next voxel and returns `true`, or returns `false` when the
+    /// walk has ended (end voxel reached, or the next border lies beyond the end).
+    #[inline(always)]
+    pub(crate) fn step<S: KeySink>(&mut self, emit: &mut S) -> bool {
+        // The axis choice and the per-axis updates are written as selects rather than an
+        // indexed store so the loop compiles without data-dependent branches; adding 0.0
+        // where OctoMap adds nothing changes no comparison (only -0.0 could become +0.0).
+        let [t0, t1, t2] = self.t;
         let c01 = t0 < t1;
         let is0 = c01 & (t0 < t2);
         let is1 = !c01 & (t1 < t2);
         let is2 = !is0 & !is1;
-        t0 += if is0 { d0 } else { 0.0 };
-        t1 += if is1 { d1 } else { 0.0 };
-        t2 += if is2 { d2 } else { 0.0 };
-        k0 = (k0 + if is0 { step[0] } else { 0 }) & 0xffff;
-        k1 = (k1 + if is1 { step[1] } else { 0 }) & 0xffff;
-        k2 = (k2 + if is2 { step[2] } else { 0 }) & 0xffff;
-        if k0 == e0 && k1 == e1 && k2 == e2 {
-            break;
+        // all-ones masks select the increments without branches
+        let m0 = 0u64.wrapping_sub(u64::from(is0));
+        let m1 = 0u64.wrapping_sub(u64::from(is1));
+        let m2 = 0u64.wrapping_sub(u64::from(is2));
+        let t0 = t0 + f64::from_bits(self.d[0].to_bits() & m0);
+        let t1 = t1 + f64::from_bits(self.d[1].to_bits() & m1);
+        let t2 = t2 + f64::from_bits(self.d[2].to_bits() & m2);
+        self.t = [t0, t1, t2];
+        let k0 = (self.k[0] + (self.s[0] & m0 as i32)) & 0xffff;
+        let k1 = (self.k[1] + (self.s[1] & m1 as i32)) & 0xffff;
+        let k2 = (self.k[2] + (self.s[2] & m2 as i32)) & 0xffff;
+        self.k = [k0, k1, k2];
+        let at_end = (k0 == self.e[0]) & (k1 == self.e[1]) & (k2 == self.e[2]);
+        // min(tMax) > length, i.e. every tMax beyond the length (no NaN can occur)
+        let beyond = (t0 > self.len) & (t1 > self.len) & (t2 > self.len);
+        if at_end | beyond {
+            return false;
         }
-        if t0.min(t1).min(t2) > length {
-            break;
-        }
-        emit(OcTreeKey([k0 as u16, k1 as u16, k2 as u16]));
+        emit.insert(OcTreeKey([k0 as u16, k1 as u16, k2 as u16]));
+        true
     }
-    true
 }
 
 /// `computeRayKeys` into a vector (cleared first); `false` if out of bounds.

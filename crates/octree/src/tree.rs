@@ -26,10 +26,13 @@ pub(crate) struct Node {
     pub(crate) children: u32,
 }
 
+/// The 8 children of one inner node: exactly one 64-byte cache line. Which of them exist
+/// is kept apart, in `OcTree::masks` (one byte per block), so that a descent touches one
+/// line per level and the masks, which are small, stay in cache.
 #[derive(Clone, Copy, Debug)]
+#[repr(C, align(64))]
 pub(crate) struct Block {
     pub(crate) nodes: [Node; 8],
-    pub(crate) mask: u8,
 }
 
 const EMPTY_NODE: Node = Node {
@@ -38,7 +41,6 @@ const EMPTY_NODE: Node = Node {
 };
 const EMPTY_BLOCK: Block = Block {
     nodes: [EMPTY_NODE; 8],
-    mask: 0,
 };
 
 /// OctoMap's `logodds(p)`: `(float) log(p / (1 - p))`, computed in `f64`.
@@ -147,6 +149,8 @@ pub struct TreeStats {
 pub struct OcTree {
     pub(crate) km: KeyMap,
     pub(crate) blocks: Vec<Block>,
+    /// Child-existence bits of each block (bit i = child i exists); 0 for free blocks.
+    pub(crate) masks: Vec<u8>,
     free_blocks: Vec<u32>,
     has_root: bool,
     size: usize,
@@ -178,6 +182,7 @@ impl OcTree {
         Ok(OcTree {
             km: KeyMap::new(resolution),
             blocks: vec![EMPTY_BLOCK],
+            masks: vec![0],
             free_blocks: Vec::new(),
             has_root: false,
             size: 0,
@@ -257,7 +262,7 @@ impl OcTree {
         if c == NONE {
             return None;
         }
-        if self.blocks[c as usize].mask >> pos & 1 == 1 {
+        if self.masks[c as usize] >> pos & 1 == 1 {
             Some(c * 8 + pos as u32)
         } else {
             None
@@ -273,18 +278,20 @@ impl OcTree {
         self.has_root.then_some(ROOT)
     }
 
-    fn alloc_block(&mut self, b: Block) -> u32 {
+    fn alloc_block(&mut self, b: Block, mask: u8) -> u32 {
         if let Some(i) = self.free_blocks.pop() {
             self.blocks[i as usize] = b;
+            self.masks[i as usize] = mask;
             i
         } else {
             self.blocks.push(b);
+            self.masks.push(mask);
             (self.blocks.len() - 1) as u32
         }
     }
 
     fn free_block(&mut self, b: u32) {
-        self.blocks[b as usize].mask = 0;
+        self.masks[b as usize] = 0;
         self.free_blocks.push(b);
     }
 
@@ -295,7 +302,7 @@ impl OcTree {
         }
         self.has_root = true;
         self.blocks[0].nodes[0] = EMPTY_NODE;
-        self.blocks[0].mask = 1;
+        self.masks[0] = 1;
         self.size += 1;
         true
     }
@@ -305,12 +312,11 @@ impl OcTree {
     pub(crate) fn create_child(&mut self, id: u32, pos: usize) -> u32 {
         let mut c = self.node(id).children;
         if c == NONE {
-            c = self.alloc_block(EMPTY_BLOCK);
+            c = self.alloc_block(EMPTY_BLOCK, 0);
             self.node_mut(id).children = c;
         }
-        let b = &mut self.blocks[c as usize];
-        b.nodes[pos] = EMPTY_NODE;
-        b.mask |= 1 << pos;
+        self.blocks[c as usize].nodes[pos] = EMPTY_NODE;
+        self.masks[c as usize] |= 1 << pos;
         self.size += 1;
         c * 8 + pos as u32
     }
@@ -318,13 +324,15 @@ impl OcTree {
     /// `expandNode`: gives a childless node 8 children carrying its value.
     pub(crate) fn expand_node(&mut self, id: u32) {
         let v = self.node(id).value;
-        let c = self.alloc_block(Block {
-            nodes: [Node {
-                value: v,
-                children: NONE,
-            }; 8],
-            mask: 0xff,
-        });
+        let c = self.alloc_block(
+            Block {
+                nodes: [Node {
+                    value: v,
+                    children: NONE,
+                }; 8],
+            },
+            0xff,
+        );
         self.node_mut(id).children = c;
         self.size += 8;
     }
@@ -336,10 +344,10 @@ impl OcTree {
         if c == NONE {
             return None;
         }
-        let b = &self.blocks[c as usize];
-        if b.mask != 0xff {
+        if self.masks[c as usize] != 0xff {
             return None;
         }
+        let b = &self.blocks[c as usize];
         let v0 = b.nodes[0].value;
         for n in &b.nodes {
             if n.children != NONE || n.value != v0 {
@@ -374,9 +382,10 @@ impl OcTree {
             return;
         }
         let b = &self.blocks[c as usize];
+        let mask = self.masks[c as usize];
         let mut m = f32::MIN;
         for i in 0..8 {
-            if b.mask >> i & 1 == 1 && b.nodes[i].value > m {
+            if mask >> i & 1 == 1 && b.nodes[i].value > m {
                 m = b.nodes[i].value;
             }
         }
@@ -387,6 +396,8 @@ impl OcTree {
     pub fn clear(&mut self) {
         self.blocks.clear();
         self.blocks.push(EMPTY_BLOCK);
+        self.masks.clear();
+        self.masks.push(0);
         self.free_blocks.clear();
         self.has_root = false;
         self.size = 0;
@@ -573,7 +584,7 @@ impl OcTree {
             } else {
                 stack.push((id, true));
                 let c = self.node(id).children;
-                let mask = self.blocks[c as usize].mask;
+                let mask = self.masks[c as usize];
                 for i in 0..8u32 {
                     if mask >> i & 1 == 1 {
                         stack.push((c * 8 + i, false));
@@ -597,7 +608,7 @@ impl OcTree {
                 out.push(id);
                 continue;
             }
-            let mask = self.blocks[c as usize].mask;
+            let mask = self.masks[c as usize];
             for i in 0..8u32 {
                 if mask >> i & 1 == 1 {
                     stack.push((c * 8 + i, d + 1));
@@ -639,7 +650,7 @@ impl OcTree {
                 self.expand_node(id);
             }
             let c = self.node(id).children;
-            let mask = self.blocks[c as usize].mask;
+            let mask = self.masks[c as usize];
             for i in 0..8u32 {
                 if mask >> i & 1 == 1 {
                     stack.push((c * 8 + i, d + 1));
@@ -666,7 +677,7 @@ impl OcTree {
             n.value = if n.value >= thres { cmax } else { cmin };
             let c = n.children;
             if c != NONE {
-                let mask = self.blocks[c as usize].mask;
+                let mask = self.masks[c as usize];
                 for i in 0..8u32 {
                     if mask >> i & 1 == 1 {
                         stack.push(c * 8 + i);
@@ -794,7 +805,7 @@ impl OcTree {
                 }
             } else {
                 s.inner += 1;
-                let mask = self.blocks[n.children as usize].mask;
+                let mask = self.masks[n.children as usize];
                 for i in 0..8u32 {
                     if mask >> i & 1 == 1 {
                         stack.push(n.children * 8 + i);
@@ -814,14 +825,15 @@ impl OcTree {
     pub fn memory_usage(&self) -> usize {
         std::mem::size_of::<Self>()
             + self.blocks.capacity() * std::mem::size_of::<Block>()
+            + self.masks.capacity()
             + self.free_blocks.capacity() * 4
     }
 
-    /// Bytes of the live nodes only: one 68-byte child block per inner node plus the root's
-    /// 8 bytes (free-listed and spare capacity excluded).
+    /// Bytes of the live nodes only: one 64-byte child block and its 1-byte mask per inner
+    /// node plus the root's 8 bytes (free-listed and spare capacity excluded).
     pub fn memory_usage_nodes(&self) -> usize {
         let inner = self.blocks.len() - 1 - self.free_blocks.len();
-        inner * std::mem::size_of::<Block>() + if self.has_root { 8 } else { 0 }
+        inner * (std::mem::size_of::<Block>() + 1) + if self.has_root { 8 } else { 0 }
     }
 
     /// What OctoMap 1.9.7 reports as `memoryUsage()` for the same tree on 64-bit Linux:
@@ -969,7 +981,7 @@ impl Iterator for Leaves<'_> {
                     log_odds: n.value,
                 });
             }
-            let mask = self.tree.blocks[n.children as usize].mask;
+            let mask = self.tree.masks[n.children as usize];
             let half = 1u16 << (TREE_DEPTH - depth - 1);
             for i in (0..8u32).rev() {
                 if mask >> i & 1 == 1 {

@@ -1,0 +1,343 @@
+//! Per-scan voxel sets for ray casting: a paged bitmap over a bounded key window.
+//!
+//! A scan's rays stay inside the key box spanned by the sensor origin and the (range-
+//! truncated) endpoints, so the set of voxels they cross can be a bitmap over that box
+//! instead of a hash set. The box is cut into *pages* of 32³ voxels (4 KiB of bits, one bit
+//! per voxel in Morton order, so a page is one contiguous range of Morton codes); a dense
+//! table over the box maps a page to its bitmap, allocated on first touch. Marking a voxel
+//! is then a table load and a bit-or, with no hashing and no data-dependent branch, and the
+//! set comes out sorted by Morton code by sorting only the touched pages. Keys outside the
+//! window (not expected, the window is padded) go to an overflow list, so the set is exact
+//! whatever the input. Bitmaps are zeroed while being read out, so a set can be reused for
+//! the next scan without clearing; [`take`]/[`give_back`] keep a small pool of them.
+use crate::key::OcTreeKey;
+use std::sync::Mutex;
+
+/// Page edge in voxels (log2).
+const PAGE_BITS: u32 = 5;
+/// Words (u64) of one page bitmap: 32³ bits.
+const PAGE_WORDS: usize = 1 << (3 * PAGE_BITS - 6);
+const NO_PAGE: u32 = u32::MAX;
+/// Largest window table (pages) worth allocating; larger windows use the hashed brick set.
+pub(crate) const MAX_TABLE: u64 = 1 << 22;
+/// Page bitmaps kept by a pooled set between scans (beyond this they are freed).
+const KEEP_WORDS: usize = 64 << 20 >> 3;
+
+/// Morton spread of a 5-bit coordinate (bits at 0, 3, 6, 9, 12).
+const LUT5: [u16; 32] = {
+    let mut t = [0u16; 32];
+    let mut v = 0;
+    while v < 32 {
+        let mut r = 0u16;
+        let mut b = 0;
+        while b < 5 {
+            r |= (((v >> b) & 1) as u16) << (3 * b);
+            b += 1;
+        }
+        t[v] = r;
+        v += 1;
+    }
+    t
+};
+
+/// The page window of a scan: page coordinates `base ..< base + dims` per axis.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) struct Window {
+    base: [u32; 3],
+    dims: [u32; 3],
+}
+
+impl Window {
+    /// The window covering voxel keys `lo ..= hi` (inclusive) padded by `pad` voxels,
+    /// or `None` if its page table would exceed [`MAX_TABLE`].
+    pub(crate) fn covering(lo: [u16; 3], hi: [u16; 3], pad: u16) -> Option<Window> {
+        let mut base = [0u32; 3];
+        let mut dims = [0u32; 3];
+        for i in 0..3 {
+            let a = u32::from(lo[i].saturating_sub(pad)) >> PAGE_BITS;
+            let b = u32::from(hi[i].saturating_add(pad)) >> PAGE_BITS;
+            base[i] = a;
+            dims[i] = b - a + 1;
+        }
+        let n = u64::from(dims[0]) * u64::from(dims[1]) * u64::from(dims[2]);
+        (n <= MAX_TABLE).then_some(Window { base, dims })
+    }
+
+    fn cells(&self) -> usize {
+        (self.dims[0] * self.dims[1] * self.dims[2]) as usize
+    }
+}
+
+/// A set of voxel keys inside a [`Window`] (plus an exact overflow list).
+#[derive(Debug)]
+pub(crate) struct PageSet {
+    win: Window,
+    table: Vec<u32>,
+    bits: Vec<u64>,
+    /// Touched pages: (Morton code of the page coordinates, table cell).
+    used: Vec<(u64, u32)>,
+    overflow: Vec<u64>,
+}
+
+static POOL: Mutex<Vec<PageSet>> = Mutex::new(Vec::new());
+
+/// A cleared set for `win`, from the pool when one is there.
+pub(crate) fn take(win: Window) -> PageSet {
+    let s = POOL.lock().ok().and_then(|mut p| p.pop());
+    let mut s = s.unwrap_or(PageSet {
+        win,
+        table: Vec::new(),
+        bits: Vec::new(),
+        used: Vec::new(),
+        overflow: Vec::new(),
+    });
+    s.reset(win);
+    s
+}
+
+/// Returns a set (already emptied by [`PageSet::drain_sorted`]) to the pool.
+pub(crate) fn give_back(mut s: PageSet) {
+    if !s.used.is_empty() {
+        // not drained: its bitmaps are dirty, do not reuse them
+        return;
+    }
+    if s.bits.len() > KEEP_WORDS {
+        s.bits = Vec::new();
+    }
+    if let Ok(mut p) = POOL.lock() {
+        if p.len() < 4 {
+            p.push(s);
+        }
+    }
+}
+
+impl PageSet {
+    fn reset(&mut self, win: Window) {
+        self.win = win;
+        self.table.clear();
+        self.table.resize(win.cells(), NO_PAGE);
+        self.used.clear();
+        self.overflow.clear();
+    }
+
+    /// The table cell of a key's page, or `None` outside the window.
+    #[inline(always)]
+    fn cell(&self, k: OcTreeKey) -> Option<usize> {
+        let w = &self.win;
+        let px = (u32::from(k.0[0]) >> PAGE_BITS).wrapping_sub(w.base[0]);
+        let py = (u32::from(k.0[1]) >> PAGE_BITS).wrapping_sub(w.base[1]);
+        let pz = (u32::from(k.0[2]) >> PAGE_BITS).wrapping_sub(w.base[2]);
+        if px >= w.dims[0] || py >= w.dims[1] || pz >= w.dims[2] {
+            return None;
+        }
+        Some((px + w.dims[0] * (py + w.dims[1] * pz)) as usize)
+    }
+
+    #[inline(always)]
+    fn local_bit(k: OcTreeKey) -> usize {
+        let m = 31u16;
+        (LUT5[(k.0[0] & m) as usize]
+            | (LUT5[(k.0[1] & m) as usize] << 1)
+            | (LUT5[(k.0[2] & m) as usize] << 2)) as usize
+    }
+
+    #[cold]
+    fn alloc(&mut self, cell: usize, k: OcTreeKey) -> u32 {
+        let slot = self.used.len() as u32;
+        let need = (slot as usize + 1) * PAGE_WORDS;
+        if self.bits.len() < need {
+            self.bits.resize(need.max(self.bits.len() * 2), 0);
+        }
+        let page = OcTreeKey([
+            k.0[0] >> PAGE_BITS,
+            k.0[1] >> PAGE_BITS,
+            k.0[2] >> PAGE_BITS,
+        ]);
+        self.used.push((page.morton(), cell as u32));
+        self.table[cell] = slot;
+        slot
+    }
+
+    #[cold]
+    fn insert_overflow(&mut self, k: OcTreeKey) {
+        self.overflow.push(k.morton());
+    }
+
+    /// Adds a key.
+    #[inline(always)]
+    pub(crate) fn insert(&mut self, k: OcTreeKey) {
+        let Some(cell) = self.cell(k) else {
+            self.insert_overflow(k);
+            return;
+        };
+        let mut slot = self.table[cell];
+        if slot == NO_PAGE {
+            slot = self.alloc(cell, k);
+        }
+        let b = Self::local_bit(k);
+        self.bits[slot as usize * PAGE_WORDS + (b >> 6)] |= 1u64 << (b & 63);
+    }
+
+    /// Whether the set holds `k`.
+    #[cfg(test)]
+    fn contains(&self, k: OcTreeKey) -> bool {
+        match self.cell(k) {
+            Some(cell) => {
+                let slot = self.table[cell];
+                if slot == NO_PAGE {
+                    return false;
+                }
+                let b = Self::local_bit(k);
+                self.bits[slot as usize * PAGE_WORDS + (b >> 6)] >> (b & 63) & 1 == 1
+            }
+            None => self.overflow.contains(&k.morton()),
+        }
+    }
+
+    /// ORs `other` (same window) into `self`; `other` is left drained.
+    pub(crate) fn absorb(&mut self, other: &mut PageSet) {
+        debug_assert_eq!(self.win, other.win);
+        let used = std::mem::take(&mut other.used);
+        for &(m, cell) in &used {
+            let os = other.table[cell as usize] as usize;
+            other.table[cell as usize] = NO_PAGE;
+            let mut slot = self.table[cell as usize];
+            if slot == NO_PAGE {
+                slot = self.used.len() as u32;
+                let need = (slot as usize + 1) * PAGE_WORDS;
+                if self.bits.len() < need {
+                    self.bits.resize(need.max(self.bits.len() * 2), 0);
+                }
+                self.used.push((m, cell));
+                self.table[cell as usize] = slot;
+            }
+            let dst = slot as usize * PAGE_WORDS;
+            let src = os * PAGE_WORDS;
+            for w in 0..PAGE_WORDS {
+                self.bits[dst + w] |= other.bits[src + w];
+                other.bits[src + w] = 0;
+            }
+        }
+        self.overflow.append(&mut other.overflow);
+        other.used = used;
+        other.used.clear();
+    }
+
+    /// The keys as sorted Morton codes, without those also in `minus` (same window, left
+    /// untouched). Empties `self` (bitmaps zeroed, ready for reuse).
+    pub(crate) fn drain_sorted(&mut self, minus: Option<&PageSet>) -> Vec<u64> {
+        self.used.sort_unstable_by_key(|u| u.0);
+        let mut out = Vec::new();
+        for &(m, cell) in &self.used {
+            let slot = self.table[cell as usize] as usize;
+            self.table[cell as usize] = NO_PAGE;
+            let sub = minus.and_then(|o| {
+                let s = o.table[cell as usize];
+                (s != NO_PAGE).then(|| &o.bits[s as usize * PAGE_WORDS..][..PAGE_WORDS])
+            });
+            let page = &mut self.bits[slot * PAGE_WORDS..][..PAGE_WORDS];
+            let base = m << (3 * PAGE_BITS);
+            for (w, word) in page.iter_mut().enumerate() {
+                let mut x = *word;
+                if x == 0 {
+                    continue;
+                }
+                *word = 0;
+                if let Some(s) = sub {
+                    x &= !s[w];
+                }
+                let wb = base | ((w as u64) << 6);
+                while x != 0 {
+                    out.push(wb | u64::from(x.trailing_zeros()));
+                    x &= x - 1;
+                }
+            }
+        }
+        self.used.clear();
+        if !self.overflow.is_empty() {
+            let mut ov = std::mem::take(&mut self.overflow);
+            ov.sort_unstable();
+            ov.dedup();
+            if let Some(o) = minus {
+                ov.retain(|m| o.overflow.binary_search(m).is_err());
+            }
+            out = merge_sorted(&out, &ov);
+        }
+        out
+    }
+
+    /// Sorts and deduplicates the overflow list (so that it can be used as `minus`).
+    pub(crate) fn sort_overflow(&mut self) {
+        self.overflow.sort_unstable();
+        self.overflow.dedup();
+    }
+}
+
+/// Union of two sorted, deduplicated lists.
+fn merge_sorted(a: &[u64], b: &[u64]) -> Vec<u64> {
+    let mut out = Vec::with_capacity(a.len() + b.len());
+    let (mut i, mut j) = (0, 0);
+    while i < a.len() && j < b.len() {
+        if a[i] < b[j] {
+            out.push(a[i]);
+            i += 1;
+        } else if b[j] < a[i] {
+            out.push(b[j]);
+            j += 1;
+        } else {
+            out.push(a[i]);
+            i += 1;
+            j += 1;
+        }
+    }
+    out.extend_from_slice(&a[i..]);
+    out.extend_from_slice(&b[j..]);
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        /// The paged set equals a BTreeSet of Morton codes, including keys outside the window
+        /// (overflow), subtraction, absorption and reuse from the pool.
+        #[test]
+        fn page_set_equals_btreeset(
+            keys in proptest::collection::vec((32700u16..32900, 32700u16..32900, 32700u16..32900), 0..400),
+            minus in proptest::collection::vec((32700u16..32900, 32700u16..32900, 32700u16..32900), 0..100),
+            split in 0usize..400,
+        ) {
+            let win = Window::covering([32750; 3], [32850; 3], 1).unwrap();
+            for _round in 0..2 {
+                let mut a = take(win);
+                let mut b = take(win);
+                let mut m = take(win);
+                let mut want = std::collections::BTreeSet::new();
+                for (i, &(x, y, z)) in keys.iter().enumerate() {
+                    let k = OcTreeKey([x, y, z]);
+                    if i < split { a.insert(k) } else { b.insert(k) }
+                    want.insert(k.morton());
+                }
+                for &(x, y, z) in &minus {
+                    let k = OcTreeKey([x, y, z]);
+                    m.insert(k);
+                    want.remove(&k.morton());
+                }
+                a.absorb(&mut b);
+                for &(x, y, z) in &keys {
+                    prop_assert!(a.contains(OcTreeKey([x, y, z])));
+                }
+                m.sort_overflow();
+                let got = a.drain_sorted(Some(&m));
+                let want: Vec<u64> = want.into_iter().collect();
+                prop_assert_eq!(got, want);
+                let _ = m.drain_sorted(None);
+                give_back(a);
+                give_back(b);
+                give_back(m);
+            }
+        }
+    }
+}
