@@ -50,7 +50,14 @@ fn drive(duration: f64, straight_s: f64) -> Trajectory {
     Trajectory { samples }
 }
 
+/// Whether the drive of [`drive`] is turning at time `t`.
+fn turning(t: f64, straight_s: f64) -> bool {
+    let c = t - straight_s;
+    c >= 0.0 && c % 4.5 < 1.5
+}
+
 struct Run {
+    straight_s: f64,
     outputs: Vec<lidarnav_sim::SensorOutput>,
     points: Vec<LabelledPoint>,
     sim_start_unix: f64,
@@ -59,7 +66,6 @@ struct Run {
     base: Llh,
     base_enu: [f64; 3],
     imu_delay_s: f64,
-    imu_baud: f64,
     lidar_delay_s: f64,
     mounts: lidarnav_core::Mounts,
     world: World,
@@ -87,6 +93,7 @@ fn simulate(sc: Scenario, duration: f64, straight_s: f64, seed: u64) -> Run {
     points.extend(sim.take_points());
     let enu = lidarnav_core::EnuFrame::new(sc.origin);
     Run {
+        straight_s,
         outputs,
         points,
         sim_start_unix: sc.transport.start_unix_s,
@@ -95,7 +102,6 @@ fn simulate(sc: Scenario, duration: f64, straight_s: f64, seed: u64) -> Run {
         base: enu.to_llh(sc.base_station_enu),
         base_enu: sc.base_station_enu,
         imu_delay_s: sc.transport.imu_delay_s,
-        imu_baud: f64::from(sc.transport.imu_baud),
         lidar_delay_s: sc.transport.lidar_delay_s,
         mounts: sc.rover.mounts,
         world: World::new(&sc),
@@ -117,12 +123,9 @@ fn settings(r: &Run) -> Settings {
         ..Default::default()
     };
     s.base.llh = Some(r.base);
-    // The static line delays as `SyncConfig` defines them (sensor stamp to the host reading the
-    // packet's last byte). The simulator's `imu_delay_s` is the time until the first byte goes
-    // onto the serial line; the IMU packet whose GPS stamp feeds the clock (scaled accel, gyro,
-    // mag and GPS correlation time stamp: 4 + 4·14 + 2 = 62 bytes) then takes 62 · 10 bits at
-    // the line's baud rate. The VLP-16 link's delay is from the packet's stamp, as in `SyncConfig`.
-    s.sync.imu_line_delay_us = (r.imu_delay_s + 62.0 * 10.0 / r.imu_baud) * 1e6;
+    // The static line delays: the simulator defines them as `SyncConfig` does (stamp to the
+    // host reading the packet; for the serial line, its last byte).
+    s.sync.imu_line_delay_us = r.imu_delay_s * 1e6;
     s.sync.lidar_line_delay_us = r.lidar_delay_s * 1e6;
     s.georef.misalignment.heading_deg = Some(r.truth_misalignment);
     s
@@ -171,10 +174,17 @@ struct Score {
     point_rms: f64,
     /// Largest |output − the simulator's world point|, m.
     point_max: f64,
-    /// The output's time minus the true firing time: median, lowest and highest median of a
-    /// 0.1 s block, µs.
+    /// Output points more than 0.1 m from the simulator's world point of their return.
+    wrong: usize,
+    /// `point_rms` over the points fired while the rover turns (60°/s), m.
+    turn_point_rms: f64,
+    /// The output's time minus the true firing time: median, and the lowest and highest
+    /// median of a 20 ms block once both clocks have settled (sim time ≥ 10.5 s), µs.
     time_offset_us: [f64; 3],
 }
+
+/// Length of the blocks over which the output's clock error is measured, s.
+const BLOCK_S: f64 = 0.02;
 
 /// Ring (rank by elevation, as [`CloudPoint::ring`] numbers them) of each VLP-16 laser id (as
 /// [`LabelledPoint::ring`] numbers them), from the simulator's own laser table.
@@ -183,11 +193,19 @@ fn ring_of_laser() -> [u8; 16] {
     std::array::from_fn(|l| el.iter().filter(|e| **e < el[l]).count() as u8)
 }
 
-/// Matches every output point to the simulator return it came from — same ring, nearest
-/// firing time, within half a firing cycle (so at most one firing of that laser qualifies) —
-/// and measures it against the truth in the simulator's world frame (ENU at `sc.origin`;
-/// the output is ENU at the base, `base_station_enu` in the world: the two tangent planes
-/// are a few µrad apart here). An unmatched output point counts against `share`.
+/// Matches every output point to the simulator return it came from and measures it against
+/// the truth in the simulator's world frame (ENU at `sc.origin`; the output is ENU at the
+/// base, `base_station_enu` in the world: the two tangent planes are a few µrad apart here).
+///
+/// The output's time of a point carries the georeferencer's clock error (LiDAR clock and GPS
+/// clock onto the host clock: µs once settled, up to drift × window while the initial window
+/// settles, with a step when it closes). That error is measured per 20 ms block, robustly:
+/// for a sample of the outputs, the firing of the same ring within ±6 ms whose point is
+/// nearest; the median time difference of each block. A point is then matched to the firing
+/// of its ring nearest its time corrected by the error of its own block or of a neighbouring
+/// one (so a step inside a block matches the points on both sides of it), the candidate whose
+/// point is nearest, within half a firing cycle (one firing per candidate). An unmatched
+/// output point counts against `share`.
 fn score(r: &Run, pts: &[CloudPoint]) -> Score {
     let gps_minus_unix = -315_964_800.0 + 18.0;
     let ring_of = ring_of_laser();
@@ -201,19 +219,16 @@ fn score(r: &Run, pts: &[CloudPoint]) -> Score {
     let base = DVec3::from_array(r.base_enu);
     let sim_t = |p: &CloudPoint| p.time - gps_minus_unix - r.sim_start_unix;
     let out_pos = |p: &CloudPoint| DVec3::new(p.x as f64, p.y as f64, p.z as f64) + base;
-    // The output's time of a point may be off by the georeferencer's LiDAR clock error (a
-    // fraction of a millisecond: a few firings of the same laser). Measure that offset per
-    // 0.1 s, robustly: for a sample of the outputs, the firing of the same ring within ±3 ms
-    // whose point is nearest; the median time difference of each 0.1 s.
+    let block = |t: f64| (t.max(0.0) / BLOCK_S) as usize;
     let mut dts: Vec<Vec<f64>> = Vec::new();
-    for p in pts.iter().step_by(97) {
+    for p in pts.iter().step_by(31) {
         let t = sim_t(p);
         let Some(v) = by_ring.get(p.ring as usize) else {
             continue;
         };
         let (a, b) = (
-            v.partition_point(|l| l.time < t - 3e-3),
-            v.partition_point(|l| l.time < t + 3e-3),
+            v.partition_point(|l| l.time < t - 6e-3),
+            v.partition_point(|l| l.time < t + 6e-3),
         );
         let q = out_pos(p);
         let Some(l) = v[a..b]
@@ -222,7 +237,7 @@ fn score(r: &Run, pts: &[CloudPoint]) -> Score {
         else {
             continue;
         };
-        let k = (t.max(0.0) * 10.0) as usize;
+        let k = block(t);
         if dts.len() <= k {
             dts.resize(k + 1, Vec::new());
         }
@@ -234,50 +249,99 @@ fn score(r: &Run, pts: &[CloudPoint]) -> Score {
     };
     let mut all: Vec<f64> = dts.iter().flatten().copied().collect();
     let overall = median(&mut all).unwrap_or(0.0);
-    let offsets: Vec<f64> = dts
+    let mut offsets: Vec<Option<f64>> = dts
         .iter_mut()
-        .map(|v| {
-            if v.len() >= 10 {
-                median(v).unwrap_or(overall)
-            } else {
-                overall
-            }
-        })
+        .map(|v| if v.len() >= 10 { median(v) } else { None })
         .collect();
-    let (mut matched, mut s2, mut e2, mut emax) = (0usize, 0.0, 0.0, 0.0f64);
+    // While the rover turns, an attitude error turns the scan about the vertical, which the
+    // nearest-point matching above cannot tell from a time offset (both move a point along
+    // its scan line): there the clock error is interpolated between the straight blocks
+    // around the turn (it changes by µs over a turn), so that rotation errors are measured.
+    let in_turn = |b: usize| {
+        let (t0, t1) = (b as f64 * BLOCK_S - 0.05, (b + 1) as f64 * BLOCK_S + 0.05);
+        turning(t0, r.straight_s)
+            || turning(t1, r.straight_s)
+            || turning((t0 + t1) / 2.0, r.straight_s)
+    };
+    let measured = offsets.clone();
+    for (b, o) in offsets.iter_mut().enumerate() {
+        if !in_turn(b) {
+            continue;
+        }
+        let before = (0..b).rev().find_map(|k| {
+            (!in_turn(k))
+                .then_some(measured[k])
+                .flatten()
+                .map(|o| (k, o))
+        });
+        let after = (b + 1..measured.len()).find_map(|k| {
+            (!in_turn(k))
+                .then_some(measured[k])
+                .flatten()
+                .map(|o| (k, o))
+        });
+        *o = match (before, after) {
+            (Some((k0, o0)), Some((k1, o1))) => {
+                Some(o0 + (o1 - o0) * (b - k0) as f64 / (k1 - k0) as f64)
+            }
+            (Some((_, o)), None) | (None, Some((_, o))) => Some(o),
+            (None, None) => None,
+        };
+    }
+    let (mut matched, mut wrong, mut s2, mut e2, mut emax) = (0usize, 0usize, 0.0, 0.0, 0.0f64);
+    let (mut turn_n, mut turn_e2) = (0usize, 0.0);
     for p in pts {
         let t0 = sim_t(p);
-        let t = t0
-            - offsets
-                .get((t0.max(0.0) * 10.0) as usize)
-                .copied()
-                .unwrap_or(overall);
         let Some(v) = by_ring.get(p.ring as usize) else {
             continue;
         };
-        let i = v.partition_point(|a| a.time < t);
-        let best = [i.wrapping_sub(1), i]
-            .into_iter()
-            .filter_map(|k| v.get(k))
-            .min_by(|a, b| (a.time - t).abs().total_cmp(&(b.time - t).abs()));
-        let Some(l) = best else { continue };
-        if (l.time - t).abs() > 0.5 * FIRING_CYCLE_S {
-            continue;
-        }
         let q = out_pos(p);
+        let k = block(t0);
+        let mut cands: Vec<f64> = [k.wrapping_sub(1), k, k + 1]
+            .iter()
+            .filter_map(|&b| offsets.get(b).copied().flatten())
+            .collect();
+        if cands.is_empty() {
+            cands.push(overall);
+        }
+        let best = cands
+            .iter()
+            .filter_map(|o| {
+                let t = t0 - o;
+                let i = v.partition_point(|a| a.time < t);
+                [i.wrapping_sub(1), i]
+                    .into_iter()
+                    .filter_map(|k| v.get(k))
+                    .min_by(|a, b| (a.time - t).abs().total_cmp(&(b.time - t).abs()))
+                    .filter(|l| (l.time - t).abs() <= 0.5 * FIRING_CYCLE_S)
+            })
+            .min_by(|a, b| (a.world - q).length().total_cmp(&(b.world - q).length()));
+        let Some(l) = best else { continue };
         let Some(d) = r.world.surface_distance(l.id, q, l.time) else {
             continue;
         };
         matched += 1;
         s2 += d * d;
-        e2 += (q - l.world).length_squared();
-        emax = emax.max((q - l.world).length());
+        let e = (q - l.world).length();
+        e2 += e * e;
+        emax = emax.max(e);
+        if turning(l.time, r.straight_s) {
+            turn_n += 1;
+            turn_e2 += e * e;
+        }
+        if e > 0.1 {
+            wrong += 1;
+        }
     }
     let m = matched.max(1) as f64;
+    let settled = block(10.5);
     let (lo, hi) = offsets
         .iter()
+        .enumerate()
+        .filter(|(b, _)| *b >= settled)
+        .filter_map(|(_, o)| *o)
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), o| {
-            (a.min(*o), b.max(*o))
+            (a.min(o), b.max(o))
         });
     Score {
         time_offset_us: [overall * 1e6, lo * 1e6, hi * 1e6],
@@ -286,21 +350,28 @@ fn score(r: &Run, pts: &[CloudPoint]) -> Score {
         surface_rms: (s2 / m).sqrt(),
         point_rms: (e2 / m).sqrt(),
         point_max: emax,
+        wrong,
+        turn_point_rms: (turn_e2 / turn_n.max(1) as f64).sqrt(),
     }
 }
 
 fn show(what: &str, s: &Score) {
     eprintln!(
-        "{what}: {} points, matched {:.4}, rms to the true surfaces {:.4} m, georef error rms {:.4} m (max {:.4}), time offset {:.1?} µs",
-        s.n, s.share, s.surface_rms, s.point_rms, s.point_max, s.time_offset_us
+        "{what}: {} points, matched {:.4}, rms to the true surfaces {:.4} m, georef error rms {:.4} m (max {:.4}, {} over 0.1 m; in turns {:.4} m), time offset {:.1?} µs",
+        s.n, s.share, s.surface_rms, s.point_rms, s.point_max, s.wrong, s.turn_point_rms, s.time_offset_us
     );
 }
 
 /// Fixed RTK, 1.5 m/s, 60°/s turns: the cloud lies on the true surfaces within 1.5× the range
-/// noise, and ignoring the lever arm makes it measurably worse; ignoring the line delays makes
-/// the output's time stamps measurably worse. Returns the score, the score with the line delays
-/// ignored and the range noise.
-fn accuracy(duration: f64, straight_s: f64) -> (Score, Score, f64) {
+/// noise, no point is wrong, the output's time stamps are the true firing times; ignoring the
+/// lever arm or the static line delays makes it measurably worse.
+///
+/// Why the line delays show in the georeferencing error and not in the distance to the
+/// surfaces: ignoring both shifts the LiDAR by its 3.2 ms and the IMU (and with it the RTK,
+/// converted with the IMU's GPS clock) by 1.4 ms, so the net error is 1.8 ms; in a 60°/s turn
+/// that rotates the scan by 1.9 mrad (19 mm at 10 m), along the scan lines, i.e. mostly within
+/// the ground and wall surfaces the points lie on. The distance to the true point sees it.
+fn accuracy(duration: f64, straight_s: f64) {
     let r = simulate(scenario(), duration, straight_s, 11);
     let (pts, sum) = georef(&r, &settings(&r));
     let s = score(&r, &pts);
@@ -310,6 +381,12 @@ fn accuracy(duration: f64, straight_s: f64) -> (Score, Score, f64) {
     assert!(s.share > 0.99, "{s:?}");
     let limit = 1.5 * r.range_sigma;
     assert!(s.surface_rms <= limit, "{s:?}, limit {limit}");
+    // no wrong point: each output point within 0.1 m of the simulator's point of its return
+    // (RTK noise and IMU noise make a few cm)
+    assert_eq!(s.wrong, 0, "{s:?}");
+    // the output's times are the firing times: the clocks are followed through their drift
+    // (a saw-tooth of up to 0.5 ms with 0.3 ms steps before the envelope fit)
+    assert!(s.time_offset_us[0].abs() < 25.0, "{s:?}");
 
     let mut no_lever = settings(&r);
     no_lever.mounts.antenna_xyz = [0.0; 3];
@@ -322,6 +399,20 @@ fn accuracy(duration: f64, straight_s: f64) -> (Score, Score, f64) {
         "{s_lever:?} vs {s:?}"
     );
 
+    // the LiDAR's 3.2 ms UDP delay alone: 3.4 mrad in the turns
+    let mut no_lidar_delay = settings(&r);
+    no_lidar_delay.sync.lidar_line_delay_us = 0.0;
+    let (p4, _) = georef(&r, &no_lidar_delay);
+    let s_ld = score(&r, &p4);
+    show("LiDAR line delay ignored", &s_ld);
+    assert!(s_ld.share > 0.99);
+    assert!(
+        s_ld.turn_point_rms > 2.0 * s.turn_point_rms,
+        "{s_ld:?} vs {s:?}"
+    );
+    assert!(s_ld.surface_rms > 1.5 * s.surface_rms, "{s_ld:?} vs {s:?}");
+
+    // both delays: the net 1.8 ms, √(13.5² + 19²) mm expected in the turns
     let mut no_delay = settings(&r);
     no_delay.sync.imu_line_delay_us = 0.0;
     no_delay.sync.lidar_line_delay_us = 0.0;
@@ -329,32 +420,26 @@ fn accuracy(duration: f64, straight_s: f64) -> (Score, Score, f64) {
     let s_delay = score(&r, &p3);
     show("line delays ignored", &s_delay);
     assert!(s_delay.share > 0.99);
-    // the delays do their job on the time stamps: the output's time error grows without them
+    let net_us = (r.lidar_delay_s - r.imu_delay_s) * 1e6;
     assert!(
-        s_delay.time_offset_us[0].abs() > 2.0 * s.time_offset_us[0].abs() + 200.0,
+        (s_delay.time_offset_us[0] - net_us).abs() < 50.0,
+        "{s_delay:?}, net delay {net_us} µs"
+    );
+    assert!(
+        s_delay.turn_point_rms > 1.3 * s.turn_point_rms,
         "{s_delay:?} vs {s:?}"
     );
-    (s, s_delay, r.range_sigma)
+    assert!(
+        s_delay.point_rms > 1.1 * s.point_rms,
+        "{s_delay:?} vs {s:?}"
+    );
 }
 
 #[test]
-fn sim_accuracy_and_what_ignoring_the_lever_arm_costs() {
+fn sim_accuracy_and_what_ignoring_the_lever_arm_or_the_line_delays_costs() {
     // fixed RTK from 2 s, straight to 8 s, then 90° turns at 60°/s (left, right, …) with 3 s
     // straights between them
     accuracy(30.0, 8.0);
-}
-
-#[test]
-#[ignore = "FAILS for a real reason: ignoring the static line delays (≈1 ms more time error) \
-            leaves the RMS to the true surfaces unchanged (0.01054 m both, 30 s drive) — at \
-            1.5 m/s and 60°/s a millisecond moves points by ≤ 1.5 mm + 1 mrad·range, far below \
-            the 3 cm range noise"]
-fn sim_ignoring_the_line_delays_is_measurably_worse() {
-    let (s, s_delay, _) = accuracy(30.0, 8.0);
-    assert!(
-        s_delay.surface_rms > 1.1 * s.surface_rms,
-        "{s_delay:?} vs {s:?}"
-    );
 }
 
 /// A 12° heading misalignment, none configured: the estimate after 20 m of straight driving is
@@ -394,6 +479,11 @@ fn misalignment(duration: f64) {
     show("true value", &truth);
     assert!(live.share > 0.99 && est.share > 0.99 && truth.share > 0.99);
     assert!(truth.surface_rms <= 1.5 * r.range_sigma, "{truth:?}");
+    assert_eq!(
+        live.wrong + est.wrong + truth.wrong,
+        0,
+        "{live:?} {est:?} {truth:?}"
+    );
     assert!(
         est.surface_rms < truth.surface_rms * 1.1 + 0.002,
         "{est:?} vs {truth:?}"
@@ -444,6 +534,7 @@ fn faults(k: f64) {
     eprintln!("{:?} {:?} {:?}", sum.dropped, sum.clock_events, sum.clocks);
     // no wrong point: every output point is a simulator return, on its true surface
     assert!(s.share > 0.99, "{s:?}");
+    assert_eq!(s.wrong, 0, "{s:?}");
     assert!(s.surface_rms <= 1.5 * r.range_sigma, "{s:?}");
     // nothing from the float-RTK period or the IMU dropout
     let sim_t = |p: &CloudPoint| p.time - (-315_964_800.0 + 18.0) - r.sim_start_unix;

@@ -420,13 +420,19 @@ pub struct TransportSpec {
     /// LiDAR clock rate error, ppm.
     #[serde(default = "d_lidar_drift")]
     pub lidar_clock_drift_ppm: f64,
-    /// LiDAR packet stamp → host receive, static part, s.
+    /// Static delay of the LiDAR UDP link, s: from a data packet's stamp (its first firing)
+    /// to the host receiving it, before jitter (the definition of
+    /// `lidarnav_sync::SyncConfig::lidar_line_delay_us`).
     #[serde(default = "d_lidar_delay")]
     pub lidar_delay_s: f64,
     /// Mean of the exponential jitter added to each UDP packet, s.
     #[serde(default = "d_udp_jitter")]
     pub lidar_jitter_s: f64,
-    /// IMU sample → first byte at the host, s.
+    /// Static delay of the IMU serial line, s: from an IMU sample's stamp to the host being
+    /// able to read the last byte of the IMU packet carrying it (the definition of
+    /// `lidarnav_sync::SyncConfig::imu_line_delay_us`). It includes that packet's transmission
+    /// time at `imu_baud` (62 bytes: 0.67 ms at 921 600 baud); a shorter value is taken as that
+    /// transmission time.
     #[serde(default = "d_imu_delay")]
     pub imu_delay_s: f64,
     /// RTK epoch → first byte at the host, s.

@@ -874,7 +874,12 @@ impl Sim {
             )
             .map_err(enc)?;
             self.stats.imu_packets += 2;
-            let t_line = ti + self.sc.transport.imu_delay_s;
+            // `imu_delay_s` is the static line delay as `lidarnav_sync::SyncConfig` defines
+            // it: from the sample's stamp to the host being able to read the last byte of the
+            // IMU packet that carries it, so the first byte goes onto the line that packet's
+            // transmission time earlier (never before the sample itself).
+            let tx = self.imu_line.byte_s * imu_pkt.len() as f64;
+            let t_line = ti + (self.sc.transport.imu_delay_s - tx).max(0.0);
             let mut bytes = imu_pkt;
             bytes.extend_from_slice(&filt_pkt);
             self.imu_line.send(t_line, bytes);

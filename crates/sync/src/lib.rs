@@ -9,11 +9,17 @@
 //!   early, so the smallest `d` seen over the initial window (default 10 s) is the offset estimate
 //!   (the minimum-delay estimator). During the window the running minimum is used and results are
 //!   marked `settled == false`.
-//! - **Tracking.** After the window the offset keeps following the lower envelope of `d`: a sample
-//!   below the envelope lowers it at once (it is a hard bound), and at the end of every further
-//!   window the envelope is raised to that window's minimum if it rose (a slow sensor clock). A
-//!   least-squares line through the last window minima gives the drift rate, reported in ppm and
-//!   used to predict the offset between windows.
+//! - **Tracking.** From the end of the initial window on, the offset follows the lower envelope
+//!   of `d` as a line (offset and drift rate): every tenth of a window (1 s by default) the
+//!   segment's lowest `d` is kept, and when a segment closes the line is refitted as the *lower
+//!   support line* of the segment minima of the last three windows — the line below all of them
+//!   that is closest to them on average (the edge of their lower convex hull over their mean
+//!   time; without drift it is their minimum). Delayed samples never pull it up; its slope is
+//!   the drift rate (reported in ppm, clamped to `max_drift_ppm`). A sample below the line
+//!   lowers it at once (it is a hard bound). Because the line is refitted every segment, the
+//!   conversion follows a drifting clock without steps (raising the offset once per window
+//!   instead made a saw-tooth of drift × window: 0.3 ms at the 32 ppm of a VLP-16 against a
+//!   host clock).
 //! - **Jumps.** A sample whose `d` is more than `jump_threshold` off the prediction is *suspect*:
 //!   it is rejected (never converted with a wrong offset). Only when suspect samples agree with each
 //!   other (within `jitter_tolerance`) for at least `jump_confirm` of host time is a jump declared:
@@ -28,6 +34,11 @@ use lidarnav_core::HostTime;
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 
+/// The lower envelope is sampled by the minimum of each tenth of a window (1 s by default).
+const SEGMENTS_PER_WINDOW: i64 = 10;
+/// The envelope (offset and drift) is fitted over the last three windows.
+const HISTORY_WINDOWS: i64 = 3;
+
 /// Sensor times beyond this magnitude (s) are refused as corrupt (about 317 years).
 pub const MAX_SENSOR_TIME_S: f64 = 1.0e10;
 
@@ -38,10 +49,12 @@ pub struct SyncConfig {
     /// Initial window over which the minimum apparent offset is taken, and the length of every
     /// later tracking window, s.
     pub window_s: f64,
-    /// Static delay of the IMU serial line (the time from the IMU's stamp to the host reading the
-    /// last byte of the packet when nothing else delays it), µs.
+    /// Static delay of the IMU serial line, µs: from an IMU sample's time stamp to the host
+    /// being able to read the last byte of the packet carrying it when nothing else delays it
+    /// (the packet's transmission at the line's baud rate included).
     pub imu_line_delay_us: f64,
-    /// Static delay of the LiDAR UDP link, µs.
+    /// Static delay of the LiDAR UDP link, µs: from a data packet's stamp (its first firing)
+    /// to the host receiving the datagram, without jitter.
     pub lidar_line_delay_us: f64,
     /// Period after which the LiDAR clock wraps, s (3600 for the VLP-16's top-of-hour stamps;
     /// 0 for a clock that does not wrap).
@@ -296,9 +309,14 @@ pub struct ClockSync {
     base_offset: i64,
     base_time: i64,
     rate: f64,
-    block_start: i64,
-    block_min_r: i64,
-    block_min: Option<(i64, i64)>,
+    /// Length of a segment: the lower envelope is sampled by each segment's minimum.
+    seg_ns: i64,
+    /// How far back segment minima are kept for the envelope fit.
+    history_ns: i64,
+    seg_start: i64,
+    /// The current segment's lowest sample (host time, apparent offset).
+    seg_min: Option<(i64, i64)>,
+    /// Minima of the closed segments, oldest first.
     minima: VecDeque<(i64, i64)>,
     candidates: Vec<(i64, i64)>,
     wraps: i64,
@@ -333,9 +351,10 @@ impl ClockSync {
             base_offset: 0,
             base_time: 0,
             rate: 0.0,
-            block_start: 0,
-            block_min_r: i64::MAX,
-            block_min: None,
+            seg_ns: (ns(cfg.window_s) / SEGMENTS_PER_WINDOW).max(1),
+            history_ns: ns(cfg.window_s) * HISTORY_WINDOWS,
+            seg_start: 0,
+            seg_min: None,
             minima: VecDeque::new(),
             candidates: Vec::new(),
             wraps: 0,
@@ -432,29 +451,25 @@ impl ClockSync {
         }
         self.accept_sensor(s, wraps);
         if r < 0 {
+            // below the envelope: a hard bound, taken at once
             self.base_offset = d;
             self.base_time = t;
         }
-        match self.state {
-            ClockState::Settling => {
-                if t - self.settle_start >= self.window_ns {
-                    self.state = ClockState::Locked;
-                    let off = self.predicted(t);
-                    if self.locked_offset.is_none() {
-                        self.locked_offset = Some(off);
-                    }
-                    self.events.push(ClockEvent::Locked {
-                        clock: self.name.clone(),
-                        at: host,
-                        offset_s: off as f64 * 1e-9,
-                    });
-                    self.minima.clear();
-                    self.minima.push_back((self.base_time, self.base_offset));
-                    self.start_block(t);
-                }
+        self.note_segment(t, d);
+        if self.state == ClockState::Settling && t - self.settle_start >= self.window_ns {
+            self.state = ClockState::Locked;
+            self.close_segment();
+            self.seg_start = t;
+            self.fit_envelope();
+            let off = self.predicted(t);
+            if self.locked_offset.is_none() {
+                self.locked_offset = Some(off);
             }
-            ClockState::Locked => self.track(t, d, r.max(0)),
-            ClockState::Empty => {}
+            self.events.push(ClockEvent::Locked {
+                clock: self.name.clone(),
+                at: host,
+                offset_s: off as f64 * 1e-9,
+            });
         }
         Ok(self.synced(t, s))
     }
@@ -475,59 +490,89 @@ impl ClockSync {
         self.last_sensor = Some(self.last_sensor.map_or(s, |l| l.max(s)));
     }
 
+    /// A new settling window from sample `(t, d)`. The drift rate is kept: a sensor restart
+    /// zeroes its clock, not the rate of its oscillator.
     fn start_settling(&mut self, t: i64, d: i64) {
         self.state = ClockState::Settling;
         self.settle_start = t;
         self.base_offset = d;
         self.base_time = t;
+        self.minima.clear();
+        self.seg_start = t;
+        self.seg_min = Some((t, d));
     }
 
-    fn start_block(&mut self, t: i64) {
-        self.block_start = t;
-        self.block_min_r = i64::MAX;
-        self.block_min = None;
+    /// Adds an accepted sample to the current segment; closes the segment when it is complete
+    /// (and, once locked, refits the envelope).
+    fn note_segment(&mut self, t: i64, d: i64) {
+        if t - self.seg_start >= self.seg_ns && self.seg_min.is_some() {
+            self.close_segment();
+            if self.state == ClockState::Locked {
+                self.fit_envelope();
+            }
+            self.seg_start = t;
+        }
+        if self.seg_min.is_none_or(|(_, m)| d < m) {
+            self.seg_min = Some((t, d));
+        }
     }
 
-    fn track(&mut self, t: i64, d: i64, r: i64) {
-        if r < self.block_min_r {
-            self.block_min_r = r;
-            self.block_min = Some((t, d));
-        }
-        if t - self.block_start < self.window_ns {
-            return;
-        }
-        // End of a tracking window: raise the envelope if it rose, refit the drift.
-        if self.block_min_r > 0 && self.block_min_r != i64::MAX {
-            self.base_offset += self.block_min_r;
-        }
-        if let Some(m) = self.block_min {
+    fn close_segment(&mut self) {
+        if let Some(m) = self.seg_min.take() {
             self.minima.push_back(m);
-            while self.minima.len() > 6 {
-                self.minima.pop_front();
+        }
+        let horizon = self.minima.back().map_or(0, |m| m.0) - self.history_ns;
+        while self.minima.len() > 2 && self.minima.front().is_some_and(|m| m.0 < horizon) {
+            self.minima.pop_front();
+        }
+    }
+
+    /// Fits the lower support line of the segment minima: the line below every one of them
+    /// that is closest to them on average (the minimum-delay estimator for a drifting clock;
+    /// without drift it is their minimum). It is the edge of their lower convex hull over their
+    /// mean time. Its slope is the drift rate, clamped to `max_drift_ppm`.
+    fn fit_envelope(&mut self) {
+        let Some(&(t0, d0)) = self.minima.front() else {
+            return;
+        };
+        let pts: Vec<(f64, f64)> = self
+            .minima
+            .iter()
+            .map(|&(t, d)| ((t - t0) as f64, (d - d0) as f64))
+            .collect();
+        let mean_t = pts.iter().map(|p| p.0).sum::<f64>() / pts.len() as f64;
+        // lower convex hull (monotone chain); segment minima are in time order
+        let mut hull: Vec<(f64, f64)> = Vec::with_capacity(pts.len());
+        for &p in &pts {
+            while hull.len() >= 2 {
+                let (a, b) = (hull[hull.len() - 2], hull[hull.len() - 1]);
+                if (b.0 - a.0) * (p.1 - a.1) - (b.1 - a.1) * (p.0 - a.0) <= 0.0 {
+                    hull.pop();
+                } else {
+                    break;
+                }
+            }
+            hull.push(p);
+        }
+        let mut rate = self.rate;
+        for w in hull.windows(2) {
+            if w[0].0 <= mean_t && mean_t <= w[1].0 && w[1].0 > w[0].0 {
+                rate = (w[1].1 - w[0].1) / (w[1].0 - w[0].0);
+                break;
             }
         }
-        if self.minima.len() >= 3 {
-            let n = self.minima.len() as f64;
-            let (t0, d0) = self.minima[0];
-            let (mut sx, mut sy, mut sxx, mut sxy) = (0.0, 0.0, 0.0, 0.0);
-            for &(tt, dd) in &self.minima {
-                let x = (tt - t0) as f64;
-                let y = (dd - d0) as f64;
-                sx += x;
-                sy += y;
-                sxx += x * x;
-                sxy += x * y;
-            }
-            let den = n * sxx - sx * sx;
-            if den > 0.0 {
-                let rate = ((n * sxy - sx * sy) / den).clamp(-self.max_rate, self.max_rate);
-                let now = self.predicted(t);
-                self.rate = rate;
-                self.base_time = t;
-                self.base_offset = now;
-            }
-        }
-        self.start_block(t);
+        let rate = rate.clamp(-self.max_rate, self.max_rate);
+        // the line of that slope through the lowest point
+        let Some(&(bt, bd)) = self.minima.iter().min_by(|a, b| {
+            let ka = a.1 as f64 - rate * (a.0 - t0) as f64;
+            let kb = b.1 as f64 - rate * (b.0 - t0) as f64;
+            ka.total_cmp(&kb)
+        }) else {
+            return;
+        };
+        self.rate = rate;
+        self.base_time = bt;
+        self.base_offset = bd;
     }
 
     fn suspect(&mut self, t: i64, d: i64, s: i64, wraps: i64) -> Result<Synced, Rejected> {
@@ -559,7 +604,6 @@ impl ClockSync {
             });
             self.jumps += 1;
             self.candidates.clear();
-            self.minima.clear();
             // The clock restarted: forget the old unwrapping.
             self.last_sensor = None;
             let (s2, w2) = match self.wrap_ns {

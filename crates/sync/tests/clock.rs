@@ -60,7 +60,12 @@ fn minimum_over_window_recovers_offset() {
         let (h, st) = s.sample(t);
         let r = c.push(h, st).unwrap();
         let err = r.host.secs_since(s.truth(st));
-        assert!(err >= -1e-9, "converted time before the true one: {err}");
+        // the running minimum of the initial window is never below the true offset; once
+        // locked, the fitted envelope (offset and drift) may err by its own noise either way
+        assert!(
+            r.settled || err >= -1e-9,
+            "converted time before the true one: {err}"
+        );
         if r.settled {
             worst_after_lock = worst_after_lock.max(err.abs());
         }
@@ -229,5 +234,43 @@ proptest! {
                 prop_assert!(err <= f + 2e-6, "{err} > {f}");
             }
         }
+    }
+}
+
+/// A drifting clock (the relative drift of the simulator's VLP-16 and host clocks, −20 and
+/// +12 ppm) is followed from the end of the initial window on: converted times stay within a
+/// few tens of µs of the truth and never step (each window raising the offset at once made a
+/// 0.3 ms saw-tooth with 0.3 ms steps, which the georeferencing tests saw as misplaced points).
+#[test]
+fn drift_is_followed_without_steps() {
+    for (drift, delay, jitter, rate) in [
+        (-32.0, 0.003195, 0.00005, 754.0),
+        (32.0, 0.003195, 0.00005, 754.0),
+        (-12.0, 0.002082, 0.001, 100.0),
+    ] {
+        let mut s = Sensor::new(0.5, drift, delay, jitter, 9);
+        let mut c = ClockSync::new("x", cfg(delay));
+        let (mut worst, mut worst_step, mut last): (f64, f64, Option<f64>) = (0.0, 0.0, None);
+        let n = (rate * 60.0) as usize;
+        for i in 0..n {
+            let t = i as f64 / rate;
+            let (h, st) = s.sample(t);
+            let r = c.push(h, st).unwrap();
+            let err = r.host.secs_since(s.truth(st));
+            if r.settled {
+                worst = worst.max(err.abs());
+                if let Some(l) = last {
+                    worst_step = worst_step.max((err - l).abs());
+                }
+                last = Some(err);
+            }
+        }
+        let rep = c.report();
+        assert!(
+            worst < 40e-6,
+            "drift {drift}: worst error {worst} s, {rep:?}"
+        );
+        assert!(worst_step < 15e-6, "drift {drift}: step {worst_step} s");
+        assert!((rep.drift_ppm - drift).abs() < 2.0, "{drift}: {rep:?}");
     }
 }
