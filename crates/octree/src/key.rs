@@ -88,6 +88,24 @@ fn compact(m: u64) -> u16 {
     x as u16
 }
 
+/// `f64::floor` without the libm call (the x86_64 baseline has no rounding instruction):
+/// truncation, minus one for negative non-integers. Exact for |x| < 2⁵², and larger
+/// magnitudes, infinities and NaN are already integral (or NaN) and returned as they are,
+/// so `floor(x) as i32` equals `x.floor() as i32` for every `x`.
+#[inline(always)]
+fn floor(x: f64) -> f64 {
+    if x.abs() < 4_503_599_627_370_496.0 {
+        let t = x as i64 as f64;
+        if t > x {
+            t - 1.0
+        } else {
+            t
+        }
+    } else {
+        x
+    }
+}
+
 /// Key ↔ coordinate conversion at one resolution (the resolution-dependent half of
 /// `OcTreeBaseImpl`).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -111,13 +129,13 @@ impl KeyMap {
     /// no range check (as OctoMap does).
     #[inline]
     pub fn coord_to_key_unchecked(&self, c: f64) -> u16 {
-        ((self.resolution_factor * c).floor() as i32).wrapping_add(TREE_MAX_VAL) as u16
+        (floor(self.resolution_factor * c) as i32).wrapping_add(TREE_MAX_VAL) as u16
     }
 
     /// `coordToKeyChecked` for one axis: `None` outside `[0, 65536)` after scaling.
     #[inline]
     pub fn coord_to_key_checked(&self, c: f64) -> Option<u16> {
-        let scaled = (self.resolution_factor * c).floor() as i32;
+        let scaled = floor(self.resolution_factor * c) as i32;
         let k = scaled.checked_add(TREE_MAX_VAL)?;
         if (0..2 * TREE_MAX_VAL).contains(&k) {
             Some(k as u16)
@@ -204,6 +222,49 @@ impl KeyMap {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn floor_equals_std_floor() {
+        let special = [
+            0.0,
+            -0.0,
+            0.5,
+            -0.5,
+            -1.0,
+            1.0,
+            -3.000_000_1,
+            2.999_999_9,
+            4_503_599_627_370_495.5,
+            -4_503_599_627_370_495.5,
+            1e300,
+            -1e300,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+            f64::MIN_POSITIVE,
+            -f64::MIN_POSITIVE,
+        ];
+        for x in special {
+            assert_eq!(floor(x) as i32, x.floor() as i32, "{x}");
+            if x.is_finite() {
+                assert_eq!(floor(x), x.floor(), "{x}");
+            }
+        }
+        let mut s = 0x1234_5678_9abc_def0u64;
+        for _ in 0..100_000 {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            let x = f64::from_bits(s);
+            if x.is_nan() {
+                continue;
+            }
+            assert_eq!(floor(x) as i32, x.floor() as i32, "{x}");
+            assert_eq!(floor(x), x.floor(), "{x}");
+            let y = (s >> 11) as f64 / (1u64 << 53) as f64 * 2e5 - 1e5;
+            assert_eq!(floor(y), y.floor(), "{y}");
+        }
+    }
 
     #[test]
     fn morton_round_trip() {
