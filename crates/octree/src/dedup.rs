@@ -135,7 +135,7 @@ impl PageSet {
 
     #[inline(always)]
     fn local_bit(k: OcTreeKey) -> usize {
-        let m = 31u16;
+        let m = (1u16 << PAGE_BITS) - 1;
         (LUT5[(k.0[0] & m) as usize]
             | (LUT5[(k.0[1] & m) as usize] << 1)
             | (LUT5[(k.0[2] & m) as usize] << 2)) as usize

@@ -229,8 +229,9 @@ fn bricks_to_keys(bricks: &[(u64, [u64; 8])], minus: &[(u64, [u64; 8])]) -> Vec<
 }
 
 /// The page window holding every key a scan's rays can touch: the key box of the origin
-/// and the in-range endpoints, widened to the max-range cube around the origin when some
-/// ray is truncated. `None` when the origin is outside the cube or the window is too big.
+/// and the ray ends (range-truncated where needed; the DDA never leaves the box of its two
+/// end voxels, and the padding covers rounding). `None` when the origin is outside the cube
+/// or the window is too big.
 fn scan_window(
     km: &KeyMap,
     points: &[[f32; 3]],
@@ -239,32 +240,35 @@ fn scan_window(
 ) -> Option<Window> {
     let ko = km.point_to_key(origin)?;
     let (mut lo, mut hi) = (ko.0, ko.0);
-    let mut truncated = false;
-    for &p in points {
-        if max_range < 0.0 || norm(sub(p, origin)) <= max_range {
-            if let Some(k) = km.point_to_key(p) {
-                for i in 0..3 {
-                    lo[i] = lo[i].min(k.0[i]);
-                    hi[i] = hi[i].max(k.0[i]);
-                }
-            }
-        } else {
-            truncated = true;
-        }
-    }
-    if truncated {
-        let r = (max_range * km.resolution_factor).ceil();
-        if r > 65536.0 {
-            return None;
-        }
-        let r = r as i64 + 2;
+    let mut grow = |k: OcTreeKey| {
         for i in 0..3 {
-            let c = i64::from(ko.0[i]);
-            lo[i] = lo[i].min((c - r).max(0) as u16);
-            hi[i] = hi[i].max((c + r).min(65535) as u16);
+            lo[i] = lo[i].min(k.0[i]);
+            hi[i] = hi[i].max(k.0[i]);
+        }
+    };
+    for &p in points {
+        let end = if max_range < 0.0 || norm(sub(p, origin)) <= max_range {
+            p
+        } else {
+            truncated_end(p, origin, max_range)
+        };
+        if let Some(k) = km.point_to_key(end) {
+            grow(k);
         }
     }
     Window::covering(lo, hi, 2)
+}
+
+/// `origin + (p - origin).normalized() * (float) max_range` in OctoMap's float operations.
+#[inline]
+fn truncated_end(p: [f32; 3], origin: [f32; 3], max_range: f64) -> [f32; 3] {
+    let d = normalized(sub(p, origin));
+    let r = max_range as f32;
+    [
+        origin[0] + d[0] * r,
+        origin[1] + d[1] * r,
+        origin[2] + d[2] * r,
+    ]
 }
 
 /// Collects free/occupied keys of a chunk of points.
@@ -286,13 +290,7 @@ fn collect_chunk<S: KeySink>(
             }
             p
         } else {
-            let d = normalized(sub(p, origin));
-            let r = max_range as f32;
-            [
-                origin[0] + d[0] * r,
-                origin[1] + d[1] * r,
-                origin[2] + d[2] * r,
-            ]
+            truncated_end(p, origin, max_range)
         };
         let Some(ko) = key_origin else {
             oob += 1;
