@@ -52,23 +52,34 @@ fn bench(c: &mut Criterion) {
             b.iter(|| seg.segment(&pts, &mut lab).unwrap())
         });
     }
-    let mut cfg = ChainConfig::default();
-    if let Some(c) = cfg.crop.as_mut() {
-        c.origin = origin;
+    // The rover default (crop 0.5–40 m, 5 cm voxels, SOR k = 50 / 0.55, local ground) and the
+    // autonomy loop's chain (`lidarnav_autonomy::experiment::loop_filters`: crop 0.5–30 m,
+    // 10 cm voxels, SOR k = 10 / 1.0, local ground), both on one core.
+    let mut loop_cfg = ChainConfig::default();
+    if let Some(c) = loop_cfg.crop.as_mut() {
+        c.max_range = 30.0;
     }
-    if let Some(s) = cfg.outliers.as_mut() {
-        s.parallel = false;
+    loop_cfg.voxel = Some(VoxelParams::cubic(0.1));
+    loop_cfg.outliers = Some(SorParams::new(10, 1.0));
+    for (name, mut cfg) in [
+        ("chain_default", ChainConfig::default()),
+        ("chain_autonomy", loop_cfg),
+    ] {
+        if let Some(c) = cfg.crop.as_mut() {
+            c.origin = origin;
+        }
+        if let Some(s) = cfg.outliers.as_mut() {
+            s.parallel = false;
+        }
+        if let Some(gp) = cfg.ground.as_mut() {
+            gp.local.origin = origin;
+        }
+        let mut chain = FilterChain::new(cfg).unwrap();
+        let mut out = ChainOutput::default();
+        let st = chain.run(&cloud, &mut out).unwrap();
+        eprintln!("{name} stages: {:?}", st.stages);
+        g.bench_function(name, |b| b.iter(|| chain.run(&cloud, &mut out).unwrap()));
     }
-    if let Some(gp) = cfg.ground.as_mut() {
-        gp.local.origin = origin;
-    }
-    let mut chain = FilterChain::new(cfg).unwrap();
-    let mut out = ChainOutput::default();
-    let st = chain.run(&cloud, &mut out).unwrap();
-    eprintln!("chain stages: {:?}", st.stages);
-    g.bench_function("chain_default", |b| {
-        b.iter(|| chain.run(&cloud, &mut out).unwrap())
-    });
     g.finish();
 }
 

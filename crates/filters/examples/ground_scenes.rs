@@ -5,10 +5,16 @@
 //! `DIR/<name>.obstacles.json`, so other tools (scripts/bench-filters.sh runs Patchwork++) can
 //! be scored on the same scenes.
 //!
-//! `cargo run --release -p lidarnav-filters --example ground_scenes -- [--out DIR] [--json]`
-use lidarnav_filters::ground::{GroundMethod, GroundParams, GroundSegmenter};
-use lidarnav_filters::scene::{generate, score, SceneParams};
+//! The scenes are the simulator's (`lidarnav-sim`, labelled with its per-return object ids:
+//! `sim_*`) and the crate's own synthetic ones (`scene.rs`); `--sim` keeps only the former.
+//!
+//! `cargo run --release -p lidarnav-filters --example ground_scenes -- [--out DIR] [--json] [--sim]`
+use lidarnav_filters::ground::{GroundMethod, GroundParams, GroundSegmenter, LocalGroundParams};
+use lidarnav_filters::scene::{generate, score, Scene, SceneParams};
 use std::io::Write;
+
+#[path = "../tests/common/sim_scenes.rs"]
+mod sim_scenes;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().collect();
@@ -17,9 +23,24 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .position(|a| a == "--out")
         .and_then(|i| args.get(i + 1));
     let json = args.iter().any(|a| a == "--json");
+    let sim_only = args.iter().any(|a| a == "--sim");
     let mut rows = Vec::new();
-    for (name, scene) in standard_scenes() {
-        let s = generate(&scene);
+    let mut scenes: Vec<(String, Scene, f32, serde_json::Value)> = Vec::new();
+    for spec in sim_scenes::standard_sim_scenes() {
+        let s = sim_scenes::sim_scene(&spec);
+        let meta = serde_json::json!({
+            "seed": spec.seed, "slope_deg": spec.slope_deg, "slope_dir": spec.slope_dir,
+            "roughness": spec.roughness, "wavelength": spec.wavelength, "source": "lidarnav-sim",
+        });
+        scenes.push((spec.name.clone(), s.scene, s.sensor_height, meta));
+    }
+    if !sim_only {
+        for (name, p) in standard_scenes() {
+            let meta = serde_json::to_value(&p)?;
+            scenes.push((name, generate(&p), p.sensor_height, meta));
+        }
+    }
+    for (name, s, sensor_height, params) in scenes {
         if let Some(dir) = out {
             std::fs::create_dir_all(dir)?;
             let mut f =
@@ -43,29 +64,43 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 writeln!(h, "{v}")?;
             }
             let meta = serde_json::json!({
-                "origin": s.origin, "sensor_height": scene.sensor_height,
-                "obstacles": s.obstacles, "params": scene,
+                "origin": s.origin, "sensor_height": sensor_height,
+                "obstacles": s.obstacles, "params": params,
             });
             std::fs::write(
                 format!("{dir}/{name}.obstacles.json"),
                 serde_json::to_string_pretty(&meta)?,
             )?;
         }
-        for method in [GroundMethod::Local, GroundMethod::Ransac] {
+        for (tag, method, local) in [
+            ("local", GroundMethod::Local, LocalGroundParams::default()),
+            (
+                "local_low",
+                GroundMethod::Local,
+                LocalGroundParams::keep_low_obstacles(),
+            ),
+            ("ransac", GroundMethod::Ransac, LocalGroundParams::default()),
+        ] {
             let mut gp = GroundParams {
                 method,
+                local,
                 ..Default::default()
             };
             gp.local.origin = s.origin;
-            gp.local.sensor_height = scene.sensor_height;
+            gp.local.sensor_height = sensor_height;
             let mut seg = GroundSegmenter::new(gp)?;
             let mut lab = Vec::new();
             let t0 = std::time::Instant::now();
             seg.segment(&s.points, &mut lab)?;
             let ms = t0.elapsed().as_secs_f64() * 1e3;
             let sc = score(&s, &lab, 0.1, 0.05);
+            if let (Some(dir), "local") = (out, tag) {
+                // our labels, for analysis next to the truth
+                let txt: String = lab.iter().map(|&g| if g { "1\n" } else { "0\n" }).collect();
+                std::fs::write(format!("{dir}/{name}.local"), txt)?;
+            }
             rows.push(serde_json::json!({
-                "scene": name, "method": format!("{method:?}").to_lowercase(), "ms": ms,
+                "scene": name, "method": tag, "ms": ms,
                 "points": sc.points, "obstacle_recall": sc.obstacle_recall,
                 "ground_precision": sc.ground_precision, "ground_recall": sc.ground_recall,
                 "obstacles_seen": sc.obstacles_seen, "obstacles_kept": sc.obstacles_kept,
@@ -77,12 +112,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         println!("{}", serde_json::to_string_pretty(&rows)?);
     } else {
         println!(
-            "{:<16} {:<7} {:>7} {:>9} {:>9} {:>9} {:>12} {:>7}",
+            "{:<16} {:<9} {:>7} {:>9} {:>9} {:>9} {:>12} {:>7}",
             "scene", "method", "points", "obs.rec", "gnd.prec", "gnd.rec", "obst kept", "ms"
         );
         for r in &rows {
             println!(
-                "{:<16} {:<7} {:>7} {:>8.1}% {:>8.1}% {:>8.1}% {:>5}/{:<3} {:>3.0}% {:>6.1}",
+                "{:<16} {:<9} {:>7} {:>8.1}% {:>8.1}% {:>8.1}% {:>5}/{:<3} {:>3.0}% {:>6.1}",
                 r["scene"].as_str().unwrap_or(""),
                 r["method"].as_str().unwrap_or(""),
                 r["points"],

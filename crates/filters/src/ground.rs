@@ -113,6 +113,23 @@ impl Default for LocalGroundParams {
 }
 
 impl LocalGroundParams {
+    /// A profile that favours low obstacles over ground recall: no extra rise allowed between a
+    /// bin and its inward neighbour beyond 3 cm (the slope is already in the extrapolated
+    /// inward plane), a 4 cm ground band and the local step test over 0.8 m cells (a 2.4 m
+    /// window). On the simulator's rough / 5° / 10° scenes it keeps ≥ 95 % of the obstacles
+    /// ≥ 10 cm at ≥ 98 % mean ground precision, but labels more rough ground as obstacle
+    /// (ground recall ≈ 65 % vs ≈ 86 % with the defaults; BENCHMARKS.md, "Filters").
+    pub fn keep_low_obstacles() -> Self {
+        LocalGroundParams {
+            max_step: 0.03,
+            step_per_metre: 0.0,
+            ground_band: 0.04,
+            step_cell: 0.8,
+            step_height: 0.06,
+            ..Default::default()
+        }
+    }
+
     /// Checks the parameters.
     pub fn validate(&self) -> Result<(), FilterError> {
         const F: &str = "local ground";

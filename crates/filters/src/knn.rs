@@ -1,8 +1,8 @@
 //! Exact k-nearest-neighbour mean distances for outlier removal, where every query is one of
 //! the points: a hierarchy of uniform grids processed cell by cell (one 3×3×3 block gather per
-//! cell serves all its points; a result is accepted only when the k-th distance provably lies
-//! inside the block), with kiddo's exact k-d tree for the few isolated points left over. No
-//! allocation per query.
+//! cell, from coordinates stored in cell order, serves all its points; a result is accepted
+//! only when the k-th distance provably lies inside the block), with kiddo's exact k-d tree for
+//! the few isolated points left over. No allocation per query.
 use kiddo::immutable::float::kdtree::ImmutableKdTree;
 use kiddo::SquaredEuclidean;
 use rayon::prelude::*;
@@ -53,14 +53,24 @@ struct Scratch {
     zs: Vec<f32>,
     d: Vec<f32>,
     c: Vec<f32>,
+    /// Per block row (dy, dz): where its search in `Grid::cells` starts (row keys only grow
+    /// while the cells of one task are visited in ascending key order).
+    cur: Vec<usize>,
 }
 
+/// One level of the grid hierarchy: every point's cell key (the three integer cell coordinates
+/// packed, x in the lowest bits), the points sorted by key with their coordinates copied in
+/// that order (structure of arrays), and the distinct keys with the start of their run.
 struct Grid {
     lo: [f32; 3],
     cell: f32,
     bits: u32,
     /// Sorted (key, point) pairs.
     keys: Vec<(u64, u32)>,
+    /// Coordinates of `keys[j].1` at `j`.
+    xs: Vec<f32>,
+    ys: Vec<f32>,
+    zs: Vec<f32>,
     /// Distinct keys and the start of their run in `keys`.
     cells: Vec<u64>,
     starts: Vec<u32>,
@@ -76,15 +86,24 @@ impl Grid {
     }
 
     fn coord(&self, p: &[f32; 3]) -> [i64; 3] {
-        [0, 1, 2].map(|a| ((p[a] - self.lo[a]) / self.cell).floor() as i64)
+        [0, 1, 2].map(|a| crate::voxel::floor_i64((p[a] - self.lo[a]) / self.cell))
     }
 
-    fn build(pts: &[[f32; 3]], cell: f32, lo: [f32; 3], bits: u32) -> Grid {
+    fn build(
+        pts: &[[f32; 3]],
+        cell: f32,
+        lo: [f32; 3],
+        bits: u32,
+        tmp: &mut Vec<(u64, u32)>,
+    ) -> Grid {
         let mut g = Grid {
             lo,
             cell,
             bits,
             keys: Vec::with_capacity(pts.len()),
+            xs: Vec::with_capacity(pts.len()),
+            ys: Vec::with_capacity(pts.len()),
+            zs: Vec::with_capacity(pts.len()),
             cells: Vec::new(),
             starts: Vec::new(),
         };
@@ -95,9 +114,13 @@ impl Grid {
         }
         // Indices are pushed ascending and the radix sort is stable: the same order as sorting
         // the (key, index) pairs.
-        crate::voxel::sort_keys(&mut g.keys, &mut Vec::new());
+        crate::voxel::sort_keys(&mut g.keys, tmp);
         let mut prev = None;
-        for (j, &(k, _)) in g.keys.iter().enumerate() {
+        for (j, &(k, i)) in g.keys.iter().enumerate() {
+            let p = &pts[i as usize];
+            g.xs.push(p[0]);
+            g.ys.push(p[1]);
+            g.zs.push(p[2]);
             if prev != Some(k) {
                 g.cells.push(k);
                 g.starts.push(j as u32);
@@ -117,18 +140,65 @@ impl Grid {
         ]
     }
 
-    #[inline]
-    fn cell_points(&self, c: [i64; 3]) -> &[(u64, u32)] {
-        let Some(k) = self.key_of(c) else { return &[] };
-        match self.cells.binary_search(&k) {
-            Ok(j) => &self.keys[self.starts[j] as usize..self.starts[j + 1] as usize],
-            Err(_) => &[],
+    /// Appends the coordinates of every point in the block of (2h+1)³ cells around `c`:
+    /// (2h+1)² rows of x-adjacent cells, each a contiguous run of the sorted arrays. The row
+    /// searches resume from `sc.cur` (cells must be visited in ascending key order between
+    /// resets of `sc.cur`).
+    fn gather(&self, c: [i64; 3], h: i64, sc: &mut Scratch) {
+        sc.xs.clear();
+        sc.ys.clear();
+        sc.zs.clear();
+        let lim = (1i64 << self.bits) - 1;
+        let (x0, x1) = ((c[0] - h).max(0), (c[0] + h).min(lim));
+        let w = (2 * h + 1) as usize;
+        if sc.cur.len() != w * w {
+            sc.cur.clear();
+            sc.cur.resize(w * w, 0);
+        }
+        for (r, cur) in sc.cur.iter_mut().enumerate() {
+            let (y, z) = (c[1] + (r % w) as i64 - h, c[2] + (r / w) as i64 - h);
+            let (Some(klo), Some(khi)) = (self.key_of([x0, y, z]), self.key_of([x1, y, z])) else {
+                continue;
+            };
+            let a = advance(&self.cells, *cur, klo);
+            let mut b = a;
+            while b < self.cells.len() && self.cells[b] <= khi {
+                b += 1;
+            }
+            *cur = a;
+            if a == b {
+                continue;
+            }
+            let (s, e) = (self.starts[a] as usize, self.starts[b] as usize);
+            sc.xs.extend_from_slice(&self.xs[s..e]);
+            sc.ys.extend_from_slice(&self.ys[s..e]);
+            sc.zs.extend_from_slice(&self.zs[s..e]);
         }
     }
 }
 
-/// Answers the points `members` (all in the same cell `c` of `grid`) from the 3×3×3 block of
-/// cells around `c`, gathered once. `out[j]` gets `d_i` of `members[j]` when its k-th distance
+/// The first index ≥ `from` whose key is ≥ `key` (`cells` sorted): galloping from `from`.
+#[inline]
+fn advance(cells: &[u64], from: usize, key: u64) -> usize {
+    let n = cells.len();
+    if from >= n || cells[from] >= key {
+        return from.min(n);
+    }
+    // cells[from] < key: gallop until cells[hi] >= key or the end.
+    let mut lo = from;
+    let mut step = 1;
+    let mut hi = from + 1;
+    while hi < n && cells[hi] < key {
+        lo = hi;
+        step *= 2;
+        hi = from + step;
+    }
+    let hi = hi.min(n);
+    lo + 1 + cells[lo + 1..hi].partition_point(|&k| k < key)
+}
+
+/// Answers the points `members` (all in the same cell of `grid`) from the 3×3×3 block of
+/// cells around it, gathered once. `out[j]` gets `d_i` of `members[j]` when its k-th distance
 /// is provably inside the block, NaN otherwise.
 fn cell_pass(
     grid: &Grid,
@@ -146,29 +216,16 @@ fn cell_pass(
     if key == u64::MAX {
         return;
     }
+    let c = grid.decode(key);
+    grid.gather(c, BLOCK_H, sc);
     let Scratch {
         xs,
         ys,
         zs,
         d,
         c: cand,
+        ..
     } = sc;
-    xs.clear();
-    ys.clear();
-    zs.clear();
-    let c = grid.decode(key);
-    for dz in -1..=1 {
-        for dy in -1..=1 {
-            for dx in -1..=1 {
-                for &(_, i) in grid.cell_points([c[0] + dx, c[1] + dy, c[2] + dz]) {
-                    let p = &pts[i as usize];
-                    xs.push(p[0]);
-                    ys.push(p[1]);
-                    zs.push(p[2]);
-                }
-            }
-        }
-    }
     let n = xs.len();
     if n <= k {
         return;
@@ -181,52 +238,96 @@ fn cell_pass(
     let mut prev: Option<([f32; 3], f64)> = None;
     for (j, &(_, i)) in members.iter().enumerate() {
         let q = pts[i as usize];
-        for (o, ((&x, &y), &z)) in d.iter_mut().zip(xs.iter().zip(ys.iter()).zip(zs.iter())) {
-            let dx = q[0] - x;
-            let dy = q[1] - y;
-            let dz = q[2] - z;
-            *o = (dx * dx + dy * dy) + dz * dz;
-        }
         let mut inner = f64::INFINITY;
         for ax in 0..3 {
             let o = (q[ax] - grid.lo[ax]) as f64 - c[ax] as f64 * cs;
             inner = inner.min(o).min(cs - o);
         }
         // Every point outside the block is at least this far from q (conservative for the
-        // f32 rounding of the cell assignment).
-        let margin = inner.max(0.0) + cs - slack;
-        // Keep the candidates within (r_prev + |q − prev|)·(1 + 1e-3): by the triangle
-        // inequality usually more than k of them. If more than k survive, the k + 1 smallest
-        // of all candidates are among them, whatever the rounding.
-        let mut m = 0;
-        if let Some((pq, pr)) = prev {
-            let bound = ((pr + (sqdist(&q, &pq) as f64).sqrt()) * 1.001).powi(2) as f32;
-            for &v in d.iter() {
-                cand[m] = v;
-                m += (v <= bound) as usize;
-            }
+        // f32 rounding of the cell assignment and of the squared distances).
+        let margin = inner.max(0.0) + BLOCK_H as f64 * cs - slack;
+        if margin <= 0.0 {
+            continue;
         }
-        let buf: &mut [f32] = if m > k { &mut cand[..m] } else { &mut d[..] };
+        let margin2 = (margin * margin) as f32;
+        for (o, ((&x, &y), &z)) in d[..n]
+            .iter_mut()
+            .zip(xs.iter().zip(ys.iter()).zip(zs.iter()))
+        {
+            let dx = q[0] - x;
+            let dy = q[1] - y;
+            let dz = q[2] - z;
+            *o = (dx * dx + dy * dy) + dz * dz;
+        }
+        // Candidates below a threshold t: if more than k of them, the k + 1 smallest of the
+        // block are among them whatever t is. The threshold is the tighter of the block margin
+        // (nothing outside the block is closer) and (r_prev + |q − prev|)·(1 + 1e-3), which by
+        // the triangle inequality usually still holds more than k points.
+        let mut t = margin2;
+        if let Some((pq, pr)) = prev {
+            let b = ((pr + (sqdist(&q, &pq) as f64).sqrt()) * 1.001).powi(2) as f32;
+            t = t.min(b);
+        }
+        let mut cnt = count_below(&d[..n], t);
+        if cnt <= k && t < margin2 {
+            t = margin2;
+            cnt = count_below(&d[..n], t);
+        }
+        if cnt <= k {
+            // Fewer than k + 1 points provably nearer than anything outside the block.
+            continue;
+        }
+        let m = compact_below(&d[..n], t, cand);
+        let buf = &mut cand[..m];
         // Squared distances are ≥ +0 and never NaN: their bit patterns order like the values.
         buf.select_nth_unstable_by_key(k, |v| v.to_bits());
-        let kth = (buf[k] as f64).sqrt();
-        if margin > 0.0 && kth < margin {
-            out[j] = mean_of_head(buf, k);
-            prev = Some((q, kth));
-        }
+        out[j] = mean_of_head(buf, k);
+        prev = Some((q, (buf[k] as f64).sqrt()));
     }
 }
 
+/// How many values of `d` are below `t`.
+#[inline]
+fn count_below(d: &[f32], t: f32) -> usize {
+    d.iter().map(|&v| (v < t) as u32).sum::<u32>() as usize
+}
+
+/// Copies the values of `d` below `t` to the front of `cand` (at least as long), returns how
+/// many.
+#[inline]
+fn compact_below(d: &[f32], t: f32, cand: &mut [f32]) -> usize {
+    let cand = &mut cand[..d.len()];
+    let mut m = 0;
+    for &v in d {
+        // m ≤ the index of v < d.len()
+        cand[m] = v;
+        m += (v < t) as usize;
+    }
+    m
+}
+
+/// One cell's queries (sorted (key, index) pairs) and their output slots.
+type CellWork<'a> = (&'a [(u64, u32)], &'a mut [f32]);
+
 /// Coarsest grid level tried before the k-d tree (cell = finest cell · 2^level).
 const MAX_LEVEL: u32 = 8;
+/// Half-width of a block in cells (1: 3×3×3 blocks).
+const BLOCK_H: i64 = 1;
+/// Cells per parallel task.
+const CELLS_PER_TASK: usize = 64;
 
 /// `d_i` for every point (all finite, at least k + 1 of them).
 ///
 /// Points are processed cell by cell on a hierarchy of uniform grids (cell sizes doubling from
-/// one sized for about (k + 1)/2 points per occupied cell): a cell's 3×3×3 block is gathered
-/// once into f32 arrays and serves all its points whose k-th neighbour is provably inside the
-/// block; the others move on to the next coarser level, and the few left after `MAX_LEVEL`
-/// go to an exact k-d tree (kiddo). No allocation per query.
+/// one sized for about (k + 1)/2 points per occupied cell, point-weighted). Each level keeps
+/// its points sorted by cell key with the coordinates copied in that order, so a cell's 3×3×3
+/// block is nine contiguous runs (found by searches that resume from the previous cell's) and
+/// is gathered once for all its points. Per point: squared distances over the block in one
+/// auto-vectorised loop, a vectorised count of those below the threshold (the block margin or
+/// the tighter triangle-inequality bound from the previous point), and only if more than k
+/// qualify a compaction and `select_nth_unstable`; points whose k-th neighbour may lie outside
+/// the block move on to the next level. The few left after `MAX_LEVEL` go to an exact k-d
+/// tree (kiddo). No allocation per query.
 pub(crate) fn mean_knn_distances(pts: &[[f32; 3]], k: usize, parallel: bool, out: &mut Vec<f32>) {
     out.clear();
     out.resize(pts.len(), 0.0);
@@ -247,13 +348,14 @@ pub(crate) fn mean_knn_distances(pts: &[[f32; 3]], k: usize, parallel: bool, out
         .fold(0.0, f64::max);
     let bits = 21u32;
     let min_cell = ext / ((1u64 << bits) as f64 - 2.0);
+    let mut tmp = Vec::new();
     // Finest cell: aim at ~(k+1)/2 points in the cell of a typical point (point-weighted), a
     // few refinements assuming surface-like clouds.
     let target = ((k + 1) as f64 / 2.0).max(2.0);
     let mut cell = (ext * ext * target / pts.len() as f64).sqrt().max(min_cell);
     let mut grid = None;
     for _ in 0..4 {
-        let g = Grid::build(pts, cell.max(min_cell) as f32, lo, bits);
+        let g = Grid::build(pts, cell.max(min_cell) as f32, lo, bits, &mut tmp);
         let per = g
             .starts
             .windows(2)
@@ -271,51 +373,65 @@ pub(crate) fn mean_knn_distances(pts: &[[f32; 3]], k: usize, parallel: bool, out
     // The points still to answer, as sorted (key in `grid`, index) pairs.
     let mut queries = grid.keys.clone();
     let mut level = 0;
+    let mut res = Vec::new();
+    let mut pending = Vec::new();
     loop {
         let cs = grid.cell as f64;
         let slack = 1e-4 * cs + 4e-7 * maxabs;
-        let mut res = vec![f32::NAN; queries.len()];
+        let last = level >= MAX_LEVEL || cs > 2.0 * ext;
+        res.clear();
+        res.resize(queries.len(), f32::NAN);
         {
             let mut work = Vec::new();
             let mut rest: &mut [f32] = &mut res;
             let mut a = 0;
             while a < queries.len() {
+                let key = queries[a].0;
                 let mut b = a + 1;
-                while b < queries.len() && queries[b].0 == queries[a].0 {
+                while b < queries.len() && queries[b].0 == key {
                     b += 1;
                 }
-                let (h, t) = rest.split_at_mut(b - a);
-                work.push((&queries[a..b], h));
+                let (hd, t) = rest.split_at_mut(b - a);
                 rest = t;
+                work.push((&queries[a..b], hd));
                 a = b;
             }
             let g = &grid;
+            // Runs of consecutive cells per task: the block-row searches resume between cells.
+            let task = |sc: &mut Scratch, chunk: &mut [CellWork]| {
+                sc.cur.clear();
+                for (m, o) in chunk.iter_mut() {
+                    cell_pass(g, pts, k, slack, m, o, sc);
+                }
+            };
             if parallel {
-                work.into_par_iter()
-                    .with_min_len(16)
-                    .for_each_init(Scratch::default, |sc, (m, o)| {
-                        cell_pass(g, pts, k, slack, m, o, sc)
-                    });
+                work.par_chunks_mut(CELLS_PER_TASK)
+                    .for_each_init(Scratch::default, task);
             } else {
                 let mut sc = Scratch::default();
-                for (m, o) in work {
-                    cell_pass(g, pts, k, slack, m, o, &mut sc);
+                for chunk in work.chunks_mut(CELLS_PER_TASK) {
+                    task(&mut sc, chunk);
                 }
             }
         }
-        let mut pending = Vec::new();
-        for (&(_, i), &v) in queries.iter().zip(&res) {
-            if v.is_nan() {
-                pending.push(i);
+        let mut w = 0;
+        for j in 0..queries.len() {
+            let (key, i) = queries[j];
+            if res[j].is_nan() {
+                queries[w] = (key, i);
+                w += 1;
             } else {
-                out[i as usize] = v;
+                out[i as usize] = res[j];
             }
         }
+        queries.truncate(w);
+        pending.clear();
+        pending.extend(queries.iter().map(|&(_, i)| i));
         level += 1;
         if pending.is_empty() {
             return;
         }
-        if level > MAX_LEVEL || cs > 2.0 * ext {
+        if last {
             // Isolated points: exact k-d tree.
             let tree: Tree = ImmutableKdTree::new_from_slice(pts);
             let kk = NonZeroUsize::new(k + 1).unwrap_or(NonZeroUsize::MIN);
@@ -330,18 +446,18 @@ pub(crate) fn mean_knn_distances(pts: &[[f32; 3]], k: usize, parallel: bool, out
                 mean_of_sorted_tail(buf, k)
             };
             let mut buf = Vec::new();
-            for i in pending {
+            for &i in &pending {
                 out[i as usize] = one(i, &mut buf);
             }
             return;
         }
-        grid = Grid::build(pts, (cs * 2.0) as f32, lo, bits);
+        grid = Grid::build(pts, (cs * 2.0) as f32, lo, bits, &mut tmp);
         queries.clear();
         queries.extend(pending.iter().map(|&i| {
             let key = grid.key_of(grid.coord(&pts[i as usize]));
             (key.unwrap_or(u64::MAX), i)
         }));
-        queries.sort_unstable();
+        crate::voxel::sort_keys(&mut queries, &mut tmp);
     }
 }
 

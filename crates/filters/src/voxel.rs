@@ -96,6 +96,11 @@ pub struct VoxelGrid {
     members: Vec<u32>,
     /// `members[starts[v]..starts[v + 1]]` are voxel v's points.
     starts: Vec<u32>,
+    /// Counting-sort scratch for small grids: per-point dense cell index, per-cell starts and
+    /// fill positions.
+    dense_idx: Vec<u32>,
+    dense_counts: Vec<u32>,
+    dense_fill: Vec<u32>,
 }
 
 impl VoxelGrid {
@@ -110,6 +115,9 @@ impl VoxelGrid {
             tmp64: Vec::new(),
             members: Vec::new(),
             starts: Vec::new(),
+            dense_idx: Vec::new(),
+            dense_counts: Vec::new(),
+            dense_fill: Vec::new(),
         })
     }
 
@@ -199,13 +207,82 @@ impl VoxelGrid {
         let mut min_b = [0i64; 3];
         let mut bits = [0u32; 3];
         for a in 0..3 {
-            min_b[a] = (lo[a] * inv[a]).floor() as i64;
-            let max_b = (hi[a] * inv[a]).floor() as i64;
+            min_b[a] = floor_i64(lo[a] * inv[a]);
+            let max_b = floor_i64(hi[a] * inv[a]);
             let extent = (max_b - min_b[a]) as u64 + 1;
             bits[a] = 64 - extent.leading_zeros();
         }
         let total_bits = bits[0] + bits[1] + bits[2];
-        let coord = |p: [f32; 3], a: usize| ((p[a] * inv[a]).floor() as i64 - min_b[a]) as u64;
+        let coord = |p: [f32; 3], a: usize| (floor_i64(p[a] * inv[a]) - min_b[a]) as u64;
+        let dense: [u64; 3] =
+            std::array::from_fn(|a| (floor_i64(hi[a] * inv[a]) - min_b[a]) as u64 + 1);
+        let dense_cells = dense[0].saturating_mul(dense[1]).saturating_mul(dense[2]);
+        if dense_cells <= (2 * n as u64).max(1 << 16) && dense_cells < u32::MAX as u64 {
+            // Few cells: a counting sort on the dense linear index x + dx·(y + dy·z), which
+            // orders like PCL's index and like the packed keys; stable, so members stay in
+            // input order.
+            let idx = &mut self.dense_idx;
+            idx.clear();
+            idx.reserve(n);
+            let counts = &mut self.dense_counts;
+            counts.clear();
+            counts.resize(dense_cells as usize + 1, 0);
+            for i in 0..n {
+                let p = pos(i);
+                let d = if usable(p) {
+                    (coord(p, 0) + dense[0] * (coord(p, 1) + dense[1] * coord(p, 2))) as u32
+                } else {
+                    u32::MAX
+                };
+                idx.push(d);
+                if d != u32::MAX {
+                    counts[d as usize + 1] += 1;
+                }
+            }
+            let min_pts = self.params.min_points.max(1);
+            // counts[c + 1] = points in cell c → start of cell c in `members` after the scan.
+            let mut total = 0u32;
+            for c in counts.iter_mut().skip(1) {
+                let x = *c;
+                if x > 0 {
+                    stats.occupied += 1;
+                }
+                // cells with too few points get no slot: mark them by a count of 0 below
+                *c = total;
+                if x >= min_pts {
+                    total += x;
+                } else if x > 0 {
+                    *c = u32::MAX;
+                }
+            }
+            self.members.clear();
+            self.members.resize(total as usize, 0);
+            let mut fill = std::mem::take(&mut self.dense_fill);
+            fill.clear();
+            fill.extend_from_slice(&counts[1..]);
+            for (i, &d) in idx.iter().enumerate() {
+                if d == u32::MAX {
+                    continue;
+                }
+                let f = &mut fill[d as usize];
+                if *f != u32::MAX {
+                    self.members[*f as usize] = i as u32;
+                    *f += 1;
+                }
+            }
+            // Runs: a cell's start is its initial fill value; output cells are those whose fill
+            // moved.
+            for (c, &f) in fill.iter().enumerate() {
+                let s0 = counts[c + 1];
+                if f != u32::MAX && f > s0 {
+                    self.starts.push(s0);
+                }
+            }
+            self.starts.push(total);
+            stats.output = self.starts.len() - 1;
+            self.dense_fill = fill;
+            return stats;
+        }
         if total_bits <= 64 {
             let keys = &mut self.keys64;
             keys.clear();
@@ -311,6 +388,15 @@ pub(crate) fn sort_keys(keys: &mut Vec<(u64, u32)>, tmp: &mut Vec<(u64, u32)>) {
         }
         std::mem::swap(keys, tmp);
     }
+}
+
+/// `floor(v)` as an integer for finite |v| < 2⁶³, without a libm call: truncation, minus one
+/// for negative non-integers (exact: `v` and `t` convert without rounding where it matters, and
+/// every f32 of magnitude ≥ 2²³ is an integer).
+#[inline]
+pub(crate) fn floor_i64(v: f32) -> i64 {
+    let t = v as i64;
+    t - ((t as f32) > v) as i64
 }
 
 /// f32 sum divided by the f32 count, as PCL.
