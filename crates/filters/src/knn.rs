@@ -34,15 +34,39 @@ fn mean_of_sorted_tail(d: &mut [f32], k: usize) -> f32 {
 }
 
 /// PCL's `d_i` from a slice whose first `k + 1` entries are already its `k + 1` smallest
-/// values (in any order): sort them, skip the smallest, mean of square roots in f64.
+/// values (in any order): skip the smallest, mean of square roots in f64, as f32.
+///
+/// PCL sums in ascending order. The sum is taken here in slice order and is exact whenever
+/// that cannot matter: both sums lie within `γ·s` of the exact one (`γ ≈ k·2⁻⁵³`, all terms
+/// positive), and `x ↦ (x / k) as f32` is monotone, so if both ends of a wider interval around
+/// our sum give the same f32, so does PCL's. Otherwise (rare: the f64 value lies within
+/// ~1e-14 relative of an f32 rounding boundary) the head is sorted and summed in PCL's order.
 #[inline]
 fn mean_of_head(d: &mut [f32], k: usize) -> f32 {
     let head = &mut d[..k + 1];
-    // Squared distances are ≥ 0 (or +0/−0, NaN-free), whose bit patterns order like the values:
-    // an integer sort gives the same ascending order as `total_cmp`.
+    // Squared distances are ≥ 0 (or +0/−0, NaN-free), whose bit patterns order like the values.
+    let mut mi = 0;
+    for (j, v) in head.iter().enumerate() {
+        if v.to_bits() < head[mi].to_bits() {
+            mi = j;
+        }
+    }
+    let mut s = 0f64;
+    for (j, &v) in head.iter().enumerate() {
+        if j != mi {
+            s += (v as f64).sqrt();
+        }
+    }
+    let kf = k as f64;
+    let e = s * (4.0 * (k + 1) as f64 * f64::EPSILON);
+    let (lo, hi) = (((s - e) / kf) as f32, ((s + e) / kf) as f32);
+    if lo == hi {
+        return lo;
+    }
+    // An integer sort gives the same ascending order as `total_cmp` here.
     head.sort_unstable_by_key(|v| v.to_bits());
     let s: f64 = head.iter().skip(1).map(|&v| (v as f64).sqrt()).sum();
-    (s / k as f64) as f32
+    (s / kf) as f32
 }
 
 /// Scratch buffers of the cell-by-cell pass (one per thread, reused across cells).
@@ -85,16 +109,36 @@ impl Grid {
         Some((c[0] as u64) | (c[1] as u64) << self.bits | (c[2] as u64) << (2 * self.bits))
     }
 
+    #[inline]
     fn coord(&self, p: &[f32; 3]) -> [i64; 3] {
-        [0, 1, 2].map(|a| crate::voxel::floor_i64((p[a] - self.lo[a]) / self.cell))
+        let f = crate::voxel::floor_i64;
+        [
+            f((p[0] - self.lo[0]) / self.cell),
+            f((p[1] - self.lo[1]) / self.cell),
+            f((p[2] - self.lo[2]) / self.cell),
+        ]
     }
 
+    /// The packed key of the point's cell (u64::MAX when outside the grid).
+    #[inline]
+    fn key_of_point(&self, p: &[f32; 3]) -> u64 {
+        let c = self.coord(p);
+        let lim = 1i64 << self.bits;
+        if (c[0] | c[1] | c[2]) < 0 || c[0] >= lim || c[1] >= lim || c[2] >= lim {
+            return u64::MAX;
+        }
+        (c[0] as u64) | (c[1] as u64) << self.bits | (c[2] as u64) << (2 * self.bits)
+    }
+
+    /// The grid of `pts` at cell size `cell`; the coordinate copies only `with_coords`
+    /// (the sizing trials need just the cell counts).
     fn build(
         pts: &[[f32; 3]],
         cell: f32,
         lo: [f32; 3],
         bits: u32,
         tmp: &mut Vec<(u64, u32)>,
+        with_coords: bool,
     ) -> Grid {
         let mut g = Grid {
             lo,
@@ -107,20 +151,21 @@ impl Grid {
             cells: Vec::new(),
             starts: Vec::new(),
         };
-        for (i, p) in pts.iter().enumerate() {
-            let c = g.coord(p);
-            let k = g.key_of(c).unwrap_or(u64::MAX);
-            g.keys.push((k, i as u32));
-        }
+        let mut keys = std::mem::take(&mut g.keys);
+        keys.extend(
+            pts.iter()
+                .enumerate()
+                .map(|(i, p)| (g.key_of_point(p), i as u32)),
+        );
+        g.keys = keys;
         // Indices are pushed ascending and the radix sort is stable: the same order as sorting
         // the (key, index) pairs.
         crate::voxel::sort_keys(&mut g.keys, tmp);
+        if with_coords {
+            g.fill_coords(pts);
+        }
         let mut prev = None;
-        for (j, &(k, i)) in g.keys.iter().enumerate() {
-            let p = &pts[i as usize];
-            g.xs.push(p[0]);
-            g.ys.push(p[1]);
-            g.zs.push(p[2]);
+        for (j, &(k, _)) in g.keys.iter().enumerate() {
             if prev != Some(k) {
                 g.cells.push(k);
                 g.starts.push(j as u32);
@@ -129,6 +174,19 @@ impl Grid {
         }
         g.starts.push(g.keys.len() as u32);
         g
+    }
+
+    /// Copies the coordinates in key order.
+    fn fill_coords(&mut self, pts: &[[f32; 3]]) {
+        self.xs.clear();
+        self.ys.clear();
+        self.zs.clear();
+        for &(_, i) in &self.keys {
+            let p = &pts[i as usize];
+            self.xs.push(p[0]);
+            self.ys.push(p[1]);
+            self.zs.push(p[2]);
+        }
     }
 
     fn decode(&self, key: u64) -> [i64; 3] {
@@ -355,7 +413,7 @@ pub(crate) fn mean_knn_distances(pts: &[[f32; 3]], k: usize, parallel: bool, out
     let mut cell = (ext * ext * target / pts.len() as f64).sqrt().max(min_cell);
     let mut grid = None;
     for _ in 0..4 {
-        let g = Grid::build(pts, cell.max(min_cell) as f32, lo, bits, &mut tmp);
+        let g = Grid::build(pts, cell.max(min_cell) as f32, lo, bits, &mut tmp, false);
         let per = g
             .starts
             .windows(2)
@@ -370,6 +428,7 @@ pub(crate) fn mean_knn_distances(pts: &[[f32; 3]], k: usize, parallel: bool, out
         cell *= ratio.sqrt();
     }
     let Some(mut grid) = grid else { return };
+    grid.fill_coords(pts);
     // The points still to answer, as sorted (key in `grid`, index) pairs.
     let mut queries = grid.keys.clone();
     let mut level = 0;
@@ -451,18 +510,45 @@ pub(crate) fn mean_knn_distances(pts: &[[f32; 3]], k: usize, parallel: bool, out
             }
             return;
         }
-        grid = Grid::build(pts, (cs * 2.0) as f32, lo, bits, &mut tmp);
+        grid = Grid::build(pts, (cs * 2.0) as f32, lo, bits, &mut tmp, true);
         queries.clear();
-        queries.extend(pending.iter().map(|&i| {
-            let key = grid.key_of(grid.coord(&pts[i as usize]));
-            (key.unwrap_or(u64::MAX), i)
-        }));
+        queries.extend(
+            pending
+                .iter()
+                .map(|&i| (grid.key_of_point(&pts[i as usize]), i)),
+        );
         crate::voxel::sort_keys(&mut queries, &mut tmp);
     }
 }
 
 #[cfg(test)]
 mod tests {
+    use proptest::prelude::*;
+
+    proptest! {
+        /// The unordered sum with its rounding check equals PCL's ascending-order sum bit for
+        /// bit, also on values crafted to be near-equal (where the order matters most).
+        #[test]
+        fn mean_of_head_equals_sorted_sum(
+            v in prop::collection::vec(0f32..4.0, 2..80),
+            near in any::<bool>(),
+            k_frac in 0.1f64..1.0,
+        ) {
+            let mut d: Vec<f32> = if near {
+                v.iter().map(|x| 1.0 + x * 1e-6).collect()
+            } else {
+                v.clone()
+            };
+            let k = ((d.len() - 1) as f64 * k_frac).max(1.0) as usize;
+            let mut sorted = d.clone();
+            sorted.sort_by(f32::total_cmp);
+            let want =
+                (sorted[1..=k].iter().map(|&x| (x as f64).sqrt()).sum::<f64>() / k as f64) as f32;
+            d.select_nth_unstable_by(k, f32::total_cmp);
+            prop_assert_eq!(super::mean_of_head(&mut d, k).to_bits(), want.to_bits());
+        }
+    }
+
     #[test]
     fn grid_knn_equals_brute_force_on_a_plane() {
         let mut pts = Vec::new();
