@@ -77,7 +77,14 @@ pub(crate) struct PageSet {
     /// Touched pages: (Morton code of the page coordinates, table cell).
     used: Vec<(u64, u32)>,
     overflow: Vec<u64>,
+    /// Page coordinates (packed) of the last inserted key and the first word of its bitmap:
+    /// consecutive ray voxels mostly share a page, so the table is consulted only when the
+    /// page changes. `NO_LAST` when nothing is cached.
+    last_page: u64,
+    last_base: usize,
 }
+
+const NO_LAST: u64 = u64::MAX;
 
 static POOL: Mutex<Vec<PageSet>> = Mutex::new(Vec::new());
 
@@ -90,6 +97,8 @@ pub(crate) fn take(win: Window) -> PageSet {
         bits: Vec::new(),
         used: Vec::new(),
         overflow: Vec::new(),
+        last_page: NO_LAST,
+        last_base: 0,
     });
     s.reset(win);
     s
@@ -118,6 +127,7 @@ impl PageSet {
         self.table.resize(win.cells(), NO_PAGE);
         self.used.clear();
         self.overflow.clear();
+        self.last_page = NO_LAST;
     }
 
     /// The table cell of a key's page, or `None` outside the window.
@@ -166,16 +176,32 @@ impl PageSet {
     /// Adds a key.
     #[inline(always)]
     pub(crate) fn insert(&mut self, k: OcTreeKey) {
+        let page = u64::from(k.0[0] >> PAGE_BITS)
+            | u64::from(k.0[1] >> PAGE_BITS) << 16
+            | u64::from(k.0[2] >> PAGE_BITS) << 32;
+        if page != self.last_page && !self.enter_page(page, k) {
+            return;
+        }
+        let b = Self::local_bit(k);
+        self.bits[self.last_base + (b >> 6)] |= 1u64 << (b & 63);
+    }
+
+    /// Looks up (allocating if needed) the page of `k` and caches it; `false` (key stored
+    /// in the overflow list, nothing cached) outside the window.
+    #[inline(never)]
+    fn enter_page(&mut self, page: u64, k: OcTreeKey) -> bool {
         let Some(cell) = self.cell(k) else {
             self.insert_overflow(k);
-            return;
+            self.last_page = NO_LAST;
+            return false;
         };
         let mut slot = self.table[cell];
         if slot == NO_PAGE {
             slot = self.alloc(cell, k);
         }
-        let b = Self::local_bit(k);
-        self.bits[slot as usize * PAGE_WORDS + (b >> 6)] |= 1u64 << (b & 63);
+        self.last_page = page;
+        self.last_base = slot as usize * PAGE_WORDS;
+        true
     }
 
     /// Whether the set holds `k`.
@@ -221,11 +247,13 @@ impl PageSet {
         self.overflow.append(&mut other.overflow);
         other.used = used;
         other.used.clear();
+        other.last_page = NO_LAST;
     }
 
     /// The keys as sorted Morton codes, without those also in `minus` (same window, left
     /// untouched). Empties `self` (bitmaps zeroed, ready for reuse).
     pub(crate) fn drain_sorted(&mut self, minus: Option<&PageSet>) -> Vec<u64> {
+        self.last_page = NO_LAST;
         self.used.sort_unstable_by_key(|u| u.0);
         let mut out = Vec::new();
         for &(m, cell) in &self.used {
