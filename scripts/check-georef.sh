@@ -19,8 +19,12 @@ python3 -c 'import laspy, lazrs, mcap, numpy' 2>/dev/null ||
 
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
-cargo build --quiet -p lidarnav || exit 1
-bin="$CARGO_TARGET_DIR/debug/lidarnav"
+bin="${LIDARNAV_BIN:-}"   # CI passes its dev-profile binary; otherwise build one
+if [ -z "$bin" ]; then
+  cargo build --quiet -p lidarnav || { echo "FAIL: cannot build lidarnav"; exit 1; }
+  bin="$CARGO_TARGET_DIR/debug/lidarnav"
+fi
+[ -x "$bin" ] || { echo "FAIL: $bin is not an executable"; exit 1; }
 
 "$bin" --quiet simulate square --duration 40 --seed 3 -o "$tmp/rec.mcap" || exit 1
 

@@ -1,5 +1,9 @@
 //! Georeferencing throughput: VLP-16 packets (decode included) with IMU and RTK records through
-//! the streaming georeferencer, with and without writing LAS (to memory).
+//! the streaming georeferencer, with and without writing LAS (to memory), and the streaming
+//! cost of one second of a VLP-16 at its full point rate.
+//!
+//! The packets have a return on every channel (384 points per packet, 754 packets/s:
+//! 289 536 points/s, the VLP-16's single-return maximum), so the figures are per real point.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use lidarnav_cloudio::{CloudWriter, Fields, LasOptions, LasWriter};
@@ -123,6 +127,18 @@ fn bench(c: &mut Criterion) {
             w.finish().unwrap();
             n
         })
+    });
+    g.finish();
+
+    // Streaming: one second of a full-rate VLP-16 (289 536 points) with 100 Hz attitude and
+    // 10 Hz RTK, fed record by record as a live loop does. The time per iteration is the share
+    // of one core the live pipeline needs (1 ms = 0.1 %).
+    let (one_s, pts_1s) = inputs(1.0);
+    let mut g = c.benchmark_group("georef_streaming");
+    g.throughput(Throughput::Elements(pts_1s));
+    g.sample_size(10);
+    g.bench_function("one_second_of_vlp16_at_full_rate", |b| {
+        b.iter(|| run(&one_s, |_| {}))
     });
     g.finish();
 }

@@ -29,16 +29,40 @@ impl Slerp {
         }
     }
 
+    /// The same interpolation with `q` applied before it: `premultiplied(q).at(f) = q · at(f)`.
+    pub fn premultiplied(&self, q: DQuat) -> Self {
+        Slerp {
+            q0: q * self.q0,
+            ..*self
+        }
+    }
+
     /// The attitude a fraction `f` (0 at q0, 1 at q1) of the way.
     #[inline]
     pub fn at(&self, f: f64) -> DQuat {
-        let (s, c) = (f * self.half_angle).sin_cos();
+        let (s, c) = sin_cos(f * self.half_angle);
         self.q0 * DQuat::from_xyzw(self.axis.x * s, self.axis.y * s, self.axis.z * s, c)
     }
 
     /// Total rotation between the two attitudes, rad.
     pub fn angle(&self) -> f64 {
         2.0 * self.half_angle
+    }
+}
+
+/// `x.sin_cos()`, by its Taylor series for the small angles of consecutive IMU records
+/// (|x| < 0.1 rad: a half-angle of 5.7°, 11° between records 10 ms apart = 1100°/s), where
+/// the first omitted terms are below 0.1¹⁰/10! = 3·10⁻¹⁶ (a rounding error of `f64`), and by
+/// the library otherwise. A libm `sincos` is about a hundred instructions; this is a dozen.
+#[inline]
+pub fn sin_cos(x: f64) -> (f64, f64) {
+    if x.abs() < 0.1 {
+        let x2 = x * x;
+        let s = x * (1.0 - x2 / 6.0 * (1.0 - x2 / 20.0 * (1.0 - x2 / 42.0 * (1.0 - x2 / 72.0))));
+        let c = 1.0 - x2 / 2.0 * (1.0 - x2 / 12.0 * (1.0 - x2 / 30.0 * (1.0 - x2 / 56.0)));
+        (s, c)
+    } else {
+        x.sin_cos()
     }
 }
 
@@ -80,6 +104,24 @@ mod tests {
             let bb = if a.dot(b) < 0.0 { -b } else { b };
             let g = a.slerp(bb, f);
             prop_assert!(s.at(f).dot(g).abs() > 1.0 - 1e-9);
+        }
+
+        /// The series agrees with the library's `sin_cos` to rounding.
+        #[test]
+        fn sin_cos_series_is_exact(x in -0.2f64..0.2) {
+            let (s, c) = sin_cos(x);
+            let (s0, c0) = x.sin_cos();
+            prop_assert!((s - s0).abs() <= 4e-17 + 1e-15 * s0.abs(), "{x}: {s} vs {s0}");
+            prop_assert!((c - c0).abs() <= 2e-16, "{x}: {c} vs {c0}");
+        }
+
+        /// Folding a rotation in first is the same as applying it after.
+        #[test]
+        fn premultiplied_is_applied_first(r0 in -3.0f64..3.0, y0 in -3.1f64..3.1, y1 in -3.1f64..3.1,
+                                          h in -3.1f64..3.1, f in 0.0f64..1.0) {
+            let s = Slerp::new(rpy_to_quat(r0, 0.1, y0), rpy_to_quat(-r0, 0.2, y1));
+            let q = DQuat::from_rotation_z(h);
+            prop_assert!(s.premultiplied(q).at(f).dot(q * s.at(f)).abs() > 1.0 - 1e-12);
         }
 
         /// Constant-rate rotation about any axis is reproduced exactly.

@@ -267,7 +267,12 @@ pub struct Georeferencer {
     watermark: i64,
     last_emitted: i64,
     imu_cache: Option<ImuBracket>,
+    /// `imu_cache`'s slerp with `q_fix` applied, keyed by the bracket's times (reset when
+    /// `q_fix` changes).
+    fixed_cache: Option<(i64, i64, Slerp)>,
     rtk_cache: Option<RtkBracket>,
+    /// Consecutive drops of one kind not yet added to the summary.
+    drop_run: Option<(&'static str, u64)>,
     estimator: Option<MisalignmentEstimator>,
     /// The applied heading correction: R_true = q_fix · R_imu.
     q_fix: Option<DQuat>,
@@ -334,7 +339,9 @@ impl Georeferencer {
             watermark: i64::MIN,
             last_emitted: i64::MIN,
             imu_cache: None,
+            fixed_cache: None,
             rtk_cache: None,
+            drop_run: None,
             estimator: Some(MisalignmentEstimator::new(g.misalignment.clone())),
             q_fix,
             applied_deg,
@@ -352,6 +359,7 @@ impl Georeferencer {
     /// Sets the misalignment to apply (e.g. the estimate of a first pass over a recording) and
     /// stops estimating.
     pub fn set_misalignment_deg(&mut self, heading_deg: f64) {
+        self.fixed_cache = None;
         self.q_fix = Some(DQuat::from_rotation_z(heading_deg.to_radians()));
         self.applied_deg = Some(heading_deg);
         self.summary.misalignment.source = "estimated (previous pass)".into();
@@ -717,6 +725,7 @@ impl Georeferencer {
         self.summary.misalignment.estimate = est;
         if self.q_fix.is_none() {
             if let Some(c) = e.converged() {
+                self.fixed_cache = None;
                 self.q_fix = Some(DQuat::from_rotation_z(c.heading_deg.to_radians()));
                 self.applied_deg = Some(c.heading_deg);
                 self.summary.misalignment.applied_deg = Some(c.heading_deg);
@@ -734,36 +743,31 @@ impl Georeferencer {
         }
         let gps_time = self.cfg.time == TimeBase::Gps;
         while let Some(p) = self.pending.front().copied() {
-            let ib = match self.locate_imu(p.t) {
-                Locate::Ready(b) => b,
-                Locate::Wait => break,
-                Locate::Drop(k) => {
-                    self.drop_front(k);
-                    continue;
+            // fast path: the point lies in the brackets of the one before
+            let (q, antenna) = match (&self.imu_cache, &self.rtk_cache, &self.fixed_cache) {
+                (Some(ib), Some(rb), Some((f0, f1, sl)))
+                    if ib.t0 <= p.t
+                        && p.t <= ib.t1
+                        && rb.t0 <= p.t
+                        && p.t <= rb.t1
+                        && *f0 == ib.t0
+                        && *f1 == ib.t1 =>
+                {
+                    (
+                        sl.at((p.t - ib.t0) as f64 * ib.inv_dt),
+                        lerp(rb.p0, rb.p1, (p.t - rb.t0) as f64 * rb.inv_dt),
+                    )
                 }
+                _ => match self.locate_point(p.t) {
+                    Locate::Ready(v) => v,
+                    Locate::Wait => break,
+                    Locate::Drop(k) => {
+                        self.drop_front(k);
+                        continue;
+                    }
+                },
             };
-            self.imu_cache = Some(ib);
-            let rb = match self.locate_rtk(p.t) {
-                Locate::Ready(b) => b,
-                Locate::Wait => break,
-                Locate::Drop(k) => {
-                    self.drop_front(k);
-                    continue;
-                }
-            };
-            self.rtk_cache = Some(rb);
-            let Some(q_fix) = self.q_fix else {
-                // wait while the estimate may still converge within the latency buffer
-                if self.watermark - p.t <= self.max_latency {
-                    break;
-                }
-                self.drop_front("misalignment_unknown");
-                continue;
-            };
-            let fi = (p.t - ib.t0) as f64 * ib.inv_dt;
-            let fr = (p.t - rb.t0) as f64 * rb.inv_dt;
-            let q = q_fix * ib.slerp.at(fi);
-            let pos = lerp(rb.p0, rb.p1, fr) + q * p.v;
+            let pos = antenna + q * p.v;
             let time = if gps_time {
                 self.gps_clock
                     .to_sensor(HostTime(p.t))
@@ -785,7 +789,46 @@ impl Georeferencer {
             self.last_emitted = self.last_emitted.max(p.t);
             self.pending.pop_front();
         }
+        self.flush_drops();
         self.prune();
+    }
+
+    /// The slow path of [`Georeferencer::process`]: finds (and caches) the brackets of a point
+    /// at `t`; its corrected attitude and the antenna position.
+    fn locate_point(&mut self, t: i64) -> Locate<(DQuat, DVec3)> {
+        let ib = match self.locate_imu(t) {
+            Locate::Ready(b) => b,
+            Locate::Wait => return Locate::Wait,
+            Locate::Drop(k) => return Locate::Drop(k),
+        };
+        self.imu_cache = Some(ib);
+        let rb = match self.locate_rtk(t) {
+            Locate::Ready(b) => b,
+            Locate::Wait => return Locate::Wait,
+            Locate::Drop(k) => return Locate::Drop(k),
+        };
+        self.rtk_cache = Some(rb);
+        let Some(q_fix) = self.q_fix else {
+            // wait while the estimate may still converge within the latency buffer
+            if self.watermark - t <= self.max_latency {
+                return Locate::Wait;
+            }
+            return Locate::Drop("misalignment_unknown");
+        };
+        // the bracket's slerp with the misalignment correction folded in (one quaternion
+        // product less per point)
+        let sl = match self.fixed_cache {
+            Some((t0, t1, sl)) if t0 == ib.t0 && t1 == ib.t1 => sl,
+            _ => {
+                let sl = ib.slerp.premultiplied(q_fix);
+                self.fixed_cache = Some((ib.t0, ib.t1, sl));
+                sl
+            }
+        };
+        Locate::Ready((
+            sl.at((t - ib.t0) as f64 * ib.inv_dt),
+            lerp(rb.p0, rb.p1, (t - rb.t0) as f64 * rb.inv_dt),
+        ))
     }
 
     fn grow_bounds(&mut self, p: DVec3, time: f64) {
@@ -808,9 +851,23 @@ impl Georeferencer {
         }
     }
 
+    /// Drops the oldest pending point. Consecutive drops of one kind are counted together
+    /// (a string-keyed count per point was 2 % of the offline run).
     fn drop_front(&mut self, kind: &'static str) {
-        self.summary.dropped.add(kind, 1);
+        match &mut self.drop_run {
+            Some((k, n)) if *k == kind => *n += 1,
+            _ => {
+                self.flush_drops();
+                self.drop_run = Some((kind, 1));
+            }
+        }
         self.pending.pop_front();
+    }
+
+    fn flush_drops(&mut self) {
+        if let Some((k, n)) = self.drop_run.take() {
+            self.summary.dropped.add(k, n);
+        }
     }
 
     /// Forgets records no pending or future point can need (keeps one latency buffer of history
@@ -840,6 +897,7 @@ impl Georeferencer {
         while !self.pending.is_empty() {
             self.drop_front("end_of_data");
         }
+        self.flush_drops();
     }
 
     /// GPS time (s) of a host time, from the IMU's GPS clock, once it has samples.
@@ -888,6 +946,9 @@ impl Georeferencer {
     /// The summary so far.
     pub fn summary(&self) -> GeorefSummary {
         let mut s = self.summary.clone();
+        if let Some((k, n)) = self.drop_run {
+            s.dropped.add(k, n);
+        }
         s.points_pending = self.pending.len() as u64;
         s.clocks = vec![self.lidar_clock.report(), self.gps_clock.report()];
         s.bounds = self.bounds;

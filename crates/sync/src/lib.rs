@@ -260,10 +260,13 @@ impl Synced {
     /// whose stamp was pushed) with the same offset; unwraps it next to this sample's time.
     #[inline]
     pub fn host_of(&self, sensor_s: f64) -> HostTime {
-        let mut s = (sensor_s * 1e9).round() as i64;
+        let mut s = round_ns(sensor_s * 1e9);
         if let Some(p) = self.wrap_ns {
-            let k = (self.sensor_ns - s + p / 2).div_euclid(p);
-            s += k * p;
+            // (the division only for a time across the wrap from the sample)
+            if (self.sensor_ns - s).abs() > p / 2 {
+                let k = (self.sensor_ns - s + p / 2).div_euclid(p);
+                s += k * p;
+            }
         }
         HostTime(s + self.offset_ns)
     }
@@ -331,7 +334,18 @@ pub struct ClockSync {
 }
 
 fn ns(s: f64) -> i64 {
-    (s * 1e9).round() as i64
+    round_ns(s * 1e9)
+}
+
+/// Rounds to the nearest integer (halves away from zero), saturating, without a libm call
+/// (`f64::round` is one on baseline x86-64; this is on the per-point path).
+#[inline]
+fn round_ns(x: f64) -> i64 {
+    if x >= 0.0 {
+        (x + 0.5) as i64
+    } else {
+        (x - 0.5) as i64
+    }
 }
 
 impl ClockSync {
@@ -384,7 +398,7 @@ impl ClockSync {
 
     #[inline]
     fn predicted(&self, host: i64) -> i64 {
-        self.base_offset + (self.rate * (host - self.base_time) as f64).round() as i64
+        self.base_offset + round_ns(self.rate * (host - self.base_time) as f64)
     }
 
     /// Current offset host − sensor, ns, at host time `at`; `None` before the first sample.
@@ -697,6 +711,17 @@ mod tests {
             ..c
         };
         assert!(bad.validate().is_err());
+    }
+
+    #[test]
+    fn round_ns_is_round() {
+        for x in [
+            0.0, 0.4, 0.5, 0.6, 1.5, -0.4, -0.5, -0.6, -1.5, 1.7e18, -1.7e18, 123.456e9,
+        ] {
+            assert_eq!(round_ns(x), x.round() as i64, "{x}");
+        }
+        assert_eq!(round_ns(f64::MAX), i64::MAX);
+        assert_eq!(round_ns(f64::NAN), 0);
     }
 
     #[test]
