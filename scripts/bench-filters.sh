@@ -18,20 +18,31 @@ g++ -O2 -std=c++17 scripts/pcl_filters_bench.cpp -o "$W/pcl_filters_bench" \
   $(pkg-config --cflags --libs pcl_io pcl_filters pcl_segmentation pcl_sample_consensus)
 cargo build -q --release -p lidarnav-filters --example bench_cases --example ground_scenes
 "$T/release/examples/ground_scenes" --out "$W/scenes" > /dev/null
+# PCL and lidarnav alternate ROUNDS times per cloud (the machine is shared: a load burst hits
+# both); each case reports the lowest of its per-round medians.
+ROUNDS=${ROUNDS:-3}
 for cloud in test-data/pcl/room_scan.pcd "$W/scenes/rough_s1.pcd" "$W/scenes/sim_rough_s1.pcd"; do
-  echo "== $cloud ($REPS repetitions, median ms)"
-  { "$W/pcl_filters_bench" "$cloud" "$REPS"; "$T/release/examples/bench_cases" "$cloud" "$REPS"; } > "$W/times.jsonl"
+  echo "== $cloud ($ROUNDS interleaved rounds of $REPS repetitions; best round's median ms)"
+  : > "$W/times.jsonl"
+  for _ in $(seq "$ROUNDS"); do
+    "$W/pcl_filters_bench" "$cloud" "$REPS" >> "$W/times.jsonl"
+    RAYON_NUM_THREADS=1 "$T/release/examples/bench_cases" "$cloud" "$REPS" >> "$W/times.jsonl"
+  done
   python3 - "$W/times.jsonl" <<'PY'
 import json, sys
 rows = [json.loads(l) for l in open(sys.argv[1])]
-pcl = {r["case"]: r for r in rows if r["lib"] == "pcl"}
-print(f'{"case":<22} {"PCL ms":>9} {"ours ms":>9} {"speed-up":>9}  outputs (PCL / ours)')
+best = {}
 for r in rows:
-    if r["lib"] != "lidarnav":
+    k = (r["lib"], r["case"])
+    if k not in best or r["ms_median"] < best[k]["ms_median"]:
+        best[k] = r
+print(f'{"case":<22} {"PCL ms":>9} {"ours ms":>9} {"speed-up":>9}  outputs (PCL / ours)')
+for (lib, case), r in best.items():
+    if lib != "lidarnav":
         continue
-    p = pcl.get(r["case"].replace("_1thread", ""))
+    p = best.get(("pcl", case.replace("_1thread", "")))
     if p:
-        print(f'{r["case"]:<22} {p["ms_median"]:>9.2f} {r["ms_median"]:>9.2f} {p["ms_median"]/r["ms_median"]:>8.1f}x  {p["out"]} / {r["out"]}')
+        print(f'{case:<22} {p["ms_median"]:>9.2f} {r["ms_median"]:>9.2f} {p["ms_median"]/r["ms_median"]:>8.1f}x  {p["out"]} / {r["out"]}')
 PY
 done
 echo "== ground segmentation on labelled scenes (scripts/bench-ground.sh)"
