@@ -17,6 +17,9 @@ pub enum GroundArg {
     Ransac,
     /// Local per-bin ground planes (keeps low obstacles).
     Local,
+    /// The local model's `keep_low_obstacles` profile (more low obstacles kept, more rough
+    /// ground labelled as obstacle).
+    LocalLow,
     /// No ground segmentation.
     None,
 }
@@ -120,6 +123,14 @@ fn chain_config(args: &Args) -> anyhow::Result<ChainConfig> {
             } else {
                 GroundMethod::Local
             };
+            if m == GroundArg::LocalLow {
+                g.local = lidarnav_filters::ground::LocalGroundParams {
+                    origin: g.local.origin,
+                    sensor_height: g.local.sensor_height,
+                    zones: std::mem::take(&mut g.local.zones),
+                    ..lidarnav_filters::ground::LocalGroundParams::keep_low_obstacles()
+                };
+            }
         }
         None => {}
     }
