@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
 # Cross-check of lidarnav-filters against PCL 1.13 (Debian libpcl-dev) on clouds other than the
-# committed goldens: a synthetic labelled VLP-16 revolution and the real room scan. Compiles
-# scripts/pcl_filters_bench.cpp, has PCL write its VoxelGrid / StatisticalOutlierRemoval /
-# SACSegmentation outputs, and compares (examples/check_against.rs). Skips clearly when PCL
-# cannot be installed or built. Exit 1 only on a real mismatch.
+# committed goldens: synthetic labelled VLP-16 revolutions, a lidarnav-sim revolution and the real
+# room scan. Compiles scripts/pcl_filters_bench.cpp, has PCL write its VoxelGrid /
+# StatisticalOutlierRemoval / SACSegmentation outputs, and compares (examples/check_against.rs).
+# Skips clearly when PCL cannot be installed or built. Exit 1 only on a real mismatch.
 set -u
 cd "$(dirname "$0")/.."
 skip() { echo "SKIP: $*"; exit 0; }
@@ -24,7 +24,7 @@ cargo build -q -p lidarnav-filters --example ground_scenes --example check_again
   || { echo "FAIL: cargo build"; exit 1; }
 "$T/debug/examples/ground_scenes" --out "$W/scenes" >/dev/null || { echo "FAIL: scene export"; exit 1; }
 status=0
-for cloud in "$W/scenes/slope10_s1.pcd" "$W/scenes/rough_s2.pcd" test-data/pcl/room_scan.pcd; do
+for cloud in "$W/scenes/slope10_s1.pcd" "$W/scenes/rough_s2.pcd" "$W/scenes/sim_slope10_s1.pcd" test-data/pcl/room_scan.pcd; do
   echo "== $cloud"
   out="$W/pcl_$(basename "$cloud" .pcd)"
   mkdir -p "$out"
