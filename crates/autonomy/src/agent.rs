@@ -80,6 +80,10 @@ pub struct LoopPlannerConfig {
     /// Wall-clock budget of one (re)plan, s. The loop must react within one revolution, so
     /// this is shorter than the 0.5 s of an offline `lidarnav plan`.
     pub time_limit_s: f64,
+    /// Wall-clock budget of a replan while the rover drives, s: a new obstacle in the way
+    /// must be answered within a revolution (100 ms at 10 Hz), so the replan is shorter than
+    /// the plan made while the rover stands (at start, at each waypoint).
+    pub replan_time_limit_s: f64,
     /// Iteration budget of one (re)plan (whichever of the two ends first).
     pub max_iterations: usize,
     /// Radius of the goal disk around a waypoint, m.
@@ -93,6 +97,7 @@ impl Default for LoopPlannerConfig {
     fn default() -> Self {
         LoopPlannerConfig {
             time_limit_s: 0.25,
+            replan_time_limit_s: 0.06,
             max_iterations: 6000,
             goal_radius_m: 0.35,
             retry_s: 0.3,
@@ -717,7 +722,7 @@ impl Agent {
                     "plan_invalid",
                     format!("segment {first_bad_segment} now collides"),
                 );
-                self.replan(now, true);
+                self.replan(now, true, true);
             }
         }
     }
@@ -735,9 +740,14 @@ impl Agent {
         b
     }
 
-    fn rrt_config(&self) -> RrtConfig {
+    fn rrt_config(&self, quick: bool) -> RrtConfig {
+        let p = &self.cfg.planner;
         RrtConfig {
-            time_limit: Some(self.cfg.planner.time_limit_s),
+            time_limit: Some(if quick {
+                p.replan_time_limit_s.min(p.time_limit_s)
+            } else {
+                p.time_limit_s
+            }),
             max_iterations: Some(self.cfg.planner.max_iterations),
             seed: self
                 .cfg
@@ -750,7 +760,9 @@ impl Agent {
     }
 
     /// Plans from the current pose to the current waypoint; on failure stops with the reason.
-    fn replan(&mut self, now: HostTime, is_replan: bool) {
+    /// `quick`: the short budget of a replan while driving (a failure stops the rover, and
+    /// the retries while stopped take the full budget).
+    fn replan(&mut self, now: HostTime, is_replan: bool, quick: bool) {
         let Some(start) = self.pose2() else { return };
         let Some(&[gx, gy]) = self.mission.waypoints.get(self.wp) else {
             return;
@@ -760,7 +772,7 @@ impl Agent {
             y: gy,
             radius: self.cfg.planner.goal_radius_m,
         };
-        let cfg = self.rrt_config();
+        let cfg = self.rrt_config(quick);
         let t0 = Instant::now();
         let mut tight = false;
         let mut res = plan_rrt(&self.planner, start, goal, &cfg);
@@ -847,7 +859,7 @@ impl Agent {
                     "ready",
                     "every sensor delivers; first map built".into(),
                 );
-                self.replan(now, false);
+                self.replan(now, false, false);
                 if self.state != AgentState::Driving {
                     return DriveCommand::STOP;
                 }
@@ -860,7 +872,7 @@ impl Agent {
                     .is_none_or(|t| now.secs_since(t) >= self.cfg.planner.retry_s);
                 if self.metrics.map_updates > 0 && self.packets_since_update == 0 && due {
                     self.last_retry = Some(now);
-                    self.replan(now, true);
+                    self.replan(now, true, false);
                 }
                 if self.state != AgentState::Driving {
                     return DriveCommand::STOP;
@@ -892,7 +904,7 @@ impl Agent {
                 self.event(now, "done", "every waypoint reached".into());
                 return DriveCommand::STOP;
             }
-            self.replan(now, false);
+            self.replan(now, false, false);
             return DriveCommand::STOP;
         }
         // the stretch just ahead must be free in the conservative view (seen floor, nothing
@@ -904,7 +916,7 @@ impl Agent {
                     "safety",
                     "the path just ahead is blocked; replanning".into(),
                 );
-                self.replan(now, true);
+                self.replan(now, true, true);
             }
             return DriveCommand::STOP;
         }
@@ -916,7 +928,7 @@ impl Agent {
                 "safety",
                 "predicted motion collides; replanning".into(),
             );
-            self.replan(now, true);
+            self.replan(now, true, true);
             return DriveCommand::STOP;
         }
         out.command
