@@ -181,7 +181,8 @@ pub fn run(ctx: &Ctx, a: &BatchArgs) -> anyhow::Result<BatchSummary> {
                 };
                 let text = serde_json::to_string(&line).unwrap_or_default();
                 if let Ok(mut f) = runs_file.lock() {
-                    if let Err(e) = writeln!(f, "{text}") {
+                    // one flushed line per finished run: an interrupted batch keeps its runs
+                    if let Err(e) = writeln!(f, "{text}").and_then(|_| f.flush()) {
                         if let Ok(mut fe) = first_err.lock() {
                             fe.get_or_insert(anyhow::anyhow!("writing {}: {e}", runs_path.display()));
                         }
