@@ -1,5 +1,7 @@
 //! LAS 1.4 and LAZ (through the `las` crate, `laz` feature): point format 6, ring as an Extra
-//! Bytes dimension, optional OGC WKT coordinate reference system.
+//! Bytes dimension, optional OGC WKT coordinate reference system. LAS point records are encoded
+//! here (the `las` crate's per-point path cost ~1 300 instructions a point); the tests hold them
+//! byte for byte to the `las` crate's writer.
 //!
 //! Mapping of [`CloudPoint`] onto a format 6 point:
 //!
@@ -113,6 +115,9 @@ fn return_fields(rt: ReturnType, dual: bool) -> (u8, u8) {
 
 /// Length of a point format 6 record without extra bytes.
 const FORMAT6_LEN: usize = 30;
+
+/// Points encoded per buffer fill of the direct LAS writer (≈ 250 KiB of records).
+const DIRECT_BATCH: usize = 8192;
 
 /// `round()` of `n` (half away from zero, as [`f64::round`]) as an `i32`, or `None` when that
 /// is outside the `i32` range or `n` is NaN: the same decision and value as the `las` crate's
@@ -492,17 +497,20 @@ impl<W: Write + Seek + Send + Sync + 'static> CloudWriter for LasWriter<W> {
         }
         self.open(points.first())?;
         if let State::Direct(d) = &mut self.state {
-            let encoded = d.encode(points, self.fields);
-            let written = encoded.err().unwrap_or(points.len());
-            self.count += written as u64;
-            if let Err(e) = d.flush_buf() {
-                self.state = State::Done;
-                return Err(e);
+            // batches keep the buffer small whatever the caller passes
+            for batch in points.chunks(DIRECT_BATCH) {
+                let encoded = d.encode(batch, self.fields);
+                let written = encoded.err().unwrap_or(batch.len());
+                self.count += written as u64;
+                if let Err(e) = d.flush_buf() {
+                    self.state = State::Done;
+                    return Err(e);
+                }
+                if let Err(i) = encoded {
+                    return Err(self.unwritable(&batch[i], self.count));
+                }
             }
-            return match encoded {
-                Ok(_) => Ok(()),
-                Err(i) => Err(self.unwritable(&points[i], self.count)),
-            };
+            return Ok(());
         }
         let State::Open(w) = &mut self.state else {
             return Err(CloudError::Finished);
@@ -785,7 +793,7 @@ mod tests {
 
     fn varied_cloud() -> Vec<CloudPoint> {
         let rts = [ReturnType::Strongest, ReturnType::Last, ReturnType::Both];
-        let mut v: Vec<CloudPoint> = (0..5000)
+        let mut v: Vec<CloudPoint> = (0..20_000)
             .map(|i| {
                 let a = i as f32 * 0.0137;
                 CloudPoint {
@@ -799,7 +807,7 @@ mod tests {
                 }
             })
             .collect();
-        // exact ties at the 1 mm grid (x.0005 is not exact in f32; these are), extremes
+        // (more than one direct batch) exact ties at the 1 mm grid (x.0005 is not exact in f32; these are), extremes
         for x in [0.5f32, -0.5, 1.5, -1.5, 2.5, 1024.25, -1024.75, 0.0, -0.0] {
             v.push(CloudPoint {
                 x,
