@@ -211,6 +211,8 @@ pub struct AgentMetrics {
     pub points_ground: u64,
     pub map_updates: u64,
     pub grid_changes_outside: u64,
+    /// Control ticks the rover held still because the way just ahead was not seen yet.
+    pub holds: u64,
 }
 
 /// The agent.
@@ -910,6 +912,9 @@ impl Agent {
         // the stretch just ahead must be free in the conservative view (seen floor, nothing
         // occupied): beyond it the plan may run through space not seen yet
         if let Some(bad) = self.horizon_blocked(pose, poses) {
+            if !bad {
+                self.metrics.holds += 1;
+            }
             if bad {
                 self.event(
                     now,
@@ -923,12 +928,18 @@ impl Agent {
         // predicted pose half a second ahead must not collide
         let ahead = predict(pose, out.command, self.cfg.vehicle.wheelbase_m, 0.5);
         if self.checker.motion_collides(pose, ahead) && !self.checker.collides(pose) {
-            self.event(
-                now,
-                "safety",
-                "predicted motion collides; replanning".into(),
-            );
-            self.replan(now, true, true);
+            // into something known: replan; into space not seen yet: hold until it is seen
+            // (replanning would find the same plan, which is free in the planner's view)
+            if self.tight.motion_collides(pose, ahead) {
+                self.event(
+                    now,
+                    "safety",
+                    "predicted motion collides; replanning".into(),
+                );
+                self.replan(now, true, true);
+            } else {
+                self.metrics.holds += 1;
+            }
             return DriveCommand::STOP;
         }
         out.command

@@ -70,6 +70,8 @@ pub struct RunMetrics {
     pub replans: usize,
     pub plans_failed: usize,
     pub stops: usize,
+    /// Control ticks held still because the way just ahead was not seen yet.
+    pub holds: u64,
     pub map_update_ms: LatencySummary,
     pub planning_ms: LatencySummary,
     pub revalidation_ms: LatencySummary,
@@ -442,6 +444,7 @@ pub fn run_agent(
         replans: m.replans,
         plans_failed: m.plans_failed,
         stops: m.stops,
+        holds: m.holds,
         map_update_ms: m.map_update.summary(),
         planning_ms: m.planning.summary(),
         revalidation_ms: m.revalidation.summary(),
