@@ -451,11 +451,7 @@ impl Agent {
 
     /// One control tick at host time `now`: map update when due, plan upkeep, and the command.
     pub fn tick(&mut self, now: HostTime) -> DriveCommand {
-        self.update_pose(now);
-        if self.packets_since_update >= self.cfg.update_every_packets {
-            self.packets_since_update = 0;
-            self.update_map(now);
-        }
+        self.ingest(now);
         let cmd = self.control(now);
         self.last_cmd = cmd;
         cmd

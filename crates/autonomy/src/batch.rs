@@ -8,7 +8,7 @@
 //! truth ([`corridor_feasible`]): the mission counts as feasible when a corridor as wide as
 //! the vehicle's circumscribed circle plus margins connects the start and every waypoint;
 //! blockers that would close the route are moved or dropped.
-use lidarnav_core::{DVec3, Pose2, VehicleParams};
+use lidarnav_core::{DVec3, VehicleParams};
 use lidarnav_sim::scenario::{Dropout, Object, RtkMode, RtkSegment, SensorKind, Shape};
 use lidarnav_sim::terrain::Terrain;
 use lidarnav_sim::world::Prim;
@@ -310,12 +310,6 @@ pub fn corridor_feasible(sc: &Scenario, v: &VehicleParams) -> Result<(), Infeasi
         from = *w;
     }
     Ok(())
-}
-
-/// The start pose of a scenario's mission.
-pub fn start_pose(sc: &Scenario) -> Pose2 {
-    let s = sc.mission.start;
-    Pose2::new(s[0], s[1], s[2].to_radians())
 }
 
 #[cfg(test)]

@@ -2,8 +2,24 @@
 //! its waypoint around a box it only discovers with its LiDAR, without touching anything (the
 //! simulator's ground truth decides), and the metrics must say so.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
+use lidarnav_autonomy::RunResult;
 use lidarnav_autonomy::{agent_config_for, run_on_the_fly, AgentState, RunOptions};
 use lidarnav_sim::Scenario;
+
+/// Runs the on-the-fly experiment on `sc` without recording anything.
+fn run_quiet(sc: &Scenario, seed: u64, max_time_s: f64) -> RunResult {
+    let r = run_on_the_fly(
+        sc,
+        agent_config_for(sc),
+        &RunOptions { seed, max_time_s },
+        &mut |_| Ok(()),
+        &mut |_| Ok(()),
+        &mut |_, _| {},
+    )
+    .unwrap();
+    eprintln!("{}", serde_json::to_string_pretty(&r.metrics).unwrap());
+    r
+}
 
 const SCENE: &str = r#"
 name = "one box"
@@ -121,21 +137,8 @@ waypoints = [[10.0, 0.0]]
 speed_mps = 1.0
 "#;
     let sc = Scenario::from_toml(scene, "closed_loop.rs").unwrap();
-    let cfg = agent_config_for(&sc);
-    let r = run_on_the_fly(
-        &sc,
-        cfg,
-        &RunOptions {
-            seed: 5,
-            max_time_s: 60.0,
-        },
-        &mut |_| Ok(()),
-        &mut |_| Ok(()),
-        &mut |_, _| {},
-    )
-    .unwrap();
+    let r = run_quiet(&sc, 5, 60.0);
     let m = &r.metrics;
-    eprintln!("{}", serde_json::to_string_pretty(m).unwrap());
     assert_eq!(m.final_state, AgentState::Done, "events: {:?}", m.events);
     assert_eq!(m.collisions, 0, "the ground truth saw a collision");
     assert!(m.success);
@@ -181,21 +184,8 @@ fn rover_stays_safe_under_faults() {
     sc.transport.udp_loss = 0.05;
     sc.transport.lidar_clock_reset_s = Some(13.0);
     sc.validate().unwrap();
-    let cfg = agent_config_for(&sc);
-    let r = run_on_the_fly(
-        &sc,
-        cfg,
-        &RunOptions {
-            seed: 11,
-            max_time_s: 90.0,
-        },
-        &mut |_| Ok(()),
-        &mut |_| Ok(()),
-        &mut |_, _| {},
-    )
-    .unwrap();
+    let r = run_quiet(&sc, 11, 90.0);
     let m = &r.metrics;
-    eprintln!("{}", serde_json::to_string_pretty(m).unwrap());
     assert_eq!(m.collisions, 0, "the ground truth saw a collision");
     assert_eq!(m.final_state, AgentState::Done, "events: {:?}", m.events);
     let pose_stops = m
@@ -216,11 +206,14 @@ fn rover_stays_safe_under_faults() {
         .filter(|(t, _, _)| (7.5..11.4).contains(t))
         .map(|(_, p, _)| *p)
         .collect();
-    if let (Some(a), Some(b)) = (during.first(), during.last()) {
-        assert!(
-            a.distance(b) < 0.1,
-            "moved {:.2} m during float RTK",
-            a.distance(b)
-        );
-    }
+    assert!(
+        during.len() > 50,
+        "the mission did not run through the float-RTK period ({} samples)",
+        during.len()
+    );
+    let moved = during
+        .iter()
+        .map(|p| p.distance(&during[0]))
+        .fold(0.0f64, f64::max);
+    assert!(moved < 0.1, "moved {moved:.2} m during float RTK");
 }
