@@ -34,36 +34,38 @@ fn mean_of_sorted_tail(d: &mut [f32], k: usize) -> f32 {
 }
 
 /// PCL's `d_i` from a slice whose first `k + 1` entries are already its `k + 1` smallest
-/// values (in any order): skip the smallest, mean of square roots in f64, as f32.
+/// values (in any order), the smallest being 0 (the query's own distance: every query here is
+/// one of the points): skip the smallest, mean of square roots in f64, as f32.
 ///
-/// PCL sums in ascending order. The sum is taken here in slice order and is exact whenever
-/// that cannot matter: both sums lie within `γ·s` of the exact one (`γ ≈ k·2⁻⁵³`, all terms
-/// positive), and `x ↦ (x / k) as f32` is monotone, so if both ends of a wider interval around
-/// our sum give the same f32, so does PCL's. Otherwise (rare: the f64 value lies within
-/// ~1e-14 relative of an f32 rounding boundary) the head is sorted and summed in PCL's order.
+/// The smallest is +0 and contributes `sqrt(0) = 0`, so summing all `k + 1` terms equals summing
+/// the `k` after it. PCL sums in ascending order. The sum is taken here in four interleaved
+/// partial sums (vectorisable) and is exact whenever that cannot matter: both sums lie within
+/// `γ·s` of the exact one (`γ ≈ (k+1)·2⁻⁵³` for any order, all terms ≥ 0), and
+/// `x ↦ (x / k) as f32` is monotone, so if both ends of a wider interval around our sum give
+/// the same f32, so does PCL's. Otherwise (rare: the f64 value lies within ~1e-14 relative of an
+/// f32 rounding boundary) the head is sorted and summed in PCL's order.
 #[inline]
 fn mean_of_head(d: &mut [f32], k: usize) -> f32 {
     let head = &mut d[..k + 1];
-    // Squared distances are ≥ 0 (or +0/−0, NaN-free), whose bit patterns order like the values.
-    let mut mi = 0;
-    for (j, v) in head.iter().enumerate() {
-        if v.to_bits() < head[mi].to_bits() {
-            mi = j;
+    debug_assert!(head.contains(&0.0));
+    let mut acc = [0f64; 4];
+    let mut chunks = head.chunks_exact(4);
+    for c in &mut chunks {
+        for l in 0..4 {
+            acc[l] += (c[l] as f64).sqrt();
         }
     }
-    let mut s = 0f64;
-    for (j, &v) in head.iter().enumerate() {
-        if j != mi {
-            s += (v as f64).sqrt();
-        }
+    let mut s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
+    for &v in chunks.remainder() {
+        s += (v as f64).sqrt();
     }
     let kf = k as f64;
-    let e = s * (4.0 * (k + 1) as f64 * f64::EPSILON);
+    let e = s * (4.0 * (k + 2) as f64 * f64::EPSILON);
     let (lo, hi) = (((s - e) / kf) as f32, ((s + e) / kf) as f32);
     if lo == hi {
         return lo;
     }
-    // An integer sort gives the same ascending order as `total_cmp` here.
+    // Squared distances are ≥ +0, never NaN: an integer sort gives the ascending order.
     head.sort_unstable_by_key(|v| v.to_bits());
     let s: f64 = head.iter().skip(1).map(|&v| (v as f64).sqrt()).sum();
     (s / kf) as f32
@@ -317,19 +319,28 @@ fn cell_pass(
             let dz = q[2] - z;
             *o = (dx * dx + dy * dy) + dz * dz;
         }
-        // Candidates below a threshold t: if more than k of them, the k + 1 smallest of the
-        // block are among them whatever t is. The threshold is the tighter of the block margin
-        // (nothing outside the block is closer) and (r_prev + |q − prev|)·(1 + 1e-3), which by
-        // the triangle inequality usually still holds more than k points.
-        let mut t = margin2;
+        // Candidates below a threshold t ≤ margin²: if more than k of them, the k + 1 smallest
+        // of the block are among them whatever t is, and nothing outside the block is nearer.
+        // Thresholds tried, cheapest selection first: the previous point's k-th distance
+        // (a little wider), (r_prev + |q − prev|)·(1 + 1e-3) which by the triangle inequality
+        // usually holds more than k points, the block margin.
+        let mut tries = [margin2; 3];
         if let Some((pq, pr)) = prev {
             let b = ((pr + (sqdist(&q, &pq) as f64).sqrt()) * 1.001).powi(2) as f32;
-            t = t.min(b);
+            tries[0] = margin2.min((pr * 1.01).powi(2) as f32);
+            tries[1] = margin2.min(b);
         }
-        let mut cnt = count_below(&d[..n], t);
-        if cnt <= k && t < margin2 {
-            t = margin2;
+        let mut t = margin2;
+        let mut cnt = 0;
+        for (r, &tr) in tries.iter().enumerate() {
+            if r > 0 && tr <= tries[r - 1] && cnt <= k {
+                continue;
+            }
+            t = tr;
             cnt = count_below(&d[..n], t);
+            if cnt > k {
+                break;
+            }
         }
         if cnt <= k {
             // Fewer than k + 1 points provably nearer than anything outside the block.
@@ -337,11 +348,37 @@ fn cell_pass(
         }
         let m = compact_below(&d[..n], t, cand);
         let buf = &mut cand[..m];
-        // Squared distances are ≥ +0 and never NaN: their bit patterns order like the values.
-        buf.select_nth_unstable_by_key(k, |v| v.to_bits());
+        keep_smallest(buf, k + 1);
         out[j] = mean_of_head(buf, k);
         prev = Some((q, (buf[k] as f64).sqrt()));
     }
+}
+
+/// Moves the `n` smallest values of `buf` (squared distances: ≥ +0, never NaN) to its front
+/// and the largest of them to `buf[n - 1]`, like `select_nth_unstable(n - 1)`. A few surplus
+/// values are dropped by repeated maximum searches (vectorised), more by a selection.
+#[inline]
+fn keep_smallest(buf: &mut [f32], n: usize) {
+    let mut m = buf.len();
+    if m - n > 3 {
+        // Their bit patterns order like the values.
+        buf.select_nth_unstable_by_key(n - 1, |v| v.to_bits());
+        return;
+    }
+    while m > n {
+        let j = argmax_bits(&buf[..m]);
+        buf.swap(j, m - 1);
+        m -= 1;
+    }
+    let j = argmax_bits(&buf[..n]);
+    buf.swap(j, n - 1);
+}
+
+/// The index of the largest value (by bit pattern; values ≥ +0).
+#[inline]
+fn argmax_bits(v: &[f32]) -> usize {
+    let mx = v.iter().map(|x| x.to_bits()).max().unwrap_or(0);
+    v.iter().position(|x| x.to_bits() == mx).unwrap_or(0)
 }
 
 /// How many values of `d` are below `t`.
@@ -351,7 +388,8 @@ fn count_below(d: &[f32], t: f32) -> usize {
 }
 
 /// Copies the values of `d` below `t` to the front of `cand` (at least as long), returns how
-/// many.
+/// many. Works in blocks of 8: a comparison mask per block (vectorised), then only the set
+/// bits are visited, so the cost follows the number of values kept, not the length of `d`.
 #[inline]
 fn compact_below(d: &[f32], t: f32, cand: &mut [f32]) -> usize {
     let cand = &mut cand[..d.len()];
@@ -484,6 +522,7 @@ pub(crate) fn mean_knn_distances(pts: &[[f32; 3]], k: usize, parallel: bool, out
             }
         }
         queries.truncate(w);
+
         pending.clear();
         pending.extend(queries.iter().map(|&(_, i)| i));
         level += 1;
@@ -533,12 +572,16 @@ mod tests {
             v in prop::collection::vec(0f32..4.0, 2..80),
             near in any::<bool>(),
             k_frac in 0.1f64..1.0,
+            zero_at in 0usize..80,
         ) {
             let mut d: Vec<f32> = if near {
                 v.iter().map(|x| 1.0 + x * 1e-6).collect()
             } else {
                 v.clone()
             };
+            // The query's own squared distance, which every head holds.
+            let z = zero_at % d.len();
+            d[z] = 0.0;
             let k = ((d.len() - 1) as f64 * k_frac).max(1.0) as usize;
             let mut sorted = d.clone();
             sorted.sort_by(f32::total_cmp);
