@@ -388,14 +388,24 @@ fn count_below(d: &[f32], t: f32) -> usize {
 }
 
 /// Copies the values of `d` below `t` to the front of `cand` (at least as long), returns how
-/// many. Works in blocks of 8: a comparison mask per block (vectorised), then only the set
-/// bits are visited, so the cost follows the number of values kept, not the length of `d`.
+/// many. Blocks of 8 values with none below `t` (one vectorised test) are skipped: the gathered
+/// block is ordered cell by cell, so the far cells' points come in long runs above `t`.
 #[inline]
 fn compact_below(d: &[f32], t: f32, cand: &mut [f32]) -> usize {
     let cand = &mut cand[..d.len()];
     let mut m = 0;
-    for &v in d {
-        // m ≤ the index of v < d.len()
+    let mut chunks = d.chunks_exact(8);
+    for c in &mut chunks {
+        if !c.iter().fold(false, |a, &v| a | (v < t)) {
+            continue;
+        }
+        for &v in c {
+            // m ≤ the index of v < d.len()
+            cand[m] = v;
+            m += (v < t) as usize;
+        }
+    }
+    for &v in chunks.remainder() {
         cand[m] = v;
         m += (v < t) as usize;
     }
@@ -449,23 +459,34 @@ pub(crate) fn mean_knn_distances(pts: &[[f32; 3]], k: usize, parallel: bool, out
     // few refinements assuming surface-like clouds.
     let target = ((k + 1) as f64 / 2.0).max(2.0);
     let mut cell = (ext * ext * target / pts.len() as f64).sqrt().max(min_cell);
-    let mut grid = None;
+    // The sizing trials count cells on a subsample of every `step`-th point (cheaper than
+    // sorting all points 2–4 times): with Poisson-like thinning the point-weighted mean count
+    // of a cell is about `per / step + 1 − 1 / step`.
+    let step = (pts.len() / 8192).clamp(1, 8);
+    let sub: Vec<[f32; 3]> = pts.iter().step_by(step).copied().collect();
+    let sf = step as f64;
+    let mut reuse = None;
     for _ in 0..4 {
-        let g = Grid::build(pts, cell.max(min_cell) as f32, lo, bits, &mut tmp, false);
-        let per = g
+        let g = Grid::build(&sub, cell.max(min_cell) as f32, lo, bits, &mut tmp, false);
+        let per_sub = g
             .starts
             .windows(2)
             .map(|w| ((w[1] - w[0]) as f64).powi(2))
             .sum::<f64>()
-            / pts.len() as f64;
+            / sub.len() as f64;
+        let per = (sf * (per_sub - 1.0 + 1.0 / sf)).max(1.0);
         let ratio = target / per;
-        grid = Some(g);
         if (0.6..1.6).contains(&ratio) {
+            // Without subsampling the trial grid is the grid.
+            reuse = (step == 1).then_some(g);
             break;
         }
         cell *= ratio.sqrt();
     }
-    let Some(mut grid) = grid else { return };
+    let mut grid = match reuse {
+        Some(g) => g,
+        None => Grid::build(pts, cell.max(min_cell) as f32, lo, bits, &mut tmp, false),
+    };
     grid.fill_coords(pts);
     // The points still to answer, as sorted (key in `grid`, index) pairs.
     let mut queries = grid.keys.clone();
