@@ -261,6 +261,9 @@ pub struct GroundSegmenter {
     seeds: Vec<u32>,
     resid: Vec<f32>,
     cell_min: std::collections::HashMap<(i32, i32), f32>,
+    dense_min: Vec<f32>,
+    /// Tests: always use the hash map in the step test.
+    force_sparse: bool,
 }
 
 const NO_BIN: u32 = u32::MAX;
@@ -291,6 +294,8 @@ impl GroundSegmenter {
             seeds: Vec::new(),
             resid: Vec::new(),
             cell_min: std::collections::HashMap::new(),
+            dense_min: Vec::new(),
+            force_sparse: false,
         })
     }
 
@@ -466,12 +471,42 @@ impl GroundSegmenter {
         let lp = &self.params.local;
         let inv = 1.0 / lp.step_cell;
         let cell = |p: [f32; 3]| ((p[0] * inv).floor() as i32, (p[1] * inv).floor() as i32);
+        // The lowest residual per cell: a dense grid over the cells' bounding box (padded by
+        // one cell for the neighbour lookups) when it is small, else a hash map.
+        let (mut x0, mut y0, mut x1, mut y1) = (i32::MAX, i32::MAX, i32::MIN, i32::MIN);
+        for (i, p) in points.iter().enumerate() {
+            if self.bin_of[i] != NO_BIN {
+                let (cx, cy) = cell(*p);
+                (x0, y0, x1, y1) = (x0.min(cx), y0.min(cy), x1.max(cx), y1.max(cy));
+            }
+        }
+        if x0 > x1 {
+            return;
+        }
+        let (w, h) = (
+            (x1 as i64 - x0 as i64 + 3) as u64,
+            (y1 as i64 - y0 as i64 + 3) as u64,
+        );
+        let dense =
+            !self.force_sparse && w.saturating_mul(h) <= (4 * points.len() as u64).max(1 << 16);
+        let slot = |cx: i32, cy: i32| {
+            ((cy as i64 - y0 as i64 + 1) as u64 * w + (cx as i64 - x0 as i64 + 1) as u64) as usize
+        };
         self.cell_min.clear();
+        self.dense_min.clear();
+        if dense {
+            self.dense_min.resize((w * h) as usize, f32::INFINITY);
+        }
         for (i, p) in points.iter().enumerate() {
             if self.bin_of[i] == NO_BIN {
                 continue;
             }
-            let e = self.cell_min.entry(cell(*p)).or_insert(f32::INFINITY);
+            let (cx, cy) = cell(*p);
+            let e = if dense {
+                &mut self.dense_min[slot(cx, cy)]
+            } else {
+                self.cell_min.entry((cx, cy)).or_insert(f32::INFINITY)
+            };
             *e = e.min(self.resid[i]);
         }
         for (i, p) in points.iter().enumerate() {
@@ -480,13 +515,24 @@ impl GroundSegmenter {
             }
             let (cx, cy) = cell(*p);
             let mut lo = f32::INFINITY;
-            for dx in -1..=1 {
+            if dense {
+                // Ground points have a bin, so the cell and its neighbours are inside the padded
+                // grid.
                 for dy in -1..=1 {
-                    if let Some(&m) = self
-                        .cell_min
-                        .get(&(cx.wrapping_add(dx), cy.wrapping_add(dy)))
-                    {
-                        lo = lo.min(m);
+                    let s = slot(cx, cy + dy);
+                    for v in &self.dense_min[s - 1..=s + 1] {
+                        lo = lo.min(*v);
+                    }
+                }
+            } else {
+                for dx in -1..=1 {
+                    for dy in -1..=1 {
+                        if let Some(&m) = self
+                            .cell_min
+                            .get(&(cx.wrapping_add(dx), cy.wrapping_add(dy)))
+                        {
+                            lo = lo.min(m);
+                        }
                     }
                 }
             }
@@ -593,4 +639,36 @@ fn pca_plane(points: &[[f32; 3]], idx: &[u32]) -> Option<Plane> {
         n,
         d: -(n[0] * c[0] + n[1] * c[1] + n[2] * c[2]),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::{generate, SceneParams};
+
+    /// The step test's dense grid and its hash-map fallback label every point alike.
+    #[test]
+    fn step_test_dense_grid_equals_hash_map() {
+        for (seed, slope) in [(1, 0.0), (2, 5.0), (3, 10.0)] {
+            let s = generate(&SceneParams {
+                seed,
+                slope_deg: slope,
+                ..Default::default()
+            });
+            let mut gp = GroundParams::default();
+            gp.local = LocalGroundParams::keep_low_obstacles();
+            gp.local.origin = s.origin;
+            let mut a = GroundSegmenter::new(gp.clone()).unwrap_or_else(|e| panic!("{e}"));
+            let mut b = GroundSegmenter::new(gp).unwrap_or_else(|e| panic!("{e}"));
+            b.force_sparse = true;
+            let (mut la, mut lb) = (Vec::new(), Vec::new());
+            let sa = a
+                .segment(&s.points, &mut la)
+                .unwrap_or_else(|e| panic!("{e}"));
+            b.segment(&s.points, &mut lb)
+                .unwrap_or_else(|e| panic!("{e}"));
+            assert_eq!(la, lb, "seed {seed}");
+            assert!(sa.ground > 0 && sa.ground < s.points.len());
+        }
+    }
 }

@@ -346,12 +346,57 @@ fn cell_pass(
             // Fewer than k + 1 points provably nearer than anything outside the block.
             continue;
         }
-        let m = compact_below(&d[..n], t, cand);
+        let mut m = compact_below(&d[..n], t, cand);
+        m = narrow(&mut cand[..m], t, k + 1);
         let buf = &mut cand[..m];
         keep_smallest(buf, k + 1);
         out[j] = mean_of_head(buf, k);
         prev = Some((q, (buf[k] as f64).sqrt()));
     }
+}
+
+/// Shrinks `buf` (all values below `t`, more than `need` of them, one of them 0) to a prefix that
+/// still holds its `need` smallest values and at most a few more, by counting below
+/// interpolated thresholds (counts over the short candidate list are cheap; a surface-like
+/// neighbourhood has a count that grows about linearly with the squared radius). Returns the
+/// prefix length.
+#[inline]
+fn narrow(buf: &mut [f32], t: f32, need: usize) -> usize {
+    let (mut lo_t, mut lo_c) = (0f32, 1usize);
+    let (mut hi_t, mut hi_c) = (t, buf.len());
+    for _ in 0..4 {
+        if hi_c <= need + 3 {
+            break;
+        }
+        let f = (need as f32 + 1.5 - lo_c as f32) / (hi_c - lo_c) as f32;
+        let tt = lo_t + (hi_t - lo_t) * f.clamp(0.05, 0.95);
+        if !(tt > lo_t && tt < hi_t) {
+            break;
+        }
+        let c = count_below(buf, tt);
+        if c >= need {
+            (hi_t, hi_c) = (tt, c);
+        } else {
+            (lo_t, lo_c) = (tt, c.max(1));
+        }
+    }
+    if hi_c == buf.len() {
+        return hi_c;
+    }
+    compact_in_place(buf, hi_t)
+}
+
+/// Moves the values of `buf` below `t` to its front (order not kept), returns how many.
+#[inline]
+fn compact_in_place(buf: &mut [f32], t: f32) -> usize {
+    let mut m = 0;
+    for j in 0..buf.len() {
+        let v = buf[j];
+        buf[j] = buf[m];
+        buf[m] = v;
+        m += (v < t) as usize;
+    }
+    m
 }
 
 /// Moves the `n` smallest values of `buf` (squared distances: ≥ +0, never NaN) to its front
