@@ -655,8 +655,10 @@ mod tests {
                 slope_deg: slope,
                 ..Default::default()
             });
-            let mut gp = GroundParams::default();
-            gp.local = LocalGroundParams::keep_low_obstacles();
+            let mut gp = GroundParams {
+                local: LocalGroundParams::keep_low_obstacles(),
+                ..Default::default()
+            };
             gp.local.origin = s.origin;
             let mut a = GroundSegmenter::new(gp.clone()).unwrap_or_else(|e| panic!("{e}"));
             let mut b = GroundSegmenter::new(gp).unwrap_or_else(|e| panic!("{e}"));

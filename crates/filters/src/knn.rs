@@ -392,8 +392,7 @@ fn compact_in_place(buf: &mut [f32], t: f32) -> usize {
     let mut m = 0;
     for j in 0..buf.len() {
         let v = buf[j];
-        buf[j] = buf[m];
-        buf[m] = v;
+        buf.swap(j, m);
         m += (v < t) as usize;
     }
     m
