@@ -101,6 +101,8 @@ pub struct VoxelGrid {
     dense_idx: Vec<u32>,
     dense_counts: Vec<u32>,
     dense_fill: Vec<u32>,
+    /// Per-cell coordinate sums of the direct centroid path.
+    dense_sums: Vec<[f32; 3]>,
 }
 
 impl VoxelGrid {
@@ -118,6 +120,7 @@ impl VoxelGrid {
             dense_idx: Vec::new(),
             dense_counts: Vec::new(),
             dense_fill: Vec::new(),
+            dense_sums: Vec::new(),
         })
     }
 
@@ -129,8 +132,11 @@ impl VoxelGrid {
     /// Centroids of the occupied voxels of `points`, written to `out` (cleared first) in PCL's
     /// order.
     pub fn filter_positions(&mut self, points: &[[f32; 3]], out: &mut Vec<[f32; 3]>) -> VoxelStats {
-        let stats = self.assign(points.len(), |i| points[i]);
         out.clear();
+        let (stats, done) = self.assign(points.len(), |i| points[i], Some(&mut *out));
+        if done {
+            return stats;
+        }
         out.reserve(self.starts.len().saturating_sub(1));
         for w in self.starts.windows(2) {
             let m = &self.members[w[0] as usize..w[1] as usize];
@@ -152,7 +158,7 @@ impl VoxelGrid {
 
     /// [`VoxelGrid::filter_cloud`] on a slice of points.
     pub fn filter_points(&mut self, pts: &[CloudPoint], out: &mut Vec<CloudPoint>) -> VoxelStats {
-        let stats = self.assign(pts.len(), |i| pts[i].pos());
+        let (stats, _) = self.assign(pts.len(), |i| pts[i].pos(), None);
         out.clear();
         out.reserve(self.starts.len().saturating_sub(1));
         for w in self.starts.windows(2) {
@@ -163,13 +169,20 @@ impl VoxelGrid {
     }
 
     /// The member indices of every output voxel, in output order: `(members, starts)` with voxel
-    /// v's points at `members[starts[v]..starts[v+1]]`. Valid after a `filter_*` call.
+    /// v's points at `members[starts[v]..starts[v+1]]`. Valid after `filter_points` or
+    /// `filter_cloud` (`filter_positions` may compute the centroids without them).
     pub fn voxel_members(&self) -> (&[u32], &[u32]) {
         (&self.members, &self.starts)
     }
 
-    /// Computes members/starts for the current input.
-    fn assign(&mut self, n: usize, pos: impl Fn(usize) -> [f32; 3]) -> VoxelStats {
+    /// Computes members/starts for the current input; or, given `direct` and a small grid, the
+    /// centroids straight into it (then returns true and leaves members/starts empty).
+    fn assign(
+        &mut self,
+        n: usize,
+        pos: impl Fn(usize) -> [f32; 3],
+        direct: Option<&mut Vec<[f32; 3]>>,
+    ) -> (VoxelStats, bool) {
         let mut stats = VoxelStats {
             input: n,
             ..Default::default()
@@ -194,7 +207,7 @@ impl VoxelGrid {
         }
         if stats.non_finite == n {
             self.starts.push(0);
-            return stats;
+            return (stats, false);
         }
         // PCL's guard, with truncated extents.
         let mut cells: i128 = 1;
@@ -217,7 +230,43 @@ impl VoxelGrid {
         let dense: [u64; 3] =
             std::array::from_fn(|a| (floor_i64(hi[a] * inv[a]) - min_b[a]) as u64 + 1);
         let dense_cells = dense[0].saturating_mul(dense[1]).saturating_mul(dense[2]);
-        if dense_cells <= (2 * n as u64).max(1 << 16) && dense_cells < u32::MAX as u64 {
+        let small = dense_cells <= (2 * n as u64).max(1 << 16) && dense_cells < u32::MAX as u64;
+        if let (true, Some(out)) = (small, direct) {
+            // Sums per cell in input order: the same f32 additions in the same order as the
+            // centroid over the (stably sorted) members, so the same centroids, without
+            // sorting or gathering.
+            let sums = &mut self.dense_sums;
+            sums.clear();
+            sums.resize(dense_cells as usize, [0.0; 3]);
+            let counts = &mut self.dense_counts;
+            counts.clear();
+            counts.resize(dense_cells as usize, 0);
+            for i in 0..n {
+                let p = pos(i);
+                if usable(p) {
+                    let d =
+                        (coord(p, 0) + dense[0] * (coord(p, 1) + dense[1] * coord(p, 2))) as usize;
+                    let s = &mut sums[d];
+                    s[0] += p[0];
+                    s[1] += p[1];
+                    s[2] += p[2];
+                    counts[d] += 1;
+                }
+            }
+            let min_pts = self.params.min_points.max(1);
+            for (s, &c) in sums.iter().zip(counts.iter()) {
+                if c > 0 {
+                    stats.occupied += 1;
+                    if c >= min_pts {
+                        let nf = c as f32;
+                        out.push([s[0] / nf, s[1] / nf, s[2] / nf]);
+                    }
+                }
+            }
+            stats.output = out.len();
+            return (stats, true);
+        }
+        if small {
             // Few cells: a counting sort on the dense linear index x + dx·(y + dy·z), which
             // orders like PCL's index and like the packed keys; stable, so members stay in
             // input order.
@@ -281,7 +330,7 @@ impl VoxelGrid {
             self.starts.push(total);
             stats.output = self.starts.len() - 1;
             self.dense_fill = fill;
-            return stats;
+            return (stats, false);
         }
         if total_bits <= 64 {
             let keys = &mut self.keys64;
@@ -317,7 +366,7 @@ impl VoxelGrid {
             self.runs(&keys, &mut stats);
             self.keys128 = keys;
         }
-        stats
+        (stats, false)
     }
 
     fn runs<K: Copy + PartialEq>(&mut self, keys: &[(K, u32)], stats: &mut VoxelStats) {

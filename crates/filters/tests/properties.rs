@@ -44,6 +44,29 @@ proptest! {
         }
     }
 
+    /// `filter_positions` (direct per-cell sums on small grids) and `filter_points` (members,
+    /// then centroids) give bit-identical centroids in the same order, on small grids and, with
+    /// one far point added, on the sorted path.
+    #[test]
+    fn voxel_positions_equal_member_centroids(pts in cloud(1..400), leaf in 0.05f32..3.0, min_pts in 0u32..3, far in any::<bool>()) {
+        let mut pts = pts;
+        if far {
+            pts.push([1.0e5, -3.0e4, 2.0e3]);
+        }
+        let params = VoxelParams { leaf: [leaf; 3], min_points: min_pts };
+        let mut vg = lidarnav_filters::VoxelGrid::new(params).unwrap();
+        let mut a = Vec::new();
+        let sa = vg.filter_positions(&pts, &mut a);
+        let cloud = lidarnav_core::PointCloud::from_xyz(pts.iter().copied());
+        let mut b = Vec::new();
+        let sb = vg.filter_points(&cloud.points, &mut b);
+        prop_assert_eq!(sa, sb);
+        prop_assert_eq!(a.len(), b.len());
+        for (p, q) in a.iter().zip(&b) {
+            prop_assert_eq!(p.map(f32::to_bits), q.pos().map(f32::to_bits));
+        }
+    }
+
     /// SOR = brute force O(n²) kNN with PCL's rules.
     #[test]
     fn sor_equals_brute_force(pts in cloud(12..150), k in 1usize..10, s in -0.5f64..2.0) {
