@@ -1,12 +1,19 @@
 //! lidarnav side of scripts/bench-filters.sh: the same cases as scripts/pcl_filters_bench.cpp
 //! on the same PCD file, one JSON line per case.
 //!
-//! `cargo run --release -p lidarnav-filters --example bench_cases -- CLOUD.pcd REPS`
+//! `cargo run --release -p lidarnav-filters --example bench_cases -- CLOUD.pcd REPS [ONLY]`
+//! (ONLY: run just the cases whose name starts with it). The parallel SOR case is named after
+//! the rayon thread count (`RAYON_NUM_THREADS`), e.g. `sor_k50_s0.55_2threads`.
 use lidarnav_filters::{
     fit_plane, OutlierRemoval, PlaneRansacParams, SorParams, VoxelGrid, VoxelParams,
 };
 
 fn timeit(name: &str, reps: usize, mut f: impl FnMut() -> usize) {
+    if let Some(only) = std::env::args().nth(3) {
+        if !name.starts_with(&only) {
+            return;
+        }
+    }
     let mut ms = Vec::new();
     let mut out = 0;
     for _ in 0..reps.max(1) {
@@ -35,7 +42,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             out.len()
         });
     }
-    for (tag, parallel) in [("", true), ("_1thread", false)] {
+    let threads = format!("_{}threads", rayon::current_num_threads());
+    for (tag, parallel) in [(threads.as_str(), true), ("_1thread", false)] {
         let mut sor = OutlierRemoval::new(SorParams {
             parallel,
             ..SorParams::new(50, 0.55)
