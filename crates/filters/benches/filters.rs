@@ -5,20 +5,13 @@
 use criterion::{criterion_group, criterion_main, Criterion};
 use lidarnav_core::PointCloud;
 use lidarnav_filters::ground::{GroundMethod, GroundParams, GroundSegmenter};
-use lidarnav_filters::scene::{generate, SceneParams};
 use lidarnav_filters::{
-    ChainConfig, ChainOutput, FilterChain, OutlierRemoval, SorParams, VoxelGrid, VoxelParams,
+    ChainOutput, FilterChain, OutlierRemoval, SorParams, VoxelGrid, VoxelParams,
 };
 
-fn revolution() -> (Vec<[f32; 3]>, [f32; 3]) {
-    let s = generate(&SceneParams {
-        seed: 7,
-        slope_deg: 5.0,
-        azimuth_step_deg: 0.1,
-        ..Default::default()
-    });
-    (s.points, s.origin)
-}
+#[path = "common/revolution.rs"]
+mod revolution;
+use revolution::{chains, revolution};
 
 fn bench(c: &mut Criterion) {
     let (pts, origin) = revolution();
@@ -52,28 +45,8 @@ fn bench(c: &mut Criterion) {
             b.iter(|| seg.segment(&pts, &mut lab).unwrap())
         });
     }
-    // The rover default (crop 0.5–40 m, 5 cm voxels, SOR k = 50 / 0.55, local ground) and the
-    // autonomy loop's chain (`lidarnav_autonomy::experiment::loop_filters`: crop 0.5–30 m,
-    // 10 cm voxels, SOR k = 10 / 1.0, local ground), both on one core.
-    let mut loop_cfg = ChainConfig::default();
-    if let Some(c) = loop_cfg.crop.as_mut() {
-        c.max_range = 30.0;
-    }
-    loop_cfg.voxel = Some(VoxelParams::cubic(0.1));
-    loop_cfg.outliers = Some(SorParams::new(10, 1.0));
-    for (name, mut cfg) in [
-        ("chain_default", ChainConfig::default()),
-        ("chain_autonomy", loop_cfg),
-    ] {
-        if let Some(c) = cfg.crop.as_mut() {
-            c.origin = origin;
-        }
-        if let Some(s) = cfg.outliers.as_mut() {
-            s.parallel = false;
-        }
-        if let Some(gp) = cfg.ground.as_mut() {
-            gp.local.origin = origin;
-        }
+    // The rover default and the autonomy loop's chain, both on one core.
+    for (name, cfg) in chains(origin) {
         let mut chain = FilterChain::new(cfg).unwrap();
         let mut out = ChainOutput::default();
         let st = chain.run(&cloud, &mut out).unwrap();

@@ -5,8 +5,11 @@
 //!
 //! `cargo run --release -p lidarnav-filters --example chain_cpu -- [SECONDS]`
 use lidarnav_core::PointCloud;
-use lidarnav_filters::scene::{generate, SceneParams};
-use lidarnav_filters::{ChainConfig, ChainOutput, FilterChain, SorParams, VoxelParams};
+use lidarnav_filters::{ChainOutput, FilterChain};
+
+#[path = "../benches/common/revolution.rs"]
+mod revolution;
+use revolution::{chains, revolution};
 
 /// CPU time of this thread in seconds (user + system, clock ticks of 10 ms), if readable.
 fn thread_cpu_s() -> Option<f64> {
@@ -21,32 +24,9 @@ fn thread_cpu_s() -> Option<f64> {
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let secs: f64 = std::env::args().nth(1).map_or(Ok(4.0), |s| s.parse())?;
-    let s = generate(&SceneParams {
-        seed: 7,
-        slope_deg: 5.0,
-        azimuth_step_deg: 0.1,
-        ..Default::default()
-    });
-    let cloud = PointCloud::from_xyz(s.points.iter().copied());
-    let mut loop_cfg = ChainConfig::default();
-    if let Some(c) = loop_cfg.crop.as_mut() {
-        c.max_range = 30.0;
-    }
-    loop_cfg.voxel = Some(VoxelParams::cubic(0.1));
-    loop_cfg.outliers = Some(SorParams::new(10, 1.0));
-    for (name, mut cfg) in [
-        ("chain_default", ChainConfig::default()),
-        ("chain_autonomy", loop_cfg),
-    ] {
-        if let Some(c) = cfg.crop.as_mut() {
-            c.origin = s.origin;
-        }
-        if let Some(o) = cfg.outliers.as_mut() {
-            o.parallel = false;
-        }
-        if let Some(g) = cfg.ground.as_mut() {
-            g.local.origin = s.origin;
-        }
+    let (pts, origin) = revolution();
+    let cloud = PointCloud::from_xyz(pts.iter().copied());
+    for (name, cfg) in chains(origin) {
         let mut chain = FilterChain::new(cfg)?;
         let mut out = ChainOutput::default();
         chain.run(&cloud, &mut out)?;
