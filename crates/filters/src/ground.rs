@@ -68,6 +68,10 @@ pub struct LocalGroundParams {
     /// bin plane lies a few centimetres above the local terrain.
     pub step_cell: f32,
     pub step_height: f32,
+    /// Ring-neighbour test (0 disables): a bin plane higher than the planes of both its
+    /// neighbours in the same ring (evaluated at its centroid) by more than this many metres
+    /// is not accepted (the ring hit a box face or top across the whole bin).
+    pub lateral_step: f32,
 }
 
 impl Default for LocalGroundParams {
@@ -108,6 +112,7 @@ impl Default for LocalGroundParams {
             min_spread: 0.6,
             step_cell: 0.4,
             step_height: 0.06,
+            lateral_step: 0.1,
         }
     }
 }
@@ -126,6 +131,7 @@ impl LocalGroundParams {
             ground_band: 0.04,
             step_cell: 0.8,
             step_height: 0.06,
+            lateral_step: 0.12,
             ..Default::default()
         }
     }
@@ -161,6 +167,7 @@ impl LocalGroundParams {
             ("min_spread", self.min_spread),
             ("step_cell", self.step_cell),
             ("step_height", self.step_height),
+            ("lateral_step", self.lateral_step),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(invalid(F, name, v, "must be finite and ≥ 0"));
@@ -422,45 +429,94 @@ impl GroundSegmenter {
         let tan_tilt = lp.max_tilt.tan();
         // (plane, where it was fitted, whether it is the sensor-height root plane)
         let mut reference: Vec<(Plane, [f32; 3], bool)> = Vec::with_capacity(self.n_bins);
-        for bin in 0..self.n_bins {
-            let (refp, ref_c, is_root) = self.inward(bin).map_or((root, o, true), |b| reference[b]);
-            let (a, e) = (
-                self.bin_start[bin] as usize,
-                self.bin_start[bin + 1] as usize,
-            );
-            let members = &self.order[a..e];
-            let mut chosen = (refp, ref_c, is_root);
-            if members.len() < lp.min_points {
-                stats.bins_sparse += usize::from(!members.is_empty());
-            } else if let Some(pl) = fit_bin(
-                points,
-                members,
-                &refp,
-                &lp,
-                &mut self.scratch,
-                &mut self.seeds,
-            ) {
-                // Accept if upright and not raised above the reference.
-                let c = centroid(points, members);
-                let rise = height_at(&pl, c) - height_at(&refp, c);
-                let gap = ((c[0] - ref_c[0]).powi(2) + (c[1] - ref_c[1]).powi(2)).sqrt();
-                // The root plane is level: from it the ground may rise by the steepest slope.
-                let per_metre = if is_root { tan_tilt } else { lp.step_per_metre };
-                if pl.n[2] >= cos_tilt && rise <= lp.max_step + per_metre * gap {
-                    chosen = (pl, c, false);
-                    stats.bins_fitted += 1;
+        // One ring of bins at a time (bins are numbered zone by zone, ring-major): fit every
+        // bin, then compare each fitted plane with its two neighbours in the ring, then label.
+        let mut cand: Vec<(Plane, [f32; 3], bool, bool)> = Vec::new();
+        let mut ring_start = 0;
+        while ring_start < self.n_bins {
+            let zi = self
+                .zone_base
+                .iter()
+                .rposition(|&b| b <= ring_start)
+                .unwrap_or(0);
+            let sectors = lp.zones[zi].sectors as usize;
+            let ring_end = (ring_start + sectors).min(self.n_bins);
+            cand.clear();
+            for bin in ring_start..ring_end {
+                let (refp, ref_c, is_root) =
+                    self.inward(bin).map_or((root, o, true), |b| reference[b]);
+                let (a, e) = (
+                    self.bin_start[bin] as usize,
+                    self.bin_start[bin + 1] as usize,
+                );
+                let members = &self.order[a..e];
+                let mut chosen = (refp, ref_c, is_root, false);
+                if members.len() < lp.min_points {
+                    stats.bins_sparse += usize::from(!members.is_empty());
+                } else if let Some(pl) = fit_bin(
+                    points,
+                    members,
+                    &refp,
+                    &lp,
+                    &mut self.scratch,
+                    &mut self.seeds,
+                ) {
+                    // Accept if upright and not raised above the reference.
+                    let c = centroid(points, members);
+                    let rise = height_at(&pl, c) - height_at(&refp, c);
+                    let gap = ((c[0] - ref_c[0]).powi(2) + (c[1] - ref_c[1]).powi(2)).sqrt();
+                    // The root plane is level: from it the ground may rise by the steepest slope.
+                    let per_metre = if is_root { tan_tilt } else { lp.step_per_metre };
+                    if pl.n[2] >= cos_tilt && rise <= lp.max_step + per_metre * gap {
+                        chosen = (pl, c, false, true);
+                        stats.bins_fitted += 1;
+                    } else {
+                        stats.bins_rejected += 1;
+                    }
                 } else {
                     stats.bins_rejected += 1;
                 }
-            } else {
-                stats.bins_rejected += 1;
+                cand.push(chosen);
             }
-            for &i in members {
-                let r = chosen.0.dist(points[i as usize]);
-                self.resid[i as usize] = r;
-                is_ground[i as usize] = r < lp.ground_band;
+            // A fitted plane standing higher than both ring neighbours' planes (at its own
+            // centroid) by more than `lateral_step` is a box face or top hit by this ring, not
+            // ground: the bin falls back to its inward reference.
+            let m = cand.len();
+            if lp.lateral_step > 0.0 && m >= 3 {
+                let heights: Vec<f32> = (0..m)
+                    .map(|j| {
+                        let c = cand[j].1;
+                        let own = height_at(&cand[j].0, c);
+                        let l = height_at(&cand[(j + m - 1) % m].0, c);
+                        let r = height_at(&cand[(j + 1) % m].0, c);
+                        own - l.max(r)
+                    })
+                    .collect();
+                for (j, &h) in heights.iter().enumerate() {
+                    if cand[j].3 && h > lp.lateral_step {
+                        let bin = ring_start + j;
+                        let (refp, ref_c, is_root) =
+                            self.inward(bin).map_or((root, o, true), |b| reference[b]);
+                        cand[j] = (refp, ref_c, is_root, false);
+                        stats.bins_fitted -= 1;
+                        stats.bins_rejected += 1;
+                    }
+                }
             }
-            reference.push(chosen);
+            for (j, &(pl, c, is_root, _)) in cand.iter().enumerate() {
+                let bin = ring_start + j;
+                let (a, e) = (
+                    self.bin_start[bin] as usize,
+                    self.bin_start[bin + 1] as usize,
+                );
+                for &i in &self.order[a..e] {
+                    let r = pl.dist(points[i as usize]);
+                    self.resid[i as usize] = r;
+                    is_ground[i as usize] = r < lp.ground_band;
+                }
+                reference.push((pl, c, is_root));
+            }
+            ring_start = ring_end;
         }
         if lp.step_cell > 0.0 && lp.step_height > 0.0 {
             self.step_test(points, is_ground);
@@ -672,5 +728,47 @@ mod tests {
             assert_eq!(la, lb, "seed {seed}");
             assert!(sa.ground > 0 && sa.ground < s.points.len());
         }
+    }
+
+    /// A box top that fills a whole bin stands 14 cm above the flat ground of its ring
+    /// neighbours: accepted as ground by the rise test alone (within `max_step`), rejected by
+    /// the ring-neighbour test.
+    #[test]
+    fn ring_neighbour_test_rejects_a_bin_filled_by_a_box_top() {
+        let mut pts = Vec::new();
+        let mut on_box = Vec::new();
+        for ri in 0..40 {
+            let r = 1.0 + 0.3 * ri as f32;
+            for ai in 0..720 {
+                let a = (ai as f32 * 0.5).to_radians();
+                let (x, y) = (r * a.cos(), r * a.sin());
+                // zone 2 (6–15 m, 6 rings, 64 sectors): the bin of r 10.5–12 m, sector 3
+                let boxed = (10.5..12.0).contains(&r)
+                    && (3.0..4.0).contains(&(a / std::f32::consts::TAU * 64.0));
+                pts.push([x, y, if boxed { 0.14 } else { 0.0 }]);
+                on_box.push(boxed);
+            }
+        }
+        assert!(on_box.iter().filter(|&&b| b).count() > 20);
+        let run = |lateral_step: f32| {
+            let mut gp = GroundParams::default();
+            gp.local.origin = [0.0, 0.0, 0.8];
+            gp.local.step_cell = 0.0;
+            gp.local.lateral_step = lateral_step;
+            let mut seg = GroundSegmenter::new(gp).unwrap_or_else(|e| panic!("{e}"));
+            let mut lab = Vec::new();
+            seg.segment(&pts, &mut lab)
+                .unwrap_or_else(|e| panic!("{e}"));
+            let boxed_ground = lab.iter().zip(&on_box).filter(|(&g, &b)| g && b).count();
+            let ground_ground = lab.iter().zip(&on_box).filter(|(&g, &b)| g && !b).count();
+            (boxed_ground, ground_ground)
+        };
+        let n_ground = on_box.iter().filter(|&&b| !b).count();
+        let (without, g0) = run(0.0);
+        let (with, g1) = run(0.1);
+        assert!(without > 0, "the rise test alone accepts the box top");
+        assert_eq!(with, 0, "the ring-neighbour test rejects it");
+        assert_eq!(g0, n_ground);
+        assert_eq!(g1, n_ground);
     }
 }
