@@ -1,4 +1,5 @@
-//! Phase CPU times of one scan insertion (ray casting + dedup, tree update), best of N.
+//! Phase CPU and wall-clock times of one scan insertion (ray casting + dedup, tree
+//! update), best of N (the CPU clock may tick coarsely; the wall minimum is finer).
 //! `cargo run --release -p lidarnav-octree --example profile_insert -- GRAPH RES [N]`
 use lidarnav_octree::{OcTree, OccupancyParams, ScanGraph};
 
@@ -57,24 +58,32 @@ fn read_graph(path: &str) -> Vec<(Vec<[f32; 3]>, [f32; 3])> {
 fn run(scans: &[(Vec<[f32; 3]>, [f32; 3])], res: f64, n: usize) {
     let params = OccupancyParams::from_probabilities(0.63, 0.4, 0.12, 0.97, 0.5);
     let (mut best_keys, mut best_apply) = (f64::MAX, f64::MAX);
+    let (mut wall_keys, mut wall_apply) = (f64::MAX, f64::MAX);
     let mut nkeys = 0;
     for _ in 0..n {
         let Ok(mut t) = OcTree::with_params(res, params) else {
             return;
         };
         let (mut tk, mut ta) = (0.0, 0.0);
+        let (mut wk, mut wa) = (0.0, 0.0);
         for (pts, o) in scans {
             let t0 = cpu();
+            let w0 = std::time::Instant::now();
             let k = t.compute_update(pts, *o, 60.0, false, 1);
             let t1 = cpu();
+            let w1 = std::time::Instant::now();
             t.apply_scan_keys(&k, false);
             let t2 = cpu();
             tk += t1 - t0;
             ta += t2 - t1;
+            wk += (w1 - w0).as_secs_f64();
+            wa += w1.elapsed().as_secs_f64();
             nkeys = k.free.len() + k.occupied.len();
         }
         best_keys = best_keys.min(tk);
         best_apply = best_apply.min(ta);
+        wall_keys = wall_keys.min(wk);
+        wall_apply = wall_apply.min(wa);
     }
     let km = lidarnav_octree::KeyMap::new(res);
     let t0 = cpu();
@@ -87,4 +96,5 @@ fn run(scans: &[(Vec<[f32; 3]>, [f32; 3])], res: f64, n: usize) {
     let dda = cpu() - t0;
     println!("res {res}: bare DDA {dda:.4} s for {steps} steps");
     println!("res {res}: keys {best_keys:.4} s, apply {best_apply:.4} s, distinct keys {nkeys}");
+    println!("res {res}: wall (best of {n}): keys {wall_keys:.4} s, apply {wall_apply:.4} s");
 }

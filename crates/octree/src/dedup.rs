@@ -82,6 +82,10 @@ pub(crate) struct PageSet {
     /// page changes. `NO_LAST` when nothing is cached.
     last_page: u64,
     last_base: usize,
+    /// The same per ray lane of [`PageSet::insert_morton`], keyed by the page's Morton
+    /// code (`m >> 15`).
+    lane_page: [u64; 2],
+    lane_base: [usize; 2],
 }
 
 const NO_LAST: u64 = u64::MAX;
@@ -99,6 +103,8 @@ pub(crate) fn take(win: Window) -> PageSet {
         overflow: Vec::new(),
         last_page: NO_LAST,
         last_base: 0,
+        lane_page: [NO_LAST; 2],
+        lane_base: [0; 2],
     });
     s.reset(win);
     s
@@ -128,6 +134,7 @@ impl PageSet {
         self.used.clear();
         self.overflow.clear();
         self.last_page = NO_LAST;
+        self.lane_page = [NO_LAST; 2];
     }
 
     /// The table cell of a key's page, or `None` outside the window.
@@ -193,6 +200,7 @@ impl PageSet {
         let Some(cell) = self.cell(k) else {
             self.insert_overflow(k);
             self.last_page = NO_LAST;
+            self.lane_page = [NO_LAST; 2];
             return false;
         };
         let mut slot = self.table[cell];
@@ -201,6 +209,35 @@ impl PageSet {
         }
         self.last_page = page;
         self.last_base = slot as usize * PAGE_WORDS;
+        true
+    }
+
+    /// Adds the key with Morton code `m` (48 bits), using the page cache of ray lane `lane`.
+    #[inline(always)]
+    pub(crate) fn insert_morton(&mut self, lane: usize, m: u64) {
+        let page = m >> (3 * PAGE_BITS);
+        if page != self.lane_page[lane] && !self.enter_page_morton(lane, page, m) {
+            return;
+        }
+        let b = (m & ((1 << (3 * PAGE_BITS)) - 1)) as usize;
+        self.bits[self.lane_base[lane] + (b >> 6)] |= 1u64 << (b & 63);
+    }
+
+    /// [`PageSet::enter_page`] for [`PageSet::insert_morton`].
+    #[inline(never)]
+    fn enter_page_morton(&mut self, lane: usize, page: u64, m: u64) -> bool {
+        let k = OcTreeKey::from_morton(m);
+        let Some(cell) = self.cell(k) else {
+            self.insert_overflow(k);
+            self.lane_page[lane] = NO_LAST;
+            return false;
+        };
+        let mut slot = self.table[cell];
+        if slot == NO_PAGE {
+            slot = self.alloc(cell, k);
+        }
+        self.lane_page[lane] = page;
+        self.lane_base[lane] = slot as usize * PAGE_WORDS;
         true
     }
 
@@ -248,12 +285,14 @@ impl PageSet {
         other.used = used;
         other.used.clear();
         other.last_page = NO_LAST;
+        other.lane_page = [NO_LAST; 2];
     }
 
     /// The keys as sorted Morton codes, without those also in `minus` (same window, left
     /// untouched). Empties `self` (bitmaps zeroed, ready for reuse).
     pub(crate) fn drain_sorted(&mut self, minus: Option<&PageSet>) -> Vec<u64> {
         self.last_page = NO_LAST;
+        self.lane_page = [NO_LAST; 2];
         self.used.sort_unstable_by_key(|u| u.0);
         let mut out = Vec::new();
         for &(m, cell) in &self.used {

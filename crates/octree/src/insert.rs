@@ -9,7 +9,7 @@
 //! the golden tests check byte for byte.
 use crate::dedup::{self, PageSet, Window};
 use crate::key::{KeyMap, OcTreeKey, TREE_DEPTH};
-use crate::ray::{norm, normalized, sub, KeySink, RayLane};
+use crate::ray::{norm, normalized, sub, walk_rays, KeySink, RayLane};
 use crate::tree::{OcTree, ROOT};
 use rayon::prelude::*;
 
@@ -89,6 +89,11 @@ impl KeySink for PageSet {
     #[inline(always)]
     fn insert(&mut self, k: OcTreeKey) {
         PageSet::insert(self, k);
+    }
+
+    #[inline(always)]
+    fn insert_morton(&mut self, lane: usize, m: u64) {
+        PageSet::insert_morton(self, lane, m);
     }
 }
 
@@ -282,26 +287,33 @@ fn collect_chunk<S: KeySink>(
 ) -> usize {
     let key_origin = km.point_to_key(origin);
     let mut oob = 0usize;
-    for &p in points {
-        let end = if max_range < 0.0 || norm(sub(p, origin)) <= max_range {
-            // occupied even when the ray fails because the origin is outside (OctoMap)
-            if let Some(k) = km.point_to_key(p) {
-                occ.insert(k);
+    let mut it = points.iter();
+    // hands out the next ray that has voxels after its origin voxel, marking occupied
+    // ends, counting failed rays and emitting origin voxels on the way
+    let next = |free: &mut S| -> Option<RayLane> {
+        for &p in it.by_ref() {
+            let end = if max_range < 0.0 || norm(sub(p, origin)) <= max_range {
+                // occupied even when the ray fails because the origin is outside (OctoMap)
+                if let Some(k) = km.point_to_key(p) {
+                    occ.insert(k);
+                }
+                p
+            } else {
+                truncated_end(p, origin, max_range)
+            };
+            let Some(ko) = key_origin else {
+                oob += 1;
+                continue;
+            };
+            match RayLane::start(km, origin, ko, end, free) {
+                Err(()) => oob += 1,
+                Ok(None) => {}
+                Ok(Some(lane)) => return Some(lane),
             }
-            p
-        } else {
-            truncated_end(p, origin, max_range)
-        };
-        let Some(ko) = key_origin else {
-            oob += 1;
-            continue;
-        };
-        match RayLane::start(km, origin, ko, end, free) {
-            Err(()) => oob += 1,
-            Ok(None) => {}
-            Ok(Some(mut lane)) => while lane.step(free) {},
         }
-    }
+        None
+    };
+    walk_rays(free, next);
     oob
 }
 

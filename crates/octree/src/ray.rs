@@ -42,6 +42,14 @@ pub fn compute_ray_keys<F: FnMut(OcTreeKey)>(
 pub(crate) trait KeySink {
     /// Called for every voxel, in ray order.
     fn insert(&mut self, k: OcTreeKey);
+
+    /// [`KeySink::insert`] of the voxel with Morton code `m` ([`OcTreeKey::morton`]) from
+    /// lane `lane` (0 or 1) of a two-ray walk, so that a sink can keep per-ray locality
+    /// state (the page cache of `PageSet`).
+    #[inline(always)]
+    fn insert_morton(&mut self, _lane: usize, m: u64) {
+        self.insert(OcTreeKey::from_morton(m));
+    }
 }
 
 struct FnSink<F>(F);
@@ -77,7 +85,7 @@ pub(crate) fn ray_walk<S: KeySink>(
 
 /// The state of one ray's DDA walk after its first (origin) voxel, so that several rays
 /// can be stepped in an interleaved loop (their dependency chains then overlap).
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, Default)]
 pub(crate) struct RayLane {
     t: [f64; 3],
     d: [f64; 3],
@@ -183,6 +191,250 @@ impl RayLane {
     }
 }
 
+/// Walks every ray that `next` hands out (each [`RayLane::start`]ed, origin voxel already
+/// emitted) into `sink`, two at a time. Each ray's arithmetic is exactly
+/// [`RayLane::step`]'s, so the voxels are those of [`compute_ray_keys`]; only the order in
+/// which different rays' voxels reach the sink differs, which no set-valued sink can tell.
+#[inline(always)]
+pub(crate) fn walk_rays<S: KeySink>(sink: &mut S, next: impl FnMut(&mut S) -> Option<RayLane>) {
+    pair::walk(sink, next)
+}
+
+/// Two rays stepped side by side, written as two-element arrays that the compiler keeps in
+/// one SSE2 (or NEON) register each.
+///
+/// One ray's DDA step is a serial chain (compare the three `tMax`, select, add): ≈ 13
+/// cycles per voxel however wide the core is. Two independent rays in one register pair
+/// share the instructions and overlap their chains. The key travels as a Morton code in
+/// which axes that step backwards are stored complemented, so that every step is a
+/// +1 on one axis of a dilated integer (`((m | !axis) + 1) & axis`), wrapping modulo 2¹⁶
+/// per axis exactly like OctoMap's `uint16` keys, and the sink gets the Morton code it
+/// files voxels by. The float operations are those of [`RayLane::step`], lane by lane:
+/// the same compares and the same `tMax + tDelta` (or `+ 0.0`) additions.
+mod pair {
+    use super::{KeySink, RayLane};
+    use crate::key::OcTreeKey;
+
+    /// Morton bits of the x axis (48-bit codes); y and z are this shifted by 1 and 2.
+    const AXIS_X: u64 = 0x9249_2492_4924_9249 & ((1 << 48) - 1);
+
+    type F2 = [f64; 2];
+    type U2 = [u64; 2];
+
+    #[inline(always)]
+    fn lt(a: F2, b: F2) -> U2 {
+        [0, 1].map(|l| 0u64.wrapping_sub(u64::from(a[l] < b[l])))
+    }
+
+    #[inline(always)]
+    fn gt(a: F2, b: F2) -> U2 {
+        [0, 1].map(|l| 0u64.wrapping_sub(u64::from(a[l] > b[l])))
+    }
+
+    #[inline(always)]
+    fn and(a: U2, b: U2) -> U2 {
+        [a[0] & b[0], a[1] & b[1]]
+    }
+
+    #[inline(always)]
+    fn andnot(a: U2, b: U2) -> U2 {
+        [!a[0] & b[0], !a[1] & b[1]]
+    }
+
+    #[inline(always)]
+    fn or(a: U2, b: U2) -> U2 {
+        [a[0] | b[0], a[1] | b[1]]
+    }
+
+    /// `t + (mask ? d : 0.0)`.
+    #[inline(always)]
+    fn add_masked(t: F2, mask: U2, d: F2) -> F2 {
+        [0, 1].map(|l| t[l] + f64::from_bits(d[l].to_bits() & mask[l]))
+    }
+
+    /// One lane's state.
+    #[derive(Clone, Copy)]
+    struct Lane {
+        t: [f64; 3],
+        d: [f64; 3],
+        len: f64,
+        /// Morton code of the current key, complemented on backward axes.
+        kf: u64,
+        /// The same of the end key.
+        kef: u64,
+        /// Morton bits of the backward axes.
+        flip: u64,
+        /// Morton bits of each axis, or 0 for an axis with step 0 (which never moves).
+        axis: [u64; 3],
+    }
+
+    impl Lane {
+        #[inline(always)]
+        fn new(r: &RayLane) -> Lane {
+            let mut flip = 0;
+            let mut axis = [0; 3];
+            for (i, a) in axis.iter_mut().enumerate() {
+                let bits = AXIS_X << i;
+                if r.s[i] != 0 {
+                    *a = bits;
+                }
+                if r.s[i] < 0 {
+                    flip |= bits;
+                }
+            }
+            let key = |k: [i32; 3]| OcTreeKey([k[0] as u16, k[1] as u16, k[2] as u16]).morton();
+            Lane {
+                t: r.t,
+                d: r.d,
+                len: r.len,
+                kf: key(r.k) ^ flip,
+                kef: key(r.e) ^ flip,
+                flip,
+                axis,
+            }
+        }
+
+        /// `r` (the ray this lane was started from) advanced to this lane's position.
+        fn to_ray(self, r: &RayLane) -> RayLane {
+            let k = OcTreeKey::from_morton(self.kf ^ self.flip).0;
+            RayLane {
+                t: self.t,
+                k: [i32::from(k[0]), i32::from(k[1]), i32::from(k[2])],
+                ..*r
+            }
+        }
+    }
+
+    /// Two lanes, axis-major.
+    struct Pair {
+        t: [F2; 3],
+        d: [F2; 3],
+        len: F2,
+        kf: U2,
+        kef: U2,
+        flip: U2,
+        axis: [U2; 3],
+    }
+
+    impl Pair {
+        #[inline(always)]
+        fn new(a: &Lane, b: &Lane) -> Pair {
+            Pair {
+                t: [0, 1, 2].map(|i| [a.t[i], b.t[i]]),
+                d: [0, 1, 2].map(|i| [a.d[i], b.d[i]]),
+                len: [a.len, b.len],
+                kf: [a.kf, b.kf],
+                kef: [a.kef, b.kef],
+                flip: [a.flip, b.flip],
+                axis: [0, 1, 2].map(|i| [a.axis[i], b.axis[i]]),
+            }
+        }
+
+        #[inline(always)]
+        fn lane(&self, l: usize) -> Lane {
+            Lane {
+                t: self.t.map(|v| v[l]),
+                d: self.d.map(|v| v[l]),
+                len: self.len[l],
+                kf: self.kf[l],
+                kef: self.kef[l],
+                flip: self.flip[l],
+                axis: self.axis.map(|v| v[l]),
+            }
+        }
+
+        /// Steps both lanes, emitting their voxels, until a step ends one of them; returns
+        /// which lanes ended. The other lane's last voxel is not emitted yet
+        /// (see [`Pair::key`]).
+        #[inline(always)]
+        fn run<S: KeySink>(&mut self, sink: &mut S) -> [bool; 2] {
+            let [mut t0, mut t1, mut t2] = self.t;
+            let [d0, d1, d2] = self.d;
+            let [ax, ay, az] = self.axis;
+            let (len, kef, flip) = (self.len, self.kef, self.flip);
+            let mut kf = self.kf;
+            loop {
+                // RayLane::step: dim = t0 < t1 ? (t0 < t2 ? 0 : 2) : (t1 < t2 ? 1 : 2)
+                let c01 = lt(t0, t1);
+                let is0 = and(c01, lt(t0, t2));
+                let is1 = andnot(c01, lt(t1, t2));
+                let not2 = or(is0, is1);
+                t0 = add_masked(t0, is0, d0);
+                t1 = add_masked(t1, is1, d1);
+                t2 = add_masked(t2, [!not2[0], !not2[1]], d2);
+                // key[dim] += step[dim], as +1 on the (possibly complemented) axis
+                let m = or(or(and(is0, ax), and(is1, ay)), andnot(not2, az));
+                let not_m = [!m[0], !m[1]];
+                let inc = or(kf, not_m);
+                let inc = [inc[0].wrapping_add(1), inc[1].wrapping_add(1)];
+                kf = or(and(inc, m), and(kf, not_m));
+                let at_end = [0, 1].map(|l| 0u64.wrapping_sub(u64::from(kf[l] == kef[l])));
+                // every tMax beyond the length
+                let beyond = and(and(gt(t0, len), gt(t1, len)), gt(t2, len));
+                let stop = or(at_end, beyond);
+                if stop[0] | stop[1] != 0 {
+                    self.t = [t0, t1, t2];
+                    self.kf = kf;
+                    return [stop[0] != 0, stop[1] != 0];
+                }
+                sink.insert_morton(0, kf[0] ^ flip[0]);
+                sink.insert_morton(1, kf[1] ^ flip[1]);
+            }
+        }
+
+        /// Morton code of lane `l`'s current key.
+        #[inline(always)]
+        fn key(&self, l: usize) -> u64 {
+            self.kf[l] ^ self.flip[l]
+        }
+    }
+
+    /// See [`super::walk_rays`].
+    #[inline(always)]
+    pub(super) fn walk<S: KeySink>(sink: &mut S, mut next: impl FnMut(&mut S) -> Option<RayLane>) {
+        let Some(a) = next(sink) else {
+            return;
+        };
+        let Some(b) = next(sink) else {
+            let mut a = a;
+            while a.step(sink) {}
+            return;
+        };
+        let mut rays = [a, b];
+        let mut pair = Pair::new(&Lane::new(&a), &Lane::new(&b));
+        loop {
+            let ended = pair.run(sink);
+            let mut lanes = [pair.lane(0), pair.lane(1)];
+            for (l, &e) in ended.iter().enumerate() {
+                if !e {
+                    sink.insert_morton(l, pair.key(l));
+                }
+            }
+            for (l, &e) in ended.iter().enumerate() {
+                if !e {
+                    continue;
+                }
+                match next(sink) {
+                    Some(r) => {
+                        rays[l] = r;
+                        lanes[l] = Lane::new(&r);
+                    }
+                    None => {
+                        // no rays left: finish the other lane (if it is still walking) alone
+                        let o = 1 - l;
+                        if !ended[o] || o < l {
+                            let mut r = lanes[o].to_ray(&rays[o]);
+                            while r.step(sink) {}
+                        }
+                        return;
+                    }
+                }
+            }
+            pair = Pair::new(&lanes[0], &lanes[1]);
+        }
+    }
+}
+
 /// `computeRayKeys` into a vector (cleared first); `false` if out of bounds.
 pub fn ray_keys(km: &KeyMap, origin: [f32; 3], end: [f32; 3], out: &mut Vec<OcTreeKey>) -> bool {
     out.clear();
@@ -279,5 +531,105 @@ impl OcTree {
                 None => {}
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// Collects every emitted key, in emission order.
+    struct Collect(Vec<OcTreeKey>);
+
+    impl KeySink for Collect {
+        fn insert(&mut self, k: OcTreeKey) {
+            self.0.push(k);
+        }
+    }
+
+    /// A coordinate that often sits on voxel borders or centres (ties in `tMax`, axis-
+    /// aligned rays), sometimes near the low edge of the cube, else anywhere nearby.
+    fn coord(res: f64) -> impl Strategy<Value = f32> {
+        prop_oneof![
+            (-40i32..40).prop_map(move |i| (f64::from(i) * res * 0.5) as f32),
+            -20.0f32..20.0,
+            (0.0f32..3.0).prop_map(move |x| (-32768.0 * res) as f32 + x),
+        ]
+    }
+
+    fn point(res: f64) -> impl Strategy<Value = [f32; 3]> {
+        [coord(res), coord(res), coord(res)]
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 300, ..ProptestConfig::default() })]
+        /// The two-lane walk emits exactly the keys of `compute_ray_keys`, ray by ray
+        /// (compared as multisets, since the lanes interleave), also for rays of several
+        /// origins, empty rays and rays leaving the cube.
+        #[test]
+        fn paired_walk_equals_single_rays(
+            res in prop::sample::select(vec![0.05, 0.1, 0.2, 1.0]),
+            rays in proptest::collection::vec((0usize..3, 0usize..3), 0..12)
+                .prop_flat_map(move |v| (Just(v), proptest::collection::vec((point(1.0), point(1.0)), 1..4))),
+        ) {
+            let (picks, pts) = rays;
+            let pairs: Vec<([f32; 3], [f32; 3])> = picks
+                .iter()
+                .map(|&(a, b)| (pts[a % pts.len()].0, pts[b % pts.len()].1))
+                .collect();
+            check_paired(res, &pairs)?;
+        }
+
+        /// The same for rays along lattice diagonals from voxel centres and corners, whose
+        /// `tMax` tie exactly (the tie rule picks the higher axis).
+        #[test]
+        fn paired_walk_equals_single_rays_on_ties(
+            res in prop::sample::select(vec![0.125, 0.25, 1.0]),
+            rays in proptest::collection::vec(
+                ([-8i32..8, -8i32..8, -8i32..8], [-1i32..=1, -1i32..=1, -1i32..=1], 1i32..12, any::<bool>()),
+                1..10,
+            ),
+        ) {
+            let pairs: Vec<([f32; 3], [f32; 3])> = rays
+                .iter()
+                .map(|&(o, d, n, centre)| {
+                    let off = if centre { 0.5 } else { 0.0 };
+                    let o = o.map(|c| ((f64::from(c) + off) * res) as f32);
+                    let e = [0, 1, 2].map(|i| o[i] + (f64::from(d[i] * n) * res) as f32);
+                    (o, e)
+                })
+                .collect();
+            check_paired(res, &pairs)?;
+        }
+    }
+
+    fn check_paired(res: f64, pairs: &[([f32; 3], [f32; 3])]) -> Result<(), TestCaseError> {
+        let km = KeyMap::new(res);
+        let mut want = Vec::new();
+        let mut buf = Vec::new();
+        for &(o, e) in pairs {
+            if ray_keys(&km, o, e, &mut buf) {
+                want.extend_from_slice(&buf);
+            }
+        }
+        let mut got = Collect(Vec::new());
+        let mut it = pairs.iter();
+        walk_rays(&mut got, |s| {
+            for &(o, e) in it.by_ref() {
+                let Some(ko) = km.point_to_key(o) else {
+                    continue;
+                };
+                if let Ok(Some(l)) = RayLane::start(&km, o, ko, e, s) {
+                    return Some(l);
+                }
+            }
+            None
+        });
+        let mut got = got.0;
+        want.sort_unstable();
+        got.sort_unstable();
+        prop_assert_eq!(got, want);
+        Ok(())
     }
 }
