@@ -344,10 +344,10 @@ mod pair {
         }
 
         /// Steps both lanes, emitting their voxels, until a step ends one of them; returns
-        /// which lanes ended. The other lane's last voxel is not emitted yet
-        /// (see [`Pair::key`]).
+        /// which lanes ended (bit `l` for lane `l`). The other lane's last voxel is not
+        /// emitted yet (see [`Pair::key`]).
         #[inline(always)]
-        fn run<S: KeySink>(&mut self, sink: &mut S) -> [bool; 2] {
+        fn run<S: KeySink>(&mut self, sink: &mut S) -> u32 {
             let [mut t0, mut t1, mut t2] = self.t;
             let [d0, d1, d2] = self.d;
             let [ax, ay, az] = self.axis;
@@ -375,7 +375,7 @@ mod pair {
                 if stop[0] | stop[1] != 0 {
                     self.t = [t0, t1, t2];
                     self.kf = kf;
-                    return [stop[0] != 0, stop[1] != 0];
+                    return u32::from(stop[0] != 0) | u32::from(stop[1] != 0) << 1;
                 }
                 sink.insert_morton(0, kf[0] ^ flip[0]);
                 sink.insert_morton(1, kf[1] ^ flip[1]);
@@ -405,13 +405,13 @@ mod pair {
         loop {
             let ended = pair.run(sink);
             let mut lanes = [pair.lane(0), pair.lane(1)];
-            for (l, &e) in ended.iter().enumerate() {
-                if !e {
+            for l in 0..2 {
+                if ended >> l & 1 == 0 {
                     sink.insert_morton(l, pair.key(l));
                 }
             }
-            for (l, &e) in ended.iter().enumerate() {
-                if !e {
+            for l in 0..2 {
+                if ended >> l & 1 == 0 {
                     continue;
                 }
                 match next(sink) {
@@ -422,7 +422,7 @@ mod pair {
                     None => {
                         // no rays left: finish the other lane (if it is still walking) alone
                         let o = 1 - l;
-                        if !ended[o] || o < l {
+                        if ended >> o & 1 == 0 || o < l {
                             let mut r = lanes[o].to_ray(&rays[o]);
                             while r.step(sink) {}
                         }
