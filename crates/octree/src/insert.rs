@@ -292,23 +292,24 @@ fn collect_chunk<S: KeySink>(
     // ends, counting failed rays and emitting origin voxels on the way
     let next = |free: &mut S| -> Option<RayLane> {
         for &p in it.by_ref() {
-            let end = if max_range < 0.0 || norm(sub(p, origin)) <= max_range {
+            let n = norm(sub(p, origin));
+            let (end, key_end, n) = if max_range < 0.0 || n <= max_range {
                 // occupied even when the ray fails because the origin is outside (OctoMap)
-                if let Some(k) = km.point_to_key(p) {
+                let k = km.point_to_key(p);
+                if let Some(k) = k {
                     occ.insert(k);
                 }
-                p
+                (p, k, n)
             } else {
-                truncated_end(p, origin, max_range)
+                let e = truncated_end(p, origin, max_range);
+                (e, km.point_to_key(e), norm(sub(e, origin)))
             };
-            let Some(ko) = key_origin else {
+            let (Some(ko), Some(ke)) = (key_origin, key_end) else {
                 oob += 1;
                 continue;
             };
-            match RayLane::start(km, origin, ko, end, free) {
-                Err(()) => oob += 1,
-                Ok(None) => {}
-                Ok(Some(lane)) => return Some(lane),
+            if let Some(lane) = RayLane::start_known(km, origin, ko, end, ke, n, free) {
+                return Some(lane);
             }
         }
         None

@@ -110,12 +110,35 @@ impl RayLane {
         let Some(key_end) = km.point_to_key(end) else {
             return Err(());
         };
+        Ok(Self::start_known(
+            km,
+            origin,
+            key_origin,
+            end,
+            key_end,
+            norm(sub(end, origin)),
+            emit,
+        ))
+    }
+
+    /// [`RayLane::start`] with the end's checked key and `norm(end - origin)` already
+    /// computed (the caller needed them anyway).
+    #[inline(always)]
+    pub(crate) fn start_known<S: KeySink>(
+        km: &KeyMap,
+        origin: [f32; 3],
+        key_origin: OcTreeKey,
+        end: [f32; 3],
+        key_end: OcTreeKey,
+        norm_end: f64,
+        emit: &mut S,
+    ) -> Option<RayLane> {
         if key_origin == key_end {
-            return Ok(None);
+            return None;
         }
         emit.insert(key_origin);
         let mut direction = sub(end, origin);
-        let length = norm(direction) as f32;
+        let length = norm_end as f32;
         direction = [
             direction[0] / length,
             direction[1] / length,
@@ -142,7 +165,7 @@ impl RayLane {
                 t_delta[i] = res / f64::from(d.abs());
             }
         }
-        Ok(Some(RayLane {
+        Some(RayLane {
             t: t_max,
             d: t_delta,
             k: [i32::from(cur[0]), i32::from(cur[1]), i32::from(cur[2])],
@@ -153,7 +176,7 @@ impl RayLane {
                 i32::from(key_end.0[2]),
             ],
             len: f64::from(length),
-        }))
+        })
     }
 
     /// One DDA step: emits the next voxel and returns `true`, or returns `false` when the
@@ -200,8 +223,8 @@ pub(crate) fn walk_rays<S: KeySink>(sink: &mut S, next: impl FnMut(&mut S) -> Op
     pair::walk(sink, next)
 }
 
-/// Two rays stepped side by side, written as two-element arrays that the compiler keeps in
-/// one SSE2 (or NEON) register each.
+/// Two rays stepped side by side, one per half of 128-bit SIMD registers (`wide`: SSE2 on
+/// x86_64, NEON on aarch64, plain arrays elsewhere).
 ///
 /// One ray's DDA step is a serial chain (compare the three `tMax`, select, add): ≈ 13
 /// cycles per voxel however wide the core is. Two independent rays in one register pair
@@ -214,43 +237,11 @@ pub(crate) fn walk_rays<S: KeySink>(sink: &mut S, next: impl FnMut(&mut S) -> Op
 mod pair {
     use super::{KeySink, RayLane};
     use crate::key::OcTreeKey;
+    use wide::bytemuck::cast;
+    use wide::{f64x2, u32x4, u64x2};
 
     /// Morton bits of the x axis (48-bit codes); y and z are this shifted by 1 and 2.
     const AXIS_X: u64 = 0x9249_2492_4924_9249 & ((1 << 48) - 1);
-
-    type F2 = [f64; 2];
-    type U2 = [u64; 2];
-
-    #[inline(always)]
-    fn lt(a: F2, b: F2) -> U2 {
-        [0, 1].map(|l| 0u64.wrapping_sub(u64::from(a[l] < b[l])))
-    }
-
-    #[inline(always)]
-    fn gt(a: F2, b: F2) -> U2 {
-        [0, 1].map(|l| 0u64.wrapping_sub(u64::from(a[l] > b[l])))
-    }
-
-    #[inline(always)]
-    fn and(a: U2, b: U2) -> U2 {
-        [a[0] & b[0], a[1] & b[1]]
-    }
-
-    #[inline(always)]
-    fn andnot(a: U2, b: U2) -> U2 {
-        [!a[0] & b[0], !a[1] & b[1]]
-    }
-
-    #[inline(always)]
-    fn or(a: U2, b: U2) -> U2 {
-        [a[0] | b[0], a[1] | b[1]]
-    }
-
-    /// `t + (mask ? d : 0.0)`.
-    #[inline(always)]
-    fn add_masked(t: F2, mask: U2, d: F2) -> F2 {
-        [0, 1].map(|l| t[l] + f64::from_bits(d[l].to_bits() & mask[l]))
-    }
 
     /// One lane's state.
     #[derive(Clone, Copy)]
@@ -305,41 +296,46 @@ mod pair {
         }
     }
 
-    /// Two lanes, axis-major.
+    /// Two lanes, axis-major, in SIMD registers.
     struct Pair {
-        t: [F2; 3],
-        d: [F2; 3],
-        len: F2,
-        kf: U2,
-        kef: U2,
-        flip: U2,
-        axis: [U2; 3],
+        t: [f64x2; 3],
+        d: [f64x2; 3],
+        len: f64x2,
+        kf: u64x2,
+        kef: u64x2,
+        flip: u64x2,
+        axis: [u64x2; 3],
+    }
+
+    #[inline(always)]
+    fn bits(m: f64x2) -> u64x2 {
+        cast(m)
     }
 
     impl Pair {
         #[inline(always)]
         fn new(a: &Lane, b: &Lane) -> Pair {
             Pair {
-                t: [0, 1, 2].map(|i| [a.t[i], b.t[i]]),
-                d: [0, 1, 2].map(|i| [a.d[i], b.d[i]]),
-                len: [a.len, b.len],
-                kf: [a.kf, b.kf],
-                kef: [a.kef, b.kef],
-                flip: [a.flip, b.flip],
-                axis: [0, 1, 2].map(|i| [a.axis[i], b.axis[i]]),
+                t: [0, 1, 2].map(|i| f64x2::new([a.t[i], b.t[i]])),
+                d: [0, 1, 2].map(|i| f64x2::new([a.d[i], b.d[i]])),
+                len: f64x2::new([a.len, b.len]),
+                kf: u64x2::new([a.kf, b.kf]),
+                kef: u64x2::new([a.kef, b.kef]),
+                flip: u64x2::new([a.flip, b.flip]),
+                axis: [0, 1, 2].map(|i| u64x2::new([a.axis[i], b.axis[i]])),
             }
         }
 
         #[inline(always)]
         fn lane(&self, l: usize) -> Lane {
             Lane {
-                t: self.t.map(|v| v[l]),
-                d: self.d.map(|v| v[l]),
-                len: self.len[l],
-                kf: self.kf[l],
-                kef: self.kef[l],
-                flip: self.flip[l],
-                axis: self.axis.map(|v| v[l]),
+                t: self.t.map(|v| v.to_array()[l]),
+                d: self.d.map(|v| v.to_array()[l]),
+                len: self.len.to_array()[l],
+                kf: self.kf.to_array()[l],
+                kef: self.kef.to_array()[l],
+                flip: self.flip.to_array()[l],
+                axis: self.axis.map(|v| v.to_array()[l]),
             }
         }
 
@@ -353,39 +349,43 @@ mod pair {
             let [ax, ay, az] = self.axis;
             let (len, kef, flip) = (self.len, self.kef, self.flip);
             let mut kf = self.kf;
+            let one = u64x2::splat(1);
             loop {
                 // RayLane::step: dim = t0 < t1 ? (t0 < t2 ? 0 : 2) : (t1 < t2 ? 1 : 2)
-                let c01 = lt(t0, t1);
-                let is0 = and(c01, lt(t0, t2));
-                let is1 = andnot(c01, lt(t1, t2));
-                let not2 = or(is0, is1);
-                t0 = add_masked(t0, is0, d0);
-                t1 = add_masked(t1, is1, d1);
-                t2 = add_masked(t2, [!not2[0], !not2[1]], d2);
+                let c01 = t0.simd_lt(t1);
+                let is0 = c01 & t0.simd_lt(t2);
+                let is1 = !c01 & t1.simd_lt(t2);
+                let not2 = is0 | is1;
+                // tMax[dim] += tDelta[dim]; the other axes add +0.0 (changes no comparison)
+                t0 += is0 & d0;
+                t1 += is1 & d1;
+                t2 += !not2 & d2;
                 // key[dim] += step[dim], as +1 on the (possibly complemented) axis
-                let m = or(or(and(is0, ax), and(is1, ay)), andnot(not2, az));
-                let not_m = [!m[0], !m[1]];
-                let inc = or(kf, not_m);
-                let inc = [inc[0].wrapping_add(1), inc[1].wrapping_add(1)];
-                kf = or(and(inc, m), and(kf, not_m));
-                let at_end = [0, 1].map(|l| 0u64.wrapping_sub(u64::from(kf[l] == kef[l])));
+                let m = (bits(is0) & ax) | (bits(is1) & ay) | (!bits(not2) & az);
+                let inc = (kf | !m) + one;
+                kf = (inc & m) | (kf & !m);
+                // key == end: both 32-bit halves equal (SSE2 has no 64-bit compare), which
+                // leaves the lane's top 32 bits set
+                let eq: u64x2 = cast(cast::<u64x2, u32x4>(kf).simd_eq(cast::<u64x2, u32x4>(kef)));
+                let at_end = eq & (eq << 32);
                 // every tMax beyond the length
-                let beyond = and(and(gt(t0, len), gt(t1, len)), gt(t2, len));
-                let stop = or(at_end, beyond);
-                if stop[0] | stop[1] != 0 {
+                let beyond = t0.simd_gt(len) & t1.simd_gt(len) & t2.simd_gt(len);
+                let stop = cast::<u64x2, f64x2>(at_end | bits(beyond)).to_bitmask();
+                if stop != 0 {
                     self.t = [t0, t1, t2];
                     self.kf = kf;
-                    return u32::from(stop[0] != 0) | u32::from(stop[1] != 0) << 1;
+                    return stop;
                 }
-                sink.insert_morton(0, kf[0] ^ flip[0]);
-                sink.insert_morton(1, kf[1] ^ flip[1]);
+                let k = (kf ^ flip).to_array();
+                sink.insert_morton(0, k[0]);
+                sink.insert_morton(1, k[1]);
             }
         }
 
         /// Morton code of lane `l`'s current key.
         #[inline(always)]
         fn key(&self, l: usize) -> u64 {
-            self.kf[l] ^ self.flip[l]
+            (self.kf ^ self.flip).to_array()[l]
         }
     }
 
