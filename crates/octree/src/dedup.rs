@@ -63,7 +63,7 @@ impl Window {
         (n <= MAX_TABLE).then_some(Window { base, dims })
     }
 
-    fn cells(&self) -> usize {
+    pub(crate) fn cells(&self) -> usize {
         (self.dims[0] * self.dims[1] * self.dims[2]) as usize
     }
 }

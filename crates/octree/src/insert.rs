@@ -233,6 +233,10 @@ fn bricks_to_keys(bricks: &[(u64, [u64; 8])], minus: &[(u64, [u64; 8])]) -> Vec<
     out
 }
 
+/// Largest page table taken from the max-range box without looking at the points (1 Mi
+/// cells = 4 MiB, cleared per scan: 60 m at 0.05 m is 75³ ≈ 422 k cells).
+const RANGE_WINDOW_CELLS: usize = 1 << 20;
+
 /// The page window holding every key a scan's rays can touch: the key box of the origin
 /// and the ray ends (range-truncated where needed; the DDA never leaves the box of its two
 /// end voxels, and the padding covers rounding). `None` when the origin is outside the cube
@@ -244,6 +248,23 @@ fn scan_window(
     max_range: f64,
 ) -> Option<Window> {
     let ko = km.point_to_key(origin)?;
+    if max_range >= 0.0 {
+        // every key lies within max_range of the origin (plus float rounding of the
+        // truncated ends, covered by the padding): take that box and skip a pass over the
+        // points when its table is small enough; keys outside a window are exact anyway
+        // (overflow list), so this only decides speed
+        let r = (max_range * km.resolution_factor).ceil();
+        if r < 16384.0 {
+            let r = r as u16;
+            let lo = ko.0.map(|k| k.saturating_sub(r));
+            let hi = ko.0.map(|k| k.saturating_add(r));
+            if let Some(w) = Window::covering(lo, hi, 2) {
+                if w.cells() <= RANGE_WINDOW_CELLS {
+                    return Some(w);
+                }
+            }
+        }
+    }
     let (mut lo, mut hi) = (ko.0, ko.0);
     let mut grow = |k: OcTreeKey| {
         for i in 0..3 {
