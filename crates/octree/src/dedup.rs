@@ -11,6 +11,7 @@
 //! whatever the input. Bitmaps are zeroed while being read out, so a set can be reused for
 //! the next scan without clearing; [`take`]/[`give_back`] keep a small pool of them.
 use crate::key::OcTreeKey;
+use crate::ray::LANES;
 use std::sync::Mutex;
 
 /// Page edge in voxels (log2).
@@ -84,8 +85,8 @@ pub(crate) struct PageSet {
     last_base: usize,
     /// The same per ray lane of [`PageSet::insert_morton`], keyed by the page's Morton
     /// code (`m >> 15`).
-    lane_page: [u64; 2],
-    lane_base: [usize; 2],
+    lane_page: [u64; LANES],
+    lane_base: [usize; LANES],
 }
 
 const NO_LAST: u64 = u64::MAX;
@@ -103,8 +104,8 @@ pub(crate) fn take(win: Window) -> PageSet {
         overflow: Vec::new(),
         last_page: NO_LAST,
         last_base: 0,
-        lane_page: [NO_LAST; 2],
-        lane_base: [0; 2],
+        lane_page: [NO_LAST; LANES],
+        lane_base: [0; LANES],
     });
     s.reset(win);
     s
@@ -134,7 +135,7 @@ impl PageSet {
         self.used.clear();
         self.overflow.clear();
         self.last_page = NO_LAST;
-        self.lane_page = [NO_LAST; 2];
+        self.lane_page = [NO_LAST; LANES];
     }
 
     /// The table cell of a key's page, or `None` outside the window.
@@ -200,7 +201,7 @@ impl PageSet {
         let Some(cell) = self.cell(k) else {
             self.insert_overflow(k);
             self.last_page = NO_LAST;
-            self.lane_page = [NO_LAST; 2];
+            self.lane_page = [NO_LAST; LANES];
             return false;
         };
         let mut slot = self.table[cell];
@@ -285,14 +286,14 @@ impl PageSet {
         other.used = used;
         other.used.clear();
         other.last_page = NO_LAST;
-        other.lane_page = [NO_LAST; 2];
+        other.lane_page = [NO_LAST; LANES];
     }
 
     /// The keys as sorted Morton codes, without those also in `minus` (same window, left
     /// untouched). Empties `self` (bitmaps zeroed, ready for reuse).
     pub(crate) fn drain_sorted(&mut self, minus: Option<&PageSet>) -> Vec<u64> {
         self.last_page = NO_LAST;
-        self.lane_page = [NO_LAST; 2];
+        self.lane_page = [NO_LAST; LANES];
         self.used.sort_unstable_by_key(|u| u.0);
         let mut out = Vec::new();
         for &(m, cell) in &self.used {

@@ -46,7 +46,8 @@ pub struct ScanUpdateStats {
     pub free: usize,
     /// Distinct occupied voxels updated.
     pub occupied: usize,
-    /// Points whose ray could not be computed (origin or end outside the cube).
+    /// Points whose ray could not be computed (origin or end outside the cube, or the ends
+    /// in different voxels less than ≈ 1e-19 m apart, see [`crate::compute_ray_keys`]).
     pub rays_out_of_bounds: usize,
 }
 
@@ -57,7 +58,8 @@ pub struct ScanKeys {
     pub free: Vec<u64>,
     /// Occupied voxels, sorted.
     pub occupied: Vec<u64>,
-    /// Rays that failed because an end was outside the cube.
+    /// Rays that failed because an end was outside the cube (or their float length was
+    /// zero, see [`crate::compute_ray_keys`]).
     pub rays_out_of_bounds: usize,
 }
 
@@ -329,8 +331,10 @@ fn collect_chunk<S: KeySink>(
                 oob += 1;
                 continue;
             };
-            if let Some(lane) = RayLane::start_known(km, origin, ko, end, ke, n, free) {
-                return Some(lane);
+            match RayLane::start_known(km, origin, ko, end, ke, n, free) {
+                Err(()) => oob += 1,
+                Ok(None) => {}
+                Ok(Some(lane)) => return Some(lane),
             }
         }
         None

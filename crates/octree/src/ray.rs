@@ -27,7 +27,9 @@ pub(crate) fn sub(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
 
 /// `computeRayKeys(origin, end, ray)`: calls `emit` for every voxel key the segment
 /// traverses, origin voxel first, end voxel excluded. Returns `false` (emitting nothing)
-/// when origin or end is outside the addressable cube.
+/// when origin or end is outside the addressable cube, or when the ends lie in different
+/// voxels but so close (≈ 1e-19 m) that the float length underflows to zero: OctoMap's walk
+/// never ends for such a ray.
 #[inline]
 pub fn compute_ray_keys<F: FnMut(OcTreeKey)>(
     km: &KeyMap,
@@ -44,7 +46,7 @@ pub(crate) trait KeySink {
     fn insert(&mut self, k: OcTreeKey);
 
     /// [`KeySink::insert`] of the voxel with Morton code `m` ([`OcTreeKey::morton`]) from
-    /// lane `lane` (0 or 1) of a two-ray walk, so that a sink can keep per-ray locality
+    /// lane `lane` (< [`LANES`]) of a multi-ray walk, so that a sink can keep per-ray locality
     /// state (the page cache of `PageSet`).
     #[inline(always)]
     fn insert_morton(&mut self, _lane: usize, m: u64) {
@@ -110,7 +112,7 @@ impl RayLane {
         let Some(key_end) = km.point_to_key(end) else {
             return Err(());
         };
-        Ok(Self::start_known(
+        Self::start_known(
             km,
             origin,
             key_origin,
@@ -118,11 +120,17 @@ impl RayLane {
             key_end,
             norm(sub(end, origin)),
             emit,
-        ))
+        )
     }
 
     /// [`RayLane::start`] with the end's checked key and `norm(end - origin)` already
     /// computed (the caller needed them anyway).
+    ///
+    /// Also `Err` (nothing emitted) when the ends lie in different voxels but the float
+    /// length is zero: ends closer than ≈ 1e-19 m across a voxel border, whose squared
+    /// difference underflows. The direction is then infinite, `tDelta` zero, and
+    /// OctoMap's loop never ends (it overruns its key buffer); such a ray is rejected like
+    /// one leaving the cube instead.
     #[inline(always)]
     pub(crate) fn start_known<S: KeySink>(
         km: &KeyMap,
@@ -132,13 +140,16 @@ impl RayLane {
         key_end: OcTreeKey,
         norm_end: f64,
         emit: &mut S,
-    ) -> Option<RayLane> {
+    ) -> Result<Option<RayLane>, ()> {
         if key_origin == key_end {
-            return None;
+            return Ok(None);
+        }
+        let length = norm_end as f32;
+        if length.is_nan() || length <= 0.0 {
+            return Err(());
         }
         emit.insert(key_origin);
         let mut direction = sub(end, origin);
-        let length = norm_end as f32;
         direction = [
             direction[0] / length,
             direction[1] / length,
@@ -165,7 +176,7 @@ impl RayLane {
                 t_delta[i] = res / f64::from(d.abs());
             }
         }
-        Some(RayLane {
+        Ok(Some(RayLane {
             t: t_max,
             d: t_delta,
             k: [i32::from(cur[0]), i32::from(cur[1]), i32::from(cur[2])],
@@ -176,7 +187,7 @@ impl RayLane {
                 i32::from(key_end.0[2]),
             ],
             len: f64::from(length),
-        })
+        }))
     }
 
     /// One DDA step: emits the next voxel and returns `true`, or returns `false` when the
@@ -214,13 +225,193 @@ impl RayLane {
     }
 }
 
+/// Most rays walked side by side ([`quad`]).
+pub(crate) const LANES: usize = 4;
+
 /// Walks every ray that `next` hands out (each [`RayLane::start`]ed, origin voxel already
 /// emitted) into `sink`, two at a time. Each ray's arithmetic is exactly
 /// [`RayLane::step`]'s, so the voxels are those of [`compute_ray_keys`]; only the order in
 /// which different rays' voxels reach the sink differs, which no set-valued sink can tell.
 #[inline(always)]
 pub(crate) fn walk_rays<S: KeySink>(sink: &mut S, next: impl FnMut(&mut S) -> Option<RayLane>) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: `quad::walk` needs AVX2 and nothing else, and this CPU has it
+            // (checked just above).
+            unsafe { quad::walk(sink, next) };
+            return;
+        }
+    }
     pair::walk(sink, next)
+}
+
+/// Four rays stepped side by side in 256-bit AVX2 registers (chosen at run time when the
+/// CPU has AVX2): the same lane state and operations as [`pair`], twice as many lanes per
+/// instruction and without SSE2's register copies (three-operand forms).
+#[cfg(target_arch = "x86_64")]
+pub(crate) mod quad {
+    use super::pair::Lane;
+    use super::{KeySink, RayLane};
+    use std::arch::x86_64::*;
+
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn u4(v: __m256i) -> [u64; 4] {
+        [
+            _mm256_extract_epi64::<0>(v) as u64,
+            _mm256_extract_epi64::<1>(v) as u64,
+            _mm256_extract_epi64::<2>(v) as u64,
+            _mm256_extract_epi64::<3>(v) as u64,
+        ]
+    }
+
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn d4(v: __m256d) -> [f64; 4] {
+        u4(_mm256_castpd_si256(v)).map(f64::from_bits)
+    }
+
+    /// `v` with lane `mask` (all ones there, zero elsewhere) replaced by `x`.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn put_f(v: __m256d, mask: __m256d, x: f64) -> __m256d {
+        _mm256_blendv_pd(v, _mm256_set1_pd(x), mask)
+    }
+
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn put_i(v: __m256i, mask: __m256d, x: u64) -> __m256i {
+        _mm256_castpd_si256(_mm256_blendv_pd(
+            _mm256_castsi256_pd(v),
+            _mm256_castsi256_pd(_mm256_set1_epi64x(x as i64)),
+            mask,
+        ))
+    }
+
+    /// See [`super::walk_rays`]. The four lanes live in registers for the whole walk; a
+    /// lane whose ray ends is refilled in place (blend), the others keep going.
+    #[target_feature(enable = "avx2")]
+    pub(crate) fn walk<S: KeySink>(sink: &mut S, mut next: impl FnMut(&mut S) -> Option<RayLane>) {
+        let mut rays = [RayLane::default(); 4];
+        for l in 0..4 {
+            match next(sink) {
+                Some(r) => rays[l] = r,
+                None => {
+                    for r in &mut rays[..l] {
+                        while r.step(sink) {}
+                    }
+                    return;
+                }
+            }
+        }
+        let lanes = rays.map(|r| Lane::new(&r));
+        let f = |g: fn(&Lane) -> f64| {
+            _mm256_set_pd(g(&lanes[3]), g(&lanes[2]), g(&lanes[1]), g(&lanes[0]))
+        };
+        let (mut t0, mut t1, mut t2) = (f(|x| x.t[0]), f(|x| x.t[1]), f(|x| x.t[2]));
+        let (mut d0, mut d1, mut d2) = (f(|x| x.d[0]), f(|x| x.d[1]), f(|x| x.d[2]));
+        let mut len = f(|x| x.len);
+        let i = |g: fn(&Lane) -> u64| {
+            _mm256_set_epi64x(
+                g(&lanes[3]) as i64,
+                g(&lanes[2]) as i64,
+                g(&lanes[1]) as i64,
+                g(&lanes[0]) as i64,
+            )
+        };
+        let (mut kf, mut kef, mut flip) = (i(|x| x.kf), i(|x| x.kef), i(|x| x.flip));
+        let (mut ax, mut ay, mut az) = (i(|x| x.axis[0]), i(|x| x.axis[1]), i(|x| x.axis[2]));
+        let ones = _mm256_set1_epi64x(-1);
+        let one = _mm256_set1_epi64x(1);
+        let lane_mask = [
+            _mm256_castsi256_pd(_mm256_set_epi64x(0, 0, 0, -1)),
+            _mm256_castsi256_pd(_mm256_set_epi64x(0, 0, -1, 0)),
+            _mm256_castsi256_pd(_mm256_set_epi64x(0, -1, 0, 0)),
+            _mm256_castsi256_pd(_mm256_set_epi64x(-1, 0, 0, 0)),
+        ];
+        loop {
+            // RayLane::step: dim = t0 < t1 ? (t0 < t2 ? 0 : 2) : (t1 < t2 ? 1 : 2)
+            // (ordered compares: false on NaN, like Rust's `<`)
+            let c01 = _mm256_cmp_pd::<_CMP_LT_OQ>(t0, t1);
+            let is0 = _mm256_and_pd(c01, _mm256_cmp_pd::<_CMP_LT_OQ>(t0, t2));
+            let is1 = _mm256_andnot_pd(c01, _mm256_cmp_pd::<_CMP_LT_OQ>(t1, t2));
+            let not2 = _mm256_or_pd(is0, is1);
+            t0 = _mm256_add_pd(t0, _mm256_and_pd(is0, d0));
+            t1 = _mm256_add_pd(t1, _mm256_and_pd(is1, d1));
+            t2 = _mm256_add_pd(t2, _mm256_andnot_pd(not2, d2));
+            let m = _mm256_or_si256(
+                _mm256_or_si256(
+                    _mm256_and_si256(_mm256_castpd_si256(is0), ax),
+                    _mm256_and_si256(_mm256_castpd_si256(is1), ay),
+                ),
+                _mm256_andnot_si256(_mm256_castpd_si256(not2), az),
+            );
+            let inc = _mm256_add_epi64(_mm256_or_si256(kf, _mm256_xor_si256(m, ones)), one);
+            kf = _mm256_or_si256(_mm256_and_si256(inc, m), _mm256_andnot_si256(m, kf));
+            let at_end = _mm256_castsi256_pd(_mm256_cmpeq_epi64(kf, kef));
+            let beyond = _mm256_and_pd(
+                _mm256_and_pd(
+                    _mm256_cmp_pd::<_CMP_GT_OQ>(t0, len),
+                    _mm256_cmp_pd::<_CMP_GT_OQ>(t1, len),
+                ),
+                _mm256_cmp_pd::<_CMP_GT_OQ>(t2, len),
+            );
+            let stop = _mm256_movemask_pd(_mm256_or_pd(beyond, at_end)) as u32;
+            let k = u4(_mm256_xor_si256(kf, flip));
+            if stop == 0 {
+                sink.insert_morton(0, k[0]);
+                sink.insert_morton(1, k[1]);
+                sink.insert_morton(2, k[2]);
+                sink.insert_morton(3, k[3]);
+                continue;
+            }
+            // some rays ended: emit the others' voxels, refill the ended lanes
+            for l in 0..4 {
+                if stop >> l & 1 == 0 {
+                    sink.insert_morton(l, k[l]);
+                    continue;
+                }
+                let Some(r) = next(sink) else {
+                    // no rays left: finish the lanes still walking one by one
+                    let (t, kf) = ([d4(t0), d4(t1), d4(t2)], u4(kf));
+                    for j in 0..4 {
+                        // lanes before `l` walk (not ended, or refilled); after it, those
+                        // that did not end (their current voxel is not emitted yet)
+                        let walking = j < l || (j > l && stop >> j & 1 == 0);
+                        if !walking {
+                            continue;
+                        }
+                        if j > l {
+                            sink.insert_morton(j, k[j]);
+                        }
+                        let mut lane = Lane::new(&rays[j]);
+                        lane.t = [t[0][j], t[1][j], t[2][j]];
+                        lane.kf = kf[j];
+                        let mut r = lane.to_ray(&rays[j]);
+                        while r.step(sink) {}
+                    }
+                    return;
+                };
+                rays[l] = r;
+                let n = Lane::new(&r);
+                let lm = lane_mask[l];
+                t0 = put_f(t0, lm, n.t[0]);
+                t1 = put_f(t1, lm, n.t[1]);
+                t2 = put_f(t2, lm, n.t[2]);
+                d0 = put_f(d0, lm, n.d[0]);
+                d1 = put_f(d1, lm, n.d[1]);
+                d2 = put_f(d2, lm, n.d[2]);
+                len = put_f(len, lm, n.len);
+                kf = put_i(kf, lm, n.kf);
+                kef = put_i(kef, lm, n.kef);
+                flip = put_i(flip, lm, n.flip);
+                ax = put_i(ax, lm, n.axis[0]);
+                ay = put_i(ay, lm, n.axis[1]);
+                az = put_i(az, lm, n.axis[2]);
+            }
+        }
+    }
 }
 
 /// Two rays stepped side by side, one per half of 128-bit SIMD registers (`wide`: SSE2 on
@@ -244,24 +435,24 @@ mod pair {
     const AXIS_X: u64 = 0x9249_2492_4924_9249 & ((1 << 48) - 1);
 
     /// One lane's state.
-    #[derive(Clone, Copy)]
-    struct Lane {
-        t: [f64; 3],
-        d: [f64; 3],
-        len: f64,
+    #[derive(Clone, Copy, Default)]
+    pub(super) struct Lane {
+        pub(super) t: [f64; 3],
+        pub(super) d: [f64; 3],
+        pub(super) len: f64,
         /// Morton code of the current key, complemented on backward axes.
-        kf: u64,
+        pub(super) kf: u64,
         /// The same of the end key.
-        kef: u64,
+        pub(super) kef: u64,
         /// Morton bits of the backward axes.
-        flip: u64,
+        pub(super) flip: u64,
         /// Morton bits of each axis, or 0 for an axis with step 0 (which never moves).
-        axis: [u64; 3],
+        pub(super) axis: [u64; 3],
     }
 
     impl Lane {
         #[inline(always)]
-        fn new(r: &RayLane) -> Lane {
+        pub(super) fn new(r: &RayLane) -> Lane {
             let mut flip = 0;
             let mut axis = [0; 3];
             for (i, a) in axis.iter_mut().enumerate() {
@@ -286,7 +477,7 @@ mod pair {
         }
 
         /// `r` (the ray this lane was started from) advanced to this lane's position.
-        fn to_ray(self, r: &RayLane) -> RayLane {
+        pub(super) fn to_ray(self, r: &RayLane) -> RayLane {
             let k = OcTreeKey::from_morton(self.kf ^ self.flip).0;
             RayLane {
                 t: self.t,
@@ -391,7 +582,7 @@ mod pair {
 
     /// See [`super::walk_rays`].
     #[inline(always)]
-    pub(super) fn walk<S: KeySink>(sink: &mut S, mut next: impl FnMut(&mut S) -> Option<RayLane>) {
+    pub(crate) fn walk<S: KeySink>(sink: &mut S, mut next: impl FnMut(&mut S) -> Option<RayLane>) {
         let Some(a) = next(sink) else {
             return;
         };
@@ -604,6 +795,25 @@ mod tests {
         }
     }
 
+    /// Ends in different voxels whose float distance underflows to zero: rejected (OctoMap
+    /// would loop forever), also by the scan insertion, which counts the ray. Found by the
+    /// `scan_keys` fuzz target.
+    #[test]
+    fn zero_length_ray_across_a_border_is_rejected() {
+        let km = KeyMap::new(0.1);
+        let (o, e) = ([1e-39f32, 0.0, 0.0], [-1e-35f32, 0.0, 0.0]);
+        assert_ne!(km.point_to_key(o), km.point_to_key(e));
+        let mut n = 0;
+        assert!(!compute_ray_keys(&km, o, e, |_| n += 1));
+        assert_eq!(n, 0);
+        let Ok(tree) = crate::OcTree::new(0.1) else {
+            panic!("tree")
+        };
+        let keys = tree.compute_update(&[e, [1.0, 0.0, 0.0]], o, -1.0, false, 1);
+        assert_eq!(keys.rays_out_of_bounds, 1);
+        assert_eq!(keys.occupied.len(), 2);
+    }
+
     fn check_paired(res: f64, pairs: &[([f32; 3], [f32; 3])]) -> Result<(), TestCaseError> {
         let km = KeyMap::new(res);
         let mut want = Vec::new();
@@ -613,23 +823,31 @@ mod tests {
                 want.extend_from_slice(&buf);
             }
         }
-        let mut got = Collect(Vec::new());
-        let mut it = pairs.iter();
-        walk_rays(&mut got, |s| {
-            for &(o, e) in it.by_ref() {
-                let Some(ko) = km.point_to_key(o) else {
-                    continue;
-                };
-                if let Ok(Some(l)) = RayLane::start(&km, o, ko, e, s) {
-                    return Some(l);
-                }
-            }
-            None
-        });
-        let mut got = got.0;
         want.sort_unstable();
-        got.sort_unstable();
-        prop_assert_eq!(got, want);
+        // every walker: the one chosen at run time and the two-lane one it may bypass
+        type Walker = fn(&mut Collect, &mut dyn FnMut(&mut Collect) -> Option<RayLane>);
+        let walkers: [(&str, Walker); 2] = [
+            ("walk_rays", |s, n| walk_rays(s, n)),
+            ("pair", |s, n| pair::walk(s, n)),
+        ];
+        for (name, walk) in walkers {
+            let mut got = Collect(Vec::new());
+            let mut it = pairs.iter();
+            walk(&mut got, &mut |s| {
+                for &(o, e) in it.by_ref() {
+                    let Some(ko) = km.point_to_key(o) else {
+                        continue;
+                    };
+                    if let Ok(Some(l)) = RayLane::start(&km, o, ko, e, s) {
+                        return Some(l);
+                    }
+                }
+                None
+            });
+            let mut got = got.0;
+            got.sort_unstable();
+            prop_assert_eq!(&got, &want, "{}", name);
+        }
         Ok(())
     }
 }

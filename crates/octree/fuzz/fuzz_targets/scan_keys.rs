@@ -1,0 +1,56 @@
+#![no_main]
+//! `compute_update` (rays walked two at a time, paged bitmaps) must give exactly the voxel
+//! sets of the one-ray-at-a-time `compute_ray_keys`: free = union of all rays' keys minus
+//! the occupied end voxels, occupied = the end voxels, for any finite points.
+use libfuzzer_sys::fuzz_target;
+use lidarnav_octree::{compute_ray_keys, KeyMap, OcTree};
+
+fuzz_target!(|data: &[u8]| {
+    let mut f = data
+        .chunks_exact(4)
+        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]));
+    let mut next = || f.next();
+    let (Some(r), Some(ox), Some(oy), Some(oz)) = (next(), next(), next(), next()) else {
+        return;
+    };
+    let res = [0.05, 0.1, 0.2, 1.0][(r.to_bits() & 3) as usize];
+    let origin = [ox, oy, oz];
+    let mut points = Vec::new();
+    while let (Some(x), Some(y), Some(z)) = (next(), next(), next()) {
+        points.push([x, y, z]);
+        if points.len() == 64 {
+            break;
+        }
+    }
+    // finite and not too far, so that a ray stays short enough to fuzz quickly
+    let ok = |p: &[f32; 3]| p.iter().all(|c| c.is_finite() && c.abs() <= 200.0);
+    if !ok(&origin) || !points.iter().all(ok) {
+        return;
+    }
+    let Ok(tree) = OcTree::new(res) else {
+        return;
+    };
+    let keys = tree.compute_update(&points, origin, -1.0, false, 1);
+
+    let km = KeyMap::new(res);
+    let mut occ: Vec<u64> = points
+        .iter()
+        .filter_map(|&p| km.point_to_key(p))
+        .map(|k| k.morton())
+        .collect();
+    occ.sort_unstable();
+    occ.dedup();
+    let mut free = Vec::new();
+    let mut oob = 0;
+    for &p in &points {
+        if !compute_ray_keys(&km, origin, p, |k| free.push(k.morton())) {
+            oob += 1;
+        }
+    }
+    free.sort_unstable();
+    free.dedup();
+    free.retain(|m| occ.binary_search(m).is_err());
+    assert_eq!(keys.occupied, occ);
+    assert_eq!(keys.free, free);
+    assert_eq!(keys.rays_out_of_bounds, oob);
+});
