@@ -87,7 +87,14 @@ pub(crate) struct PageSet {
     /// code (`m >> 15`).
     lane_page: [u64; LANES],
     lane_base: [usize; LANES],
+    /// Recently entered pages (page Morton code, slot), direct-mapped by the code's low
+    /// bits: a lane entering a page another lane (or an earlier ray) was just in skips the
+    /// key decoding and table look-up. Cleared with the lane caches.
+    recent: [(u64, u32); RECENT],
 }
+
+/// Entries of [`PageSet::recent`].
+const RECENT: usize = 64;
 
 const NO_LAST: u64 = u64::MAX;
 
@@ -106,6 +113,7 @@ pub(crate) fn take(win: Window) -> PageSet {
         last_base: 0,
         lane_page: [NO_LAST; LANES],
         lane_base: [0; LANES],
+        recent: [(NO_LAST, 0); RECENT],
     });
     s.reset(win);
     s
@@ -136,6 +144,7 @@ impl PageSet {
         self.overflow.clear();
         self.last_page = NO_LAST;
         self.lane_page = [NO_LAST; LANES];
+        self.recent = [(NO_LAST, 0); RECENT];
     }
 
     /// The table cell of a key's page, or `None` outside the window.
@@ -202,6 +211,7 @@ impl PageSet {
             self.insert_overflow(k);
             self.last_page = NO_LAST;
             self.lane_page = [NO_LAST; LANES];
+            self.recent = [(NO_LAST, 0); RECENT];
             return false;
         };
         let mut slot = self.table[cell];
@@ -227,6 +237,12 @@ impl PageSet {
     /// [`PageSet::enter_page`] for [`PageSet::insert_morton`].
     #[inline(never)]
     fn enter_page_morton(&mut self, lane: usize, page: u64, m: u64) -> bool {
+        let r = page as usize % RECENT;
+        if self.recent[r].0 == page {
+            self.lane_page[lane] = page;
+            self.lane_base[lane] = self.recent[r].1 as usize * PAGE_WORDS;
+            return true;
+        }
         let k = OcTreeKey::from_morton(m);
         let Some(cell) = self.cell(k) else {
             self.insert_overflow(k);
@@ -237,6 +253,7 @@ impl PageSet {
         if slot == NO_PAGE {
             slot = self.alloc(cell, k);
         }
+        self.recent[r] = (page, slot);
         self.lane_page[lane] = page;
         self.lane_base[lane] = slot as usize * PAGE_WORDS;
         true
@@ -287,6 +304,7 @@ impl PageSet {
         other.used.clear();
         other.last_page = NO_LAST;
         other.lane_page = [NO_LAST; LANES];
+        other.recent = [(NO_LAST, 0); RECENT];
     }
 
     /// The keys as sorted Morton codes, without those also in `minus` (same window, left
@@ -294,6 +312,7 @@ impl PageSet {
     pub(crate) fn drain_sorted(&mut self, minus: Option<&PageSet>) -> Vec<u64> {
         self.last_page = NO_LAST;
         self.lane_page = [NO_LAST; LANES];
+        self.recent = [(NO_LAST, 0); RECENT];
         self.used.sort_unstable_by_key(|u| u.0);
         let mut out = Vec::new();
         for &(m, cell) in &self.used {
@@ -385,7 +404,9 @@ mod tests {
                 let mut want = std::collections::BTreeSet::new();
                 for (i, &(x, y, z)) in keys.iter().enumerate() {
                     let k = OcTreeKey([x, y, z]);
-                    if i < split { a.insert(k) } else { b.insert(k) }
+                    // both insertion paths: plain keys and per-lane Morton codes
+                    let set = if i < split { &mut a } else { &mut b };
+                    if i % 3 == 0 { set.insert(k) } else { set.insert_morton(i % LANES, k.morton()) }
                     want.insert(k.morton());
                 }
                 for &(x, y, z) in &minus {
