@@ -666,9 +666,9 @@ impl SortedWalk {
         }
         self.len = TREE_DEPTH as usize + 1;
         tree.update_leaf_value(cur, key, upd, just_created);
-        for dd in 0..=TREE_DEPTH as usize {
-            self.dirty[dd] = true;
-        }
+        // the whole path is dirty (one array store; an inclusive-range loop compiled to a
+        // byte loop here)
+        self.dirty = [true; TREE_DEPTH as usize + 1];
     }
 
     fn finish(&mut self, tree: &mut OcTree, lazy: bool) {
