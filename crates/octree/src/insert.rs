@@ -515,6 +515,11 @@ impl OcTree {
     pub fn apply_scan_keys(&mut self, keys: &ScanKeys, lazy: bool) {
         let (miss, hit) = (self.params.miss, self.params.hit);
         let (f, o) = (&keys.free, &keys.occupied);
+        // room for the blocks a scan typically adds (≈ one per 8–10 new leaves in a fresh
+        // region), so the pool does not grow by repeated doubling and copying
+        let extra = (f.len() + o.len()) / 8;
+        self.blocks.reserve(extra);
+        self.masks.reserve(extra);
         let (mut i, mut j) = (0, 0);
         let mut walk = SortedWalk::new();
         while i < f.len() || j < o.len() {
