@@ -314,7 +314,19 @@ impl PageSet {
         self.lane_page = [NO_LAST; LANES];
         self.recent = [(NO_LAST, 0); RECENT];
         self.used.sort_unstable_by_key(|u| u.0);
-        let mut out = Vec::new();
+        // exact size (before subtraction), so the output is not grown by doubling
+        let n: usize = self
+            .used
+            .iter()
+            .map(|&(_, cell)| {
+                let slot = self.table[cell as usize] as usize;
+                self.bits[slot * PAGE_WORDS..][..PAGE_WORDS]
+                    .iter()
+                    .map(|w| w.count_ones() as usize)
+                    .sum::<usize>()
+            })
+            .sum();
+        let mut out = Vec::with_capacity(n);
         for &(m, cell) in &self.used {
             let slot = self.table[cell as usize] as usize;
             self.table[cell as usize] = NO_PAGE;
