@@ -11,6 +11,7 @@
 //! whatever the input. Bitmaps are zeroed while being read out, so a set can be reused for
 //! the next scan without clearing; [`take`]/[`give_back`] keep a small pool of them.
 use crate::key::OcTreeKey;
+use crate::ray::LANES;
 use std::sync::Mutex;
 
 /// Page edge in voxels (log2).
@@ -63,7 +64,7 @@ impl Window {
         (n <= MAX_TABLE).then_some(Window { base, dims })
     }
 
-    fn cells(&self) -> usize {
+    pub(crate) fn cells(&self) -> usize {
         (self.dims[0] * self.dims[1] * self.dims[2]) as usize
     }
 }
@@ -82,7 +83,18 @@ pub(crate) struct PageSet {
     /// page changes. `NO_LAST` when nothing is cached.
     last_page: u64,
     last_base: usize,
+    /// The same per ray lane of [`PageSet::insert_morton`], keyed by the page's Morton
+    /// code (`m >> 15`).
+    lane_page: [u64; LANES],
+    lane_base: [usize; LANES],
+    /// Recently entered pages (page Morton code, slot), direct-mapped by the code's low
+    /// bits: a lane entering a page another lane (or an earlier ray) was just in skips the
+    /// key decoding and table look-up. Cleared with the lane caches.
+    recent: [(u64, u32); RECENT],
 }
+
+/// Entries of [`PageSet::recent`].
+const RECENT: usize = 64;
 
 const NO_LAST: u64 = u64::MAX;
 
@@ -99,6 +111,9 @@ pub(crate) fn take(win: Window) -> PageSet {
         overflow: Vec::new(),
         last_page: NO_LAST,
         last_base: 0,
+        lane_page: [NO_LAST; LANES],
+        lane_base: [0; LANES],
+        recent: [(NO_LAST, 0); RECENT],
     });
     s.reset(win);
     s
@@ -128,6 +143,8 @@ impl PageSet {
         self.used.clear();
         self.overflow.clear();
         self.last_page = NO_LAST;
+        self.lane_page = [NO_LAST; LANES];
+        self.recent = [(NO_LAST, 0); RECENT];
     }
 
     /// The table cell of a key's page, or `None` outside the window.
@@ -193,6 +210,8 @@ impl PageSet {
         let Some(cell) = self.cell(k) else {
             self.insert_overflow(k);
             self.last_page = NO_LAST;
+            self.lane_page = [NO_LAST; LANES];
+            self.recent = [(NO_LAST, 0); RECENT];
             return false;
         };
         let mut slot = self.table[cell];
@@ -201,6 +220,42 @@ impl PageSet {
         }
         self.last_page = page;
         self.last_base = slot as usize * PAGE_WORDS;
+        true
+    }
+
+    /// Adds the key with Morton code `m` (48 bits), using the page cache of ray lane `lane`.
+    #[inline(always)]
+    pub(crate) fn insert_morton(&mut self, lane: usize, m: u64) {
+        let page = m >> (3 * PAGE_BITS);
+        if page != self.lane_page[lane] && !self.enter_page_morton(lane, page, m) {
+            return;
+        }
+        let b = (m & ((1 << (3 * PAGE_BITS)) - 1)) as usize;
+        self.bits[self.lane_base[lane] + (b >> 6)] |= 1u64 << (b & 63);
+    }
+
+    /// [`PageSet::enter_page`] for [`PageSet::insert_morton`].
+    #[inline(never)]
+    fn enter_page_morton(&mut self, lane: usize, page: u64, m: u64) -> bool {
+        let r = page as usize % RECENT;
+        if self.recent[r].0 == page {
+            self.lane_page[lane] = page;
+            self.lane_base[lane] = self.recent[r].1 as usize * PAGE_WORDS;
+            return true;
+        }
+        let k = OcTreeKey::from_morton(m);
+        let Some(cell) = self.cell(k) else {
+            self.insert_overflow(k);
+            self.lane_page[lane] = NO_LAST;
+            return false;
+        };
+        let mut slot = self.table[cell];
+        if slot == NO_PAGE {
+            slot = self.alloc(cell, k);
+        }
+        self.recent[r] = (page, slot);
+        self.lane_page[lane] = page;
+        self.lane_base[lane] = slot as usize * PAGE_WORDS;
         true
     }
 
@@ -248,14 +303,30 @@ impl PageSet {
         other.used = used;
         other.used.clear();
         other.last_page = NO_LAST;
+        other.lane_page = [NO_LAST; LANES];
+        other.recent = [(NO_LAST, 0); RECENT];
     }
 
     /// The keys as sorted Morton codes, without those also in `minus` (same window, left
     /// untouched). Empties `self` (bitmaps zeroed, ready for reuse).
     pub(crate) fn drain_sorted(&mut self, minus: Option<&PageSet>) -> Vec<u64> {
         self.last_page = NO_LAST;
+        self.lane_page = [NO_LAST; LANES];
+        self.recent = [(NO_LAST, 0); RECENT];
         self.used.sort_unstable_by_key(|u| u.0);
-        let mut out = Vec::new();
+        // exact size (before subtraction), so the output is not grown by doubling
+        let n: usize = self
+            .used
+            .iter()
+            .map(|&(_, cell)| {
+                let slot = self.table[cell as usize] as usize;
+                self.bits[slot * PAGE_WORDS..][..PAGE_WORDS]
+                    .iter()
+                    .map(|w| w.count_ones() as usize)
+                    .sum::<usize>()
+            })
+            .sum();
+        let mut out = Vec::with_capacity(n);
         for &(m, cell) in &self.used {
             let slot = self.table[cell as usize] as usize;
             self.table[cell as usize] = NO_PAGE;
@@ -345,7 +416,9 @@ mod tests {
                 let mut want = std::collections::BTreeSet::new();
                 for (i, &(x, y, z)) in keys.iter().enumerate() {
                     let k = OcTreeKey([x, y, z]);
-                    if i < split { a.insert(k) } else { b.insert(k) }
+                    // both insertion paths: plain keys and per-lane Morton codes
+                    let set = if i < split { &mut a } else { &mut b };
+                    if i % 3 == 0 { set.insert(k) } else { set.insert_morton(i % LANES, k.morton()) }
                     want.insert(k.morton());
                 }
                 for &(x, y, z) in &minus {

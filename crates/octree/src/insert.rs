@@ -9,7 +9,7 @@
 //! the golden tests check byte for byte.
 use crate::dedup::{self, PageSet, Window};
 use crate::key::{KeyMap, OcTreeKey, TREE_DEPTH};
-use crate::ray::{norm, normalized, sub, KeySink, RayLane};
+use crate::ray::{norm, normalized, sub, walk_rays, KeySink, RayLane};
 use crate::tree::{OcTree, ROOT};
 use rayon::prelude::*;
 
@@ -46,7 +46,8 @@ pub struct ScanUpdateStats {
     pub free: usize,
     /// Distinct occupied voxels updated.
     pub occupied: usize,
-    /// Points whose ray could not be computed (origin or end outside the cube).
+    /// Points whose ray could not be computed (origin or end outside the cube, or the ends
+    /// in different voxels less than ≈ 1e-19 m apart, see [`crate::compute_ray_keys`]).
     pub rays_out_of_bounds: usize,
 }
 
@@ -57,7 +58,8 @@ pub struct ScanKeys {
     pub free: Vec<u64>,
     /// Occupied voxels, sorted.
     pub occupied: Vec<u64>,
-    /// Rays that failed because an end was outside the cube.
+    /// Rays that failed because an end was outside the cube (or their float length was
+    /// zero, see [`crate::compute_ray_keys`]).
     pub rays_out_of_bounds: usize,
 }
 
@@ -89,6 +91,11 @@ impl KeySink for PageSet {
     #[inline(always)]
     fn insert(&mut self, k: OcTreeKey) {
         PageSet::insert(self, k);
+    }
+
+    #[inline(always)]
+    fn insert_morton(&mut self, lane: usize, m: u64) {
+        PageSet::insert_morton(self, lane, m);
     }
 }
 
@@ -228,6 +235,10 @@ fn bricks_to_keys(bricks: &[(u64, [u64; 8])], minus: &[(u64, [u64; 8])]) -> Vec<
     out
 }
 
+/// Largest page table taken from the max-range box without looking at the points (1 Mi
+/// cells = 4 MiB, cleared per scan: 60 m at 0.05 m is 75³ ≈ 422 k cells).
+const RANGE_WINDOW_CELLS: usize = 1 << 20;
+
 /// The page window holding every key a scan's rays can touch: the key box of the origin
 /// and the ray ends (range-truncated where needed; the DDA never leaves the box of its two
 /// end voxels, and the padding covers rounding). `None` when the origin is outside the cube
@@ -239,6 +250,23 @@ fn scan_window(
     max_range: f64,
 ) -> Option<Window> {
     let ko = km.point_to_key(origin)?;
+    if max_range >= 0.0 {
+        // every key lies within max_range of the origin (plus float rounding of the
+        // truncated ends, covered by the padding): take that box and skip a pass over the
+        // points when its table is small enough; keys outside a window are exact anyway
+        // (overflow list), so this only decides speed
+        let r = (max_range * km.resolution_factor).ceil();
+        if r < 16384.0 {
+            let r = r as u16;
+            let lo = ko.0.map(|k| k.saturating_sub(r));
+            let hi = ko.0.map(|k| k.saturating_add(r));
+            if let Some(w) = Window::covering(lo, hi, 2) {
+                if w.cells() <= RANGE_WINDOW_CELLS {
+                    return Some(w);
+                }
+            }
+        }
+    }
     let (mut lo, mut hi) = (ko.0, ko.0);
     let mut grow = |k: OcTreeKey| {
         for i in 0..3 {
@@ -282,26 +310,36 @@ fn collect_chunk<S: KeySink>(
 ) -> usize {
     let key_origin = km.point_to_key(origin);
     let mut oob = 0usize;
-    for &p in points {
-        let end = if max_range < 0.0 || norm(sub(p, origin)) <= max_range {
-            // occupied even when the ray fails because the origin is outside (OctoMap)
-            if let Some(k) = km.point_to_key(p) {
-                occ.insert(k);
+    let mut it = points.iter();
+    // hands out the next ray that has voxels after its origin voxel, marking occupied
+    // ends, counting failed rays and emitting origin voxels on the way
+    let next = |free: &mut S| -> Option<RayLane> {
+        for &p in it.by_ref() {
+            let n = norm(sub(p, origin));
+            let (end, key_end, n) = if max_range < 0.0 || n <= max_range {
+                // occupied even when the ray fails because the origin is outside (OctoMap)
+                let k = km.point_to_key(p);
+                if let Some(k) = k {
+                    occ.insert(k);
+                }
+                (p, k, n)
+            } else {
+                let e = truncated_end(p, origin, max_range);
+                (e, km.point_to_key(e), norm(sub(e, origin)))
+            };
+            let (Some(ko), Some(ke)) = (key_origin, key_end) else {
+                oob += 1;
+                continue;
+            };
+            match RayLane::start_known(km, origin, ko, end, ke, n, free) {
+                Err(()) => oob += 1,
+                Ok(None) => {}
+                Ok(Some(lane)) => return Some(lane),
             }
-            p
-        } else {
-            truncated_end(p, origin, max_range)
-        };
-        let Some(ko) = key_origin else {
-            oob += 1;
-            continue;
-        };
-        match RayLane::start(km, origin, ko, end, free) {
-            Err(()) => oob += 1,
-            Ok(None) => {}
-            Ok(Some(mut lane)) => while lane.step(free) {},
         }
-    }
+        None
+    };
+    walk_rays(free, next);
     oob
 }
 
@@ -477,6 +515,11 @@ impl OcTree {
     pub fn apply_scan_keys(&mut self, keys: &ScanKeys, lazy: bool) {
         let (miss, hit) = (self.params.miss, self.params.hit);
         let (f, o) = (&keys.free, &keys.occupied);
+        // room for the blocks a scan typically adds (≈ one per 8–10 new leaves in a fresh
+        // region), so the pool does not grow by repeated doubling and copying
+        let extra = (f.len() + o.len()) / 8;
+        self.blocks.reserve(extra);
+        self.masks.reserve(extra);
         let (mut i, mut j) = (0, 0);
         let mut walk = SortedWalk::new();
         while i < f.len() || j < o.len() {
@@ -628,9 +671,9 @@ impl SortedWalk {
         }
         self.len = TREE_DEPTH as usize + 1;
         tree.update_leaf_value(cur, key, upd, just_created);
-        for dd in 0..=TREE_DEPTH as usize {
-            self.dirty[dd] = true;
-        }
+        // the whole path is dirty (one array store; an inclusive-range loop compiled to a
+        // byte loop here)
+        self.dirty = [true; TREE_DEPTH as usize + 1];
     }
 
     fn finish(&mut self, tree: &mut OcTree, lazy: bool) {

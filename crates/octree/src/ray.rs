@@ -27,7 +27,9 @@ pub(crate) fn sub(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
 
 /// `computeRayKeys(origin, end, ray)`: calls `emit` for every voxel key the segment
 /// traverses, origin voxel first, end voxel excluded. Returns `false` (emitting nothing)
-/// when origin or end is outside the addressable cube.
+/// when origin or end is outside the addressable cube, or when the ends lie in different
+/// voxels but so close (≈ 1e-19 m) that the float length underflows to zero: OctoMap's walk
+/// never ends for such a ray.
 #[inline]
 pub fn compute_ray_keys<F: FnMut(OcTreeKey)>(
     km: &KeyMap,
@@ -42,6 +44,14 @@ pub fn compute_ray_keys<F: FnMut(OcTreeKey)>(
 pub(crate) trait KeySink {
     /// Called for every voxel, in ray order.
     fn insert(&mut self, k: OcTreeKey);
+
+    /// [`KeySink::insert`] of the voxel with Morton code `m` ([`OcTreeKey::morton`]) from
+    /// lane `lane` (< [`LANES`]) of a multi-ray walk, so that a sink can keep per-ray locality
+    /// state (the page cache of `PageSet`).
+    #[inline(always)]
+    fn insert_morton(&mut self, _lane: usize, m: u64) {
+        self.insert(OcTreeKey::from_morton(m));
+    }
 }
 
 struct FnSink<F>(F);
@@ -77,7 +87,7 @@ pub(crate) fn ray_walk<S: KeySink>(
 
 /// The state of one ray's DDA walk after its first (origin) voxel, so that several rays
 /// can be stepped in an interleaved loop (their dependency chains then overlap).
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, Default)]
 pub(crate) struct RayLane {
     t: [f64; 3],
     d: [f64; 3],
@@ -102,12 +112,44 @@ impl RayLane {
         let Some(key_end) = km.point_to_key(end) else {
             return Err(());
         };
+        Self::start_known(
+            km,
+            origin,
+            key_origin,
+            end,
+            key_end,
+            norm(sub(end, origin)),
+            emit,
+        )
+    }
+
+    /// [`RayLane::start`] with the end's checked key and `norm(end - origin)` already
+    /// computed (the caller needed them anyway).
+    ///
+    /// Also `Err` (nothing emitted) when the ends lie in different voxels but the float
+    /// length is zero: ends closer than ≈ 1e-19 m across a voxel border, whose squared
+    /// difference underflows. The direction is then infinite, `tDelta` zero, and
+    /// OctoMap's loop never ends (it overruns its key buffer); such a ray is rejected like
+    /// one leaving the cube instead.
+    #[inline(always)]
+    pub(crate) fn start_known<S: KeySink>(
+        km: &KeyMap,
+        origin: [f32; 3],
+        key_origin: OcTreeKey,
+        end: [f32; 3],
+        key_end: OcTreeKey,
+        norm_end: f64,
+        emit: &mut S,
+    ) -> Result<Option<RayLane>, ()> {
         if key_origin == key_end {
             return Ok(None);
         }
+        let length = norm_end as f32;
+        if length.is_nan() || length <= 0.0 {
+            return Err(());
+        }
         emit.insert(key_origin);
         let mut direction = sub(end, origin);
-        let length = norm(direction) as f32;
         direction = [
             direction[0] / length,
             direction[1] / length,
@@ -180,6 +222,407 @@ impl RayLane {
         }
         emit.insert(OcTreeKey([k0 as u16, k1 as u16, k2 as u16]));
         true
+    }
+}
+
+/// Most rays walked side by side ([`quad`]).
+pub(crate) const LANES: usize = 4;
+
+/// Walks every ray that `next` hands out (each [`RayLane::start`]ed, origin voxel already
+/// emitted) into `sink`, two at a time. Each ray's arithmetic is exactly
+/// [`RayLane::step`]'s, so the voxels are those of [`compute_ray_keys`]; only the order in
+/// which different rays' voxels reach the sink differs, which no set-valued sink can tell.
+#[inline(always)]
+pub(crate) fn walk_rays<S: KeySink>(sink: &mut S, next: impl FnMut(&mut S) -> Option<RayLane>) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: `quad::walk` needs AVX2 and nothing else, and this CPU has it
+            // (checked just above).
+            unsafe { quad::walk(sink, next) };
+            return;
+        }
+    }
+    pair::walk(sink, next)
+}
+
+/// Four rays stepped side by side in 256-bit AVX2 registers (chosen at run time when the
+/// CPU has AVX2): the same lane state and operations as [`pair`], twice as many lanes per
+/// instruction and without SSE2's register copies (three-operand forms).
+#[cfg(target_arch = "x86_64")]
+pub(crate) mod quad {
+    use super::pair::Lane;
+    use super::{KeySink, RayLane};
+    use std::arch::x86_64::*;
+
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn u4(v: __m256i) -> [u64; 4] {
+        [
+            _mm256_extract_epi64::<0>(v) as u64,
+            _mm256_extract_epi64::<1>(v) as u64,
+            _mm256_extract_epi64::<2>(v) as u64,
+            _mm256_extract_epi64::<3>(v) as u64,
+        ]
+    }
+
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn d4(v: __m256d) -> [f64; 4] {
+        u4(_mm256_castpd_si256(v)).map(f64::from_bits)
+    }
+
+    /// `v` with lane `mask` (all ones there, zero elsewhere) replaced by `x`.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn put_f(v: __m256d, mask: __m256d, x: f64) -> __m256d {
+        _mm256_blendv_pd(v, _mm256_set1_pd(x), mask)
+    }
+
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn put_i(v: __m256i, mask: __m256d, x: u64) -> __m256i {
+        _mm256_castpd_si256(_mm256_blendv_pd(
+            _mm256_castsi256_pd(v),
+            _mm256_castsi256_pd(_mm256_set1_epi64x(x as i64)),
+            mask,
+        ))
+    }
+
+    /// See [`super::walk_rays`]. The four lanes live in registers for the whole walk; a
+    /// lane whose ray ends is refilled in place (blend), the others keep going.
+    #[target_feature(enable = "avx2")]
+    pub(crate) fn walk<S: KeySink>(sink: &mut S, mut next: impl FnMut(&mut S) -> Option<RayLane>) {
+        let mut rays = [RayLane::default(); 4];
+        for l in 0..4 {
+            match next(sink) {
+                Some(r) => rays[l] = r,
+                None => {
+                    for r in &mut rays[..l] {
+                        while r.step(sink) {}
+                    }
+                    return;
+                }
+            }
+        }
+        let lanes = rays.map(|r| Lane::new(&r));
+        let f = |g: fn(&Lane) -> f64| {
+            _mm256_set_pd(g(&lanes[3]), g(&lanes[2]), g(&lanes[1]), g(&lanes[0]))
+        };
+        let (mut t0, mut t1, mut t2) = (f(|x| x.t[0]), f(|x| x.t[1]), f(|x| x.t[2]));
+        let (mut d0, mut d1, mut d2) = (f(|x| x.d[0]), f(|x| x.d[1]), f(|x| x.d[2]));
+        let mut len = f(|x| x.len);
+        let i = |g: fn(&Lane) -> u64| {
+            _mm256_set_epi64x(
+                g(&lanes[3]) as i64,
+                g(&lanes[2]) as i64,
+                g(&lanes[1]) as i64,
+                g(&lanes[0]) as i64,
+            )
+        };
+        let (mut kf, mut kef, mut flip) = (i(|x| x.kf), i(|x| x.kef), i(|x| x.flip));
+        let (mut ax, mut ay, mut az) = (i(|x| x.axis[0]), i(|x| x.axis[1]), i(|x| x.axis[2]));
+        let ones = _mm256_set1_epi64x(-1);
+        let one = _mm256_set1_epi64x(1);
+        let lane_mask = [
+            _mm256_castsi256_pd(_mm256_set_epi64x(0, 0, 0, -1)),
+            _mm256_castsi256_pd(_mm256_set_epi64x(0, 0, -1, 0)),
+            _mm256_castsi256_pd(_mm256_set_epi64x(0, -1, 0, 0)),
+            _mm256_castsi256_pd(_mm256_set_epi64x(-1, 0, 0, 0)),
+        ];
+        loop {
+            // RayLane::step: dim = t0 < t1 ? (t0 < t2 ? 0 : 2) : (t1 < t2 ? 1 : 2)
+            // (ordered compares: false on NaN, like Rust's `<`)
+            let c01 = _mm256_cmp_pd::<_CMP_LT_OQ>(t0, t1);
+            let is0 = _mm256_and_pd(c01, _mm256_cmp_pd::<_CMP_LT_OQ>(t0, t2));
+            let is1 = _mm256_andnot_pd(c01, _mm256_cmp_pd::<_CMP_LT_OQ>(t1, t2));
+            let not2 = _mm256_or_pd(is0, is1);
+            t0 = _mm256_add_pd(t0, _mm256_and_pd(is0, d0));
+            t1 = _mm256_add_pd(t1, _mm256_and_pd(is1, d1));
+            t2 = _mm256_add_pd(t2, _mm256_andnot_pd(not2, d2));
+            let m = _mm256_or_si256(
+                _mm256_or_si256(
+                    _mm256_and_si256(_mm256_castpd_si256(is0), ax),
+                    _mm256_and_si256(_mm256_castpd_si256(is1), ay),
+                ),
+                _mm256_andnot_si256(_mm256_castpd_si256(not2), az),
+            );
+            let inc = _mm256_add_epi64(_mm256_or_si256(kf, _mm256_xor_si256(m, ones)), one);
+            kf = _mm256_or_si256(_mm256_and_si256(inc, m), _mm256_andnot_si256(m, kf));
+            let at_end = _mm256_castsi256_pd(_mm256_cmpeq_epi64(kf, kef));
+            let beyond = _mm256_and_pd(
+                _mm256_and_pd(
+                    _mm256_cmp_pd::<_CMP_GT_OQ>(t0, len),
+                    _mm256_cmp_pd::<_CMP_GT_OQ>(t1, len),
+                ),
+                _mm256_cmp_pd::<_CMP_GT_OQ>(t2, len),
+            );
+            let stop = _mm256_movemask_pd(_mm256_or_pd(beyond, at_end)) as u32;
+            let k = u4(_mm256_xor_si256(kf, flip));
+            if stop == 0 {
+                sink.insert_morton(0, k[0]);
+                sink.insert_morton(1, k[1]);
+                sink.insert_morton(2, k[2]);
+                sink.insert_morton(3, k[3]);
+                continue;
+            }
+            // some rays ended: emit the others' voxels, refill the ended lanes
+            for l in 0..4 {
+                if stop >> l & 1 == 0 {
+                    sink.insert_morton(l, k[l]);
+                    continue;
+                }
+                let Some(r) = next(sink) else {
+                    // no rays left: finish the lanes still walking one by one
+                    let (t, kf) = ([d4(t0), d4(t1), d4(t2)], u4(kf));
+                    for j in 0..4 {
+                        // lanes before `l` walk (not ended, or refilled); after it, those
+                        // that did not end (their current voxel is not emitted yet)
+                        let walking = j < l || (j > l && stop >> j & 1 == 0);
+                        if !walking {
+                            continue;
+                        }
+                        if j > l {
+                            sink.insert_morton(j, k[j]);
+                        }
+                        let mut lane = Lane::new(&rays[j]);
+                        lane.t = [t[0][j], t[1][j], t[2][j]];
+                        lane.kf = kf[j];
+                        let mut r = lane.to_ray(&rays[j]);
+                        while r.step(sink) {}
+                    }
+                    return;
+                };
+                rays[l] = r;
+                let n = Lane::new(&r);
+                let lm = lane_mask[l];
+                t0 = put_f(t0, lm, n.t[0]);
+                t1 = put_f(t1, lm, n.t[1]);
+                t2 = put_f(t2, lm, n.t[2]);
+                d0 = put_f(d0, lm, n.d[0]);
+                d1 = put_f(d1, lm, n.d[1]);
+                d2 = put_f(d2, lm, n.d[2]);
+                len = put_f(len, lm, n.len);
+                kf = put_i(kf, lm, n.kf);
+                kef = put_i(kef, lm, n.kef);
+                flip = put_i(flip, lm, n.flip);
+                ax = put_i(ax, lm, n.axis[0]);
+                ay = put_i(ay, lm, n.axis[1]);
+                az = put_i(az, lm, n.axis[2]);
+            }
+        }
+    }
+}
+
+/// Two rays stepped side by side, one per half of 128-bit SIMD registers (`wide`: SSE2 on
+/// x86_64, NEON on aarch64, plain arrays elsewhere).
+///
+/// One ray's DDA step is a serial chain (compare the three `tMax`, select, add): ≈ 13
+/// cycles per voxel however wide the core is. Two independent rays in one register pair
+/// share the instructions and overlap their chains. The key travels as a Morton code in
+/// which axes that step backwards are stored complemented, so that every step is a
+/// +1 on one axis of a dilated integer (`((m | !axis) + 1) & axis`), wrapping modulo 2¹⁶
+/// per axis exactly like OctoMap's `uint16` keys, and the sink gets the Morton code it
+/// files voxels by. The float operations are those of [`RayLane::step`], lane by lane:
+/// the same compares and the same `tMax + tDelta` (or `+ 0.0`) additions.
+mod pair {
+    use super::{KeySink, RayLane};
+    use crate::key::OcTreeKey;
+    use wide::bytemuck::cast;
+    use wide::{f64x2, u32x4, u64x2};
+
+    /// Morton bits of the x axis (48-bit codes); y and z are this shifted by 1 and 2.
+    const AXIS_X: u64 = 0x9249_2492_4924_9249 & ((1 << 48) - 1);
+
+    /// One lane's state.
+    #[derive(Clone, Copy, Default)]
+    pub(super) struct Lane {
+        pub(super) t: [f64; 3],
+        pub(super) d: [f64; 3],
+        pub(super) len: f64,
+        /// Morton code of the current key, complemented on backward axes.
+        pub(super) kf: u64,
+        /// The same of the end key.
+        pub(super) kef: u64,
+        /// Morton bits of the backward axes.
+        pub(super) flip: u64,
+        /// Morton bits of each axis, or 0 for an axis with step 0 (which never moves).
+        pub(super) axis: [u64; 3],
+    }
+
+    impl Lane {
+        #[inline(always)]
+        pub(super) fn new(r: &RayLane) -> Lane {
+            let mut flip = 0;
+            let mut axis = [0; 3];
+            for (i, a) in axis.iter_mut().enumerate() {
+                let bits = AXIS_X << i;
+                if r.s[i] != 0 {
+                    *a = bits;
+                }
+                if r.s[i] < 0 {
+                    flip |= bits;
+                }
+            }
+            let key = |k: [i32; 3]| OcTreeKey([k[0] as u16, k[1] as u16, k[2] as u16]).morton();
+            Lane {
+                t: r.t,
+                d: r.d,
+                len: r.len,
+                kf: key(r.k) ^ flip,
+                kef: key(r.e) ^ flip,
+                flip,
+                axis,
+            }
+        }
+
+        /// `r` (the ray this lane was started from) advanced to this lane's position.
+        pub(super) fn to_ray(self, r: &RayLane) -> RayLane {
+            let k = OcTreeKey::from_morton(self.kf ^ self.flip).0;
+            RayLane {
+                t: self.t,
+                k: [i32::from(k[0]), i32::from(k[1]), i32::from(k[2])],
+                ..*r
+            }
+        }
+    }
+
+    /// Two lanes, axis-major, in SIMD registers.
+    struct Pair {
+        t: [f64x2; 3],
+        d: [f64x2; 3],
+        len: f64x2,
+        kf: u64x2,
+        kef: u64x2,
+        flip: u64x2,
+        axis: [u64x2; 3],
+    }
+
+    #[inline(always)]
+    fn bits(m: f64x2) -> u64x2 {
+        cast(m)
+    }
+
+    impl Pair {
+        #[inline(always)]
+        fn new(a: &Lane, b: &Lane) -> Pair {
+            Pair {
+                t: [0, 1, 2].map(|i| f64x2::new([a.t[i], b.t[i]])),
+                d: [0, 1, 2].map(|i| f64x2::new([a.d[i], b.d[i]])),
+                len: f64x2::new([a.len, b.len]),
+                kf: u64x2::new([a.kf, b.kf]),
+                kef: u64x2::new([a.kef, b.kef]),
+                flip: u64x2::new([a.flip, b.flip]),
+                axis: [0, 1, 2].map(|i| u64x2::new([a.axis[i], b.axis[i]])),
+            }
+        }
+
+        #[inline(always)]
+        fn lane(&self, l: usize) -> Lane {
+            Lane {
+                t: self.t.map(|v| v.to_array()[l]),
+                d: self.d.map(|v| v.to_array()[l]),
+                len: self.len.to_array()[l],
+                kf: self.kf.to_array()[l],
+                kef: self.kef.to_array()[l],
+                flip: self.flip.to_array()[l],
+                axis: self.axis.map(|v| v.to_array()[l]),
+            }
+        }
+
+        /// Steps both lanes, emitting their voxels, until a step ends one of them; returns
+        /// which lanes ended (bit `l` for lane `l`). The other lane's last voxel is not
+        /// emitted yet (see [`Pair::key`]).
+        #[inline(always)]
+        fn run<S: KeySink>(&mut self, sink: &mut S) -> u32 {
+            let [mut t0, mut t1, mut t2] = self.t;
+            let [d0, d1, d2] = self.d;
+            let [ax, ay, az] = self.axis;
+            let (len, kef, flip) = (self.len, self.kef, self.flip);
+            let mut kf = self.kf;
+            let one = u64x2::splat(1);
+            loop {
+                // RayLane::step: dim = t0 < t1 ? (t0 < t2 ? 0 : 2) : (t1 < t2 ? 1 : 2)
+                let c01 = t0.simd_lt(t1);
+                let is0 = c01 & t0.simd_lt(t2);
+                let is1 = !c01 & t1.simd_lt(t2);
+                let not2 = is0 | is1;
+                // tMax[dim] += tDelta[dim]; the other axes add +0.0 (changes no comparison)
+                t0 += is0 & d0;
+                t1 += is1 & d1;
+                t2 += !not2 & d2;
+                // key[dim] += step[dim], as +1 on the (possibly complemented) axis
+                let m = (bits(is0) & ax) | (bits(is1) & ay) | (!bits(not2) & az);
+                let inc = (kf | !m) + one;
+                kf = (inc & m) | (kf & !m);
+                // key == end: both 32-bit halves equal (SSE2 has no 64-bit compare), which
+                // leaves the lane's top 32 bits set
+                let eq: u64x2 = cast(cast::<u64x2, u32x4>(kf).simd_eq(cast::<u64x2, u32x4>(kef)));
+                let at_end = eq & (eq << 32);
+                // every tMax beyond the length
+                let beyond = t0.simd_gt(len) & t1.simd_gt(len) & t2.simd_gt(len);
+                let stop = cast::<u64x2, f64x2>(at_end | bits(beyond)).to_bitmask();
+                if stop != 0 {
+                    self.t = [t0, t1, t2];
+                    self.kf = kf;
+                    return stop;
+                }
+                let k = (kf ^ flip).to_array();
+                sink.insert_morton(0, k[0]);
+                sink.insert_morton(1, k[1]);
+            }
+        }
+
+        /// Morton code of lane `l`'s current key.
+        #[inline(always)]
+        fn key(&self, l: usize) -> u64 {
+            (self.kf ^ self.flip).to_array()[l]
+        }
+    }
+
+    /// See [`super::walk_rays`].
+    #[inline(always)]
+    pub(crate) fn walk<S: KeySink>(sink: &mut S, mut next: impl FnMut(&mut S) -> Option<RayLane>) {
+        let Some(a) = next(sink) else {
+            return;
+        };
+        let Some(b) = next(sink) else {
+            let mut a = a;
+            while a.step(sink) {}
+            return;
+        };
+        let mut rays = [a, b];
+        let mut pair = Pair::new(&Lane::new(&a), &Lane::new(&b));
+        loop {
+            let ended = pair.run(sink);
+            let mut lanes = [pair.lane(0), pair.lane(1)];
+            for l in 0..2 {
+                if ended >> l & 1 == 0 {
+                    sink.insert_morton(l, pair.key(l));
+                }
+            }
+            for l in 0..2 {
+                if ended >> l & 1 == 0 {
+                    continue;
+                }
+                match next(sink) {
+                    Some(r) => {
+                        rays[l] = r;
+                        lanes[l] = Lane::new(&r);
+                    }
+                    None => {
+                        // no rays left: finish the other lane (if it is still walking) alone
+                        let o = 1 - l;
+                        if ended >> o & 1 == 0 || o < l {
+                            let mut r = lanes[o].to_ray(&rays[o]);
+                            while r.step(sink) {}
+                        }
+                        return;
+                    }
+                }
+            }
+            pair = Pair::new(&lanes[0], &lanes[1]);
+        }
     }
 }
 
@@ -279,5 +722,132 @@ impl OcTree {
                 None => {}
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// Collects every emitted key, in emission order.
+    struct Collect(Vec<OcTreeKey>);
+
+    impl KeySink for Collect {
+        fn insert(&mut self, k: OcTreeKey) {
+            self.0.push(k);
+        }
+    }
+
+    /// A coordinate that often sits on voxel borders or centres (ties in `tMax`, axis-
+    /// aligned rays), sometimes near the low edge of the cube, else anywhere nearby.
+    fn coord(res: f64) -> impl Strategy<Value = f32> {
+        prop_oneof![
+            (-40i32..40).prop_map(move |i| (f64::from(i) * res * 0.5) as f32),
+            -20.0f32..20.0,
+            (0.0f32..3.0).prop_map(move |x| (-32768.0 * res) as f32 + x),
+        ]
+    }
+
+    fn point(res: f64) -> impl Strategy<Value = [f32; 3]> {
+        [coord(res), coord(res), coord(res)]
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 300, ..ProptestConfig::default() })]
+        /// The two-lane walk emits exactly the keys of `compute_ray_keys`, ray by ray
+        /// (compared as multisets, since the lanes interleave), also for rays of several
+        /// origins, empty rays and rays leaving the cube.
+        #[test]
+        fn paired_walk_equals_single_rays(
+            res in prop::sample::select(vec![0.05, 0.1, 0.2, 1.0]),
+            rays in proptest::collection::vec((0usize..3, 0usize..3), 0..12)
+                .prop_flat_map(move |v| (Just(v), proptest::collection::vec((point(1.0), point(1.0)), 1..4))),
+        ) {
+            let (picks, pts) = rays;
+            let pairs: Vec<([f32; 3], [f32; 3])> = picks
+                .iter()
+                .map(|&(a, b)| (pts[a % pts.len()].0, pts[b % pts.len()].1))
+                .collect();
+            check_paired(res, &pairs)?;
+        }
+
+        /// The same for rays along lattice diagonals from voxel centres and corners, whose
+        /// `tMax` tie exactly (the tie rule picks the higher axis).
+        #[test]
+        fn paired_walk_equals_single_rays_on_ties(
+            res in prop::sample::select(vec![0.125, 0.25, 1.0]),
+            rays in proptest::collection::vec(
+                ([-8i32..8, -8i32..8, -8i32..8], [-1i32..=1, -1i32..=1, -1i32..=1], 1i32..12, any::<bool>()),
+                1..10,
+            ),
+        ) {
+            let pairs: Vec<([f32; 3], [f32; 3])> = rays
+                .iter()
+                .map(|&(o, d, n, centre)| {
+                    let off = if centre { 0.5 } else { 0.0 };
+                    let o = o.map(|c| ((f64::from(c) + off) * res) as f32);
+                    let e = [0, 1, 2].map(|i| o[i] + (f64::from(d[i] * n) * res) as f32);
+                    (o, e)
+                })
+                .collect();
+            check_paired(res, &pairs)?;
+        }
+    }
+
+    /// Ends in different voxels whose float distance underflows to zero: rejected (OctoMap
+    /// would loop forever), also by the scan insertion, which counts the ray. Found by the
+    /// `scan_keys` fuzz target.
+    #[test]
+    fn zero_length_ray_across_a_border_is_rejected() {
+        let km = KeyMap::new(0.1);
+        let (o, e) = ([1e-39f32, 0.0, 0.0], [-1e-35f32, 0.0, 0.0]);
+        assert_ne!(km.point_to_key(o), km.point_to_key(e));
+        let mut n = 0;
+        assert!(!compute_ray_keys(&km, o, e, |_| n += 1));
+        assert_eq!(n, 0);
+        let Ok(tree) = crate::OcTree::new(0.1) else {
+            panic!("tree")
+        };
+        let keys = tree.compute_update(&[e, [1.0, 0.0, 0.0]], o, -1.0, false, 1);
+        assert_eq!(keys.rays_out_of_bounds, 1);
+        assert_eq!(keys.occupied.len(), 2);
+    }
+
+    fn check_paired(res: f64, pairs: &[([f32; 3], [f32; 3])]) -> Result<(), TestCaseError> {
+        let km = KeyMap::new(res);
+        let mut want = Vec::new();
+        let mut buf = Vec::new();
+        for &(o, e) in pairs {
+            if ray_keys(&km, o, e, &mut buf) {
+                want.extend_from_slice(&buf);
+            }
+        }
+        want.sort_unstable();
+        // every walker: the one chosen at run time and the two-lane one it may bypass
+        type Walker = fn(&mut Collect, &mut dyn FnMut(&mut Collect) -> Option<RayLane>);
+        let walkers: [(&str, Walker); 2] = [
+            ("walk_rays", |s, n| walk_rays(s, n)),
+            ("pair", |s, n| pair::walk(s, n)),
+        ];
+        for (name, walk) in walkers {
+            let mut got = Collect(Vec::new());
+            let mut it = pairs.iter();
+            walk(&mut got, &mut |s| {
+                for &(o, e) in it.by_ref() {
+                    let Some(ko) = km.point_to_key(o) else {
+                        continue;
+                    };
+                    if let Ok(Some(l)) = RayLane::start(&km, o, ko, e, s) {
+                        return Some(l);
+                    }
+                }
+                None
+            });
+            let mut got = got.0;
+            got.sort_unstable();
+            prop_assert_eq!(&got, &want, "{}", name);
+        }
+        Ok(())
     }
 }
