@@ -17,7 +17,7 @@
 use crate::follow::{DriveCommand, FollowerConfig, PurePursuit};
 use crate::metrics::Latency;
 use crate::mission::Mission;
-use crate::terrain::GroundMap;
+use crate::terrain::{GroundMap, GroundSource};
 use lidarnav_collision::octomap::voxel_index;
 use lidarnav_collision::{
     CollisionChecker, OccupancyGrid, UnknownSpace, Vehicle as VehicleBox, VoxelIndex,
@@ -125,6 +125,20 @@ pub struct SafetyConfig {
     pub clear_start_radius_m: f64,
     /// Height of the bottom of the checked box above the ground, m (below it: ground noise).
     pub ground_clearance_m: f64,
+    /// An obstacle point of the filter chain lower than this above the local ground of the
+    /// ground map (its column's mean ground height, or its neighbours' within 0.4 m) is
+    /// ground, m; 0 disables. On rough terrain the chain's per-bin ground planes cannot
+    /// follow every crest, and its crest points would otherwise become occupied voxels in
+    /// the ground layer that box the rover in. The band stays below the 7 cm of the square's
+    /// low brick, so that brick's top is still an obstacle.
+    pub ground_band_m: f64,
+    /// … and lower than this above the lowest ground observation in its column and the
+    /// eight around it (±0.3 m), m. The column mean alone is not enough: where the filter
+    /// chain takes the top of a low box as ground, the mean rises onto the box and its top
+    /// would be demoted too; the lowest ground beside the box stays at the box's foot, so
+    /// anything at least this tall above it remains an obstacle (batch obstacles are
+    /// ≥ 10 cm).
+    pub ground_band_low_m: f64,
     /// A pose estimate older than this stops the rover, s.
     pub max_pose_age_s: f64,
     /// Seconds of the initialisation phase: every sensor must deliver before the rover moves.
@@ -139,6 +153,8 @@ impl Default for SafetyConfig {
             unknown_is_occupied: true,
             clear_start_radius_m: 2.2,
             ground_clearance_m: 0.06,
+            ground_band_m: 0.05,
+            ground_band_low_m: 0.08,
             max_pose_age_s: 0.3,
             init_s: 1.5,
         }
@@ -209,10 +225,23 @@ pub struct AgentMetrics {
     pub points_in: u64,
     pub points_obstacle: u64,
     pub points_ground: u64,
+    /// Obstacle points of the filter chain found within the ground band of the local ground
+    /// (mapped as ground; see [`SafetyConfig::ground_band_m`]).
+    pub points_demoted: u64,
     pub map_updates: u64,
     pub grid_changes_outside: u64,
     /// Control ticks the rover held still because the way just ahead was not seen yet.
     pub holds: u64,
+    /// Reaction samples, s: from the oldest LiDAR return of the map update whose changes made
+    /// the current plan collide (a segment still ahead) to the adoption of a new plan — the
+    /// host time between the two plus the wall time the agent spent in the adopting tick
+    /// (in simulation the agent's work takes no simulated time). A first replan that fails
+    /// stops the rover, and the sample then runs until a later retry adopts a plan.
+    pub reaction: Latency,
+    /// The part of each reaction sample after the map update: from the update that made the
+    /// plan collide to the adoption of the new plan, s (the rest is the georeferencing wait
+    /// for the pose bracket and the batching of packets into map updates).
+    pub reaction_after_map: Latency,
 }
 
 /// The agent.
@@ -249,12 +278,22 @@ pub struct Agent {
     last_cmd: DriveCommand,
     kept: Vec<CloudPoint>,
     ground: Vec<CloudPoint>,
+    /// The last map update's points as inserted (map frame): obstacles (hits) and ground.
+    last_obstacles: Vec<[f32; 3]>,
+    last_ground: Vec<[f32; 3]>,
     plan_seq: u64,
     /// The ground height per column; the collision grids count layers from it.
     ground_map: GroundMap,
     /// Columns around the start whose unknown cells the conservative view takes as free.
     start_clear: HashSet<(i32, i32)>,
     last_retry: Option<HostTime>,
+    /// The oldest return (host time, s) of the map update that made the current plan
+    /// collide, while no new plan has been adopted.
+    reaction_from: Option<(f64, f64)>,
+    /// Wall clock at the start of the current tick.
+    tick_wall: Option<Instant>,
+    /// Host time of the first LiDAR packet since the last map update.
+    update_first_packet: Option<HostTime>,
 }
 
 impl Agent {
@@ -340,10 +379,15 @@ impl Agent {
             last_cmd: DriveCommand::STOP,
             kept: Vec::new(),
             ground: Vec::new(),
+            last_obstacles: Vec::new(),
+            last_ground: Vec::new(),
             plan_seq: 0,
             ground_map,
             start_clear: HashSet::new(),
             last_retry: None,
+            reaction_from: None,
+            tick_wall: None,
+            update_first_packet: None,
             cfg,
         })
     }
@@ -380,6 +424,10 @@ impl Agent {
     pub fn metrics(&self) -> &AgentMetrics {
         &self.metrics
     }
+    /// Whether a plan invalidation still waits for a new plan (see [`AgentMetrics::reaction`]).
+    pub fn reaction_pending(&self) -> bool {
+        self.reaction_from.is_some()
+    }
     pub fn georef(&self) -> &WireGeoreferencer {
         &self.georef
     }
@@ -389,6 +437,11 @@ impl Agent {
     /// The latest pose estimate (map frame) and its host time.
     pub fn pose(&self) -> Option<(HostTime, Pose3)> {
         self.pose
+    }
+    /// The last map update's points as they went into the map (map frame): the obstacle
+    /// points (inserted as hits) and the ground points (misses, and the ground map).
+    pub fn last_update_points(&self) -> (&[[f32; 3]], &[[f32; 3]]) {
+        (&self.last_obstacles, &self.last_ground)
     }
     /// The georeferenced points of the map updates since the last call (map frame).
     pub fn take_points(&mut self) -> Vec<CloudPoint> {
@@ -407,6 +460,7 @@ impl Agent {
     /// One VLP-16 data packet.
     pub fn on_lidar_packet(&mut self, host: HostTime, payload: &[u8]) {
         self.first_host.get_or_insert(host);
+        self.update_first_packet.get_or_insert(host);
         let n0 = self.pending.len();
         self.georef
             .push_lidar_packet(host, payload, &mut self.pending);
@@ -460,6 +514,7 @@ impl Agent {
     /// Mapping only, for building a map in advance from a recording: the pose estimate and
     /// the map update when due, no plan and no command. Call after each message.
     pub fn ingest(&mut self, now: HostTime) {
+        self.tick_wall = Some(Instant::now());
         self.update_pose(now);
         if self.packets_since_update >= self.cfg.update_every_packets {
             self.packets_since_update = 0;
@@ -489,6 +544,7 @@ impl Agent {
         self.last_cmd = DriveCommand::STOP;
         self.follower = PurePursuit::new(self.cfg.follower, self.cfg.vehicle);
         self.metrics = AgentMetrics::default();
+        self.reaction_from = None;
         Ok(())
     }
 
@@ -521,6 +577,17 @@ impl Agent {
         let o = [lidar.x as f32, lidar.y as f32, lidar.z as f32];
         let mut pts = std::mem::take(&mut self.pending);
         self.metrics.points_in += pts.len() as u64;
+        // the oldest return of this update on the host clock (point times are GPS time)
+        let oldest = match self.georef.core().gps_time_at(now) {
+            Some(g) => {
+                let gps = pts.iter().map(|p| p.time).fold(f64::INFINITY, f64::min);
+                gps - (g - now.as_secs_f64())
+            }
+            None => self
+                .update_first_packet
+                .map_or(f64::NAN, HostTime::as_secs_f64),
+        };
+        self.update_first_packet = None;
         for p in &mut pts {
             p.x -= o[0];
             p.y -= o[1];
@@ -536,7 +603,7 @@ impl Agent {
             return;
         }
         let back = |p: &CloudPoint| [p.x + o[0], p.y + o[1], p.z + o[2]];
-        let obstacles: Vec<[f32; 3]> = self.kept.iter().map(back).collect();
+        let mut obstacles: Vec<[f32; 3]> = self.kept.iter().map(back).collect();
         let ground: Vec<[f32; 3]> = self.ground.iter().map(back).collect();
         self.metrics.points_obstacle += obstacles.len() as u64;
         self.metrics.points_ground += ground.len() as u64;
@@ -547,42 +614,9 @@ impl Agent {
         }
         self.emitted.extend_from_slice(&pts);
 
-        let max_range = self.cfg.map.max_range_m;
-        let ko = self.tree.compute_update(&obstacles, o, max_range, false, 1);
-        let kg = self.tree.compute_update(&ground, o, max_range, false, 1);
-        let mut free = ko.free;
-        free.extend_from_slice(&kg.free);
-        free.extend_from_slice(&kg.occupied);
-        free.sort_unstable();
-        free.dedup();
-        let occ = ko.occupied;
-        let mut j = 0;
-        free.retain(|&f| {
-            while j < occ.len() && occ[j] < f {
-                j += 1;
-            }
-            !(j < occ.len() && occ[j] == f)
-        });
-        self.tree.apply_scan_keys(
-            &ScanKeys {
-                free,
-                occupied: occ,
-                rays_out_of_bounds: 0,
-            },
-            false,
-        );
-        let mut cols: Vec<(i32, i32)> = self
-            .tree
-            .changed_keys()
-            .into_iter()
-            .map(|(k, _)| {
-                let v = voxel_index(k);
-                (v[0], v[1])
-            })
-            .collect();
-        self.tree.reset_change_detection();
-        // the ground under the columns: the ground points, and the rover's own footprint
+        // the ground under the columns first: the ground points, and the rover's own footprint
         // (which the LiDAR cannot see) while the pose is fresh
+        let mut cols: Vec<(i32, i32)> = Vec::new();
         for p in &ground {
             if let Some(c) = self
                 .ground_map
@@ -605,6 +639,67 @@ impl Agent {
                 }
             }
         }
+        // then the obstacle points that lie within the ground band of the local ground are
+        // no obstacle after all (see `SafetyConfig::ground_band_m`): their rays clear the
+        // space they cross, but they neither mark their end voxel (free or occupied) nor feed
+        // the ground map, so the ground map cannot creep up an obstacle
+        let n_obs = obstacles.len();
+        let band = self.cfg.safety.ground_band_m;
+        let band_low = self.cfg.safety.ground_band_low_m;
+        let mut demoted: Vec<[f32; 3]> = Vec::new();
+        if band > 0.0 {
+            let gm = &self.ground_map;
+            obstacles.retain(|p| {
+                let (i, j) = gm.column(f64::from(p[0]), f64::from(p[1]));
+                let z = f64::from(p[2]);
+                let is_ground = matches!(
+                    gm.height(i, j),
+                    Some((h, GroundSource::Column | GroundSource::Neighbours)) if z - h < band
+                ) && gm.lowest_around(i, j, 1).is_some_and(|l| z - l < band_low);
+                if is_ground {
+                    demoted.push(*p);
+                }
+                !is_ground
+            });
+        }
+        self.metrics.points_demoted += (n_obs - obstacles.len()) as u64;
+
+        self.last_obstacles.clone_from(&obstacles);
+        self.last_ground.clone_from(&ground);
+        self.last_ground.extend_from_slice(&demoted);
+        let max_range = self.cfg.map.max_range_m;
+        let ko = self.tree.compute_update(&obstacles, o, max_range, false, 1);
+        let kg = self.tree.compute_update(&ground, o, max_range, false, 1);
+        let kd = self.tree.compute_update(&demoted, o, max_range, false, 1);
+        let mut free = ko.free;
+        free.extend_from_slice(&kg.free);
+        free.extend_from_slice(&kg.occupied);
+        // a demoted point withdraws its hit but does not clear its end voxel: where an
+        // obstacle's low points are demoted, its higher points' hits still hold the voxel
+        free.extend_from_slice(&kd.free);
+        free.sort_unstable();
+        free.dedup();
+        let occ = ko.occupied;
+        let mut j = 0;
+        free.retain(|&f| {
+            while j < occ.len() && occ[j] < f {
+                j += 1;
+            }
+            !(j < occ.len() && occ[j] == f)
+        });
+        self.tree.apply_scan_keys(
+            &ScanKeys {
+                free,
+                occupied: occ,
+                rays_out_of_bounds: 0,
+            },
+            false,
+        );
+        cols.extend(self.tree.changed_keys().into_iter().map(|(k, _)| {
+            let v = voxel_index(k);
+            (v[0], v[1])
+        }));
+        self.tree.reset_change_detection();
         // every column that got map changes or ground observations is rebuilt
         if !self.start_cleared {
             self.clear_start_zone(&mut cols);
@@ -612,7 +707,7 @@ impl Agent {
         let voxels = self.rebuild_columns(&mut cols);
         self.metrics.map_updates += 1;
         self.metrics.map_update.push(t0.elapsed().as_secs_f64());
-        self.revalidate(now, &voxels);
+        self.revalidate(now, &voxels, oldest);
     }
 
     /// The occupancy of the map voxel `v` (`None` = unknown).
@@ -703,7 +798,9 @@ impl Agent {
         self.start_cleared = true;
     }
 
-    fn revalidate(&mut self, now: HostTime, changed: &[VoxelIndex]) {
+    /// Revalidates the plan against the changed grid voxels; `oldest` is the host time (s) of
+    /// the oldest return in the map update that changed them (the reaction's start).
+    fn revalidate(&mut self, now: HostTime, changed: &[VoxelIndex], oldest: f64) {
         let Some(plan) = &self.plan else { return };
         let t0 = Instant::now();
         let view = if self.plan_tight {
@@ -720,6 +817,10 @@ impl Agent {
                     "plan_invalid",
                     format!("segment {first_bad_segment} now collides"),
                 );
+                if self.reaction_from.is_none() && oldest.is_finite() {
+                    let t = now.as_secs_f64();
+                    self.reaction_from = Some((oldest.min(t), t));
+                }
                 self.replan(now, true, true);
             }
         }
@@ -799,6 +900,12 @@ impl Agent {
                 );
                 self.plan = Some(plan);
                 self.plan_seq += 1;
+                if let Some((t_ret, t_map)) = self.reaction_from.take() {
+                    let wall = self.tick_wall.map_or(0.0, |w| w.elapsed().as_secs_f64());
+                    let t = now.as_secs_f64();
+                    self.metrics.reaction.push(t - t_ret + wall);
+                    self.metrics.reaction_after_map.push(t - t_map + wall);
+                }
                 self.seg = 0;
                 if self.state != AgentState::Driving {
                     self.state = AgentState::Driving;

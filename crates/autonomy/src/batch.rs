@@ -203,6 +203,43 @@ pub fn batch_world(
     Ok((sc, placed))
 }
 
+/// The straight-line length of a mission's route: start → waypoint 1 → … → last, m.
+pub fn route_length_m(sc: &Scenario) -> f64 {
+    let mut from = [sc.mission.start[0], sc.mission.start[1]];
+    let mut len = 0.0;
+    for w in &sc.mission.waypoints {
+        len += (w[0] - from[0]).hypot(w[1] - from[1]);
+        from = *w;
+    }
+    len
+}
+
+/// The simulated time a batch mission gets, s: [`TIME_BASE_S`] plus [`TIME_FACTOR`] times the
+/// time to drive the straight route at the mission's speed (capped by the vehicle's top speed).
+///
+/// Random worlds range from 24 to 50 m across with 5 waypoints at least 4 m apart and speeds
+/// of 0.6–1.8 m/s, so one fixed limit is either far too long for a short fast mission or too
+/// short for a long slow one (at 0.6 m/s a 120 m route alone takes 200 s). The base covers
+/// the start-up (sensors, first map, the first plan) and a standing plan at each waypoint;
+/// the factor covers what the straight line leaves out: detours around the obstacles across
+/// the route, the turns at the waypoints (the next one can lie behind the rover, and the
+/// minimum turning radius is 0.55 m) and the slow-downs near obstacles and before each
+/// waypoint. A rover that needs more than three times the straight-line time has not
+/// succeeded.
+pub fn time_limit_s(sc: &Scenario) -> f64 {
+    let v = sc
+        .mission
+        .speed_mps
+        .min(sc.rover.vehicle.max_speed_mps)
+        .max(0.1);
+    TIME_BASE_S + TIME_FACTOR * route_length_m(sc) / v
+}
+
+/// Base of [`time_limit_s`], s.
+pub const TIME_BASE_S: f64 = 30.0;
+/// Factor of [`time_limit_s`] on the straight-line driving time.
+pub const TIME_FACTOR: f64 = 3.0;
+
 /// Why [`corridor_feasible`] found no corridor.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Infeasible {
@@ -370,6 +407,20 @@ mod tests {
             },
         });
         assert_eq!(corridor_feasible(&sc, &v), Err(Infeasible { leg: 0 }));
+    }
+
+    #[test]
+    fn time_limit_follows_route_and_speed() {
+        let mut sc = lidarnav_sim::builtin::random(4);
+        sc.mission.start = [0.0, 0.0, 0.0];
+        sc.mission.waypoints = vec![[3.0, 4.0], [3.0, 0.0]];
+        assert!((route_length_m(&sc) - 9.0).abs() < 1e-12);
+        sc.mission.speed_mps = 1.5;
+        assert!((time_limit_s(&sc) - (TIME_BASE_S + TIME_FACTOR * 6.0)).abs() < 1e-9);
+        // capped by the vehicle's top speed
+        sc.mission.speed_mps = 50.0;
+        let v = sc.rover.vehicle.max_speed_mps;
+        assert!((time_limit_s(&sc) - (TIME_BASE_S + TIME_FACTOR * 9.0 / v)).abs() < 1e-9);
     }
 
     #[test]

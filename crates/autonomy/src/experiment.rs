@@ -75,13 +75,22 @@ pub struct RunMetrics {
     pub map_update_ms: LatencySummary,
     pub planning_ms: LatencySummary,
     pub revalidation_ms: LatencySummary,
-    /// From the LiDAR packet that first shows an obstacle in the way of the current plan to
-    /// the adoption of a plan that avoids it: simulated time plus the wall time spent.
+    /// Reaction: from the oldest LiDAR return of the map update whose changes made the current
+    /// plan collide to the adoption of a new plan (see `AgentMetrics::reaction`): simulated
+    /// time plus the wall time the agent spent. The start is the map change, not the first
+    /// return of the obstacle: a return beyond the 30 m crop, or a lone return the outlier
+    /// filter removes, puts nothing into the map, so nothing could react to it yet.
     pub reaction_ms: LatencySummary,
+    /// The part of each reaction after the map update (see `AgentMetrics::reaction_after_map`).
+    pub reaction_after_map_ms: LatencySummary,
+    /// 1 when the run ended while an invalidated plan still waited for a new one.
+    pub reactions_pending: usize,
     pub map_updates: u64,
     pub points_in: u64,
     pub points_obstacle: u64,
     pub points_ground: u64,
+    /// Obstacle points of the filter chain mapped as ground (within the ground band).
+    pub points_demoted: u64,
     pub sim_time_s: f64,
     pub wall_time_s: f64,
     pub events: Vec<Event>,
@@ -201,13 +210,6 @@ pub struct TickView<'a> {
     pub true_pose: lidarnav_core::Pose3,
 }
 
-/// Obstacle ids whose first sighting still waits for a plan that avoids them.
-struct Reaction {
-    seen: HashMap<u16, f64>,
-    waiting: Vec<(u16, f64)>,
-    latency: Latency,
-}
-
 /// Runs the on-the-fly experiment on a scenario: mapping runs while the rover drives.
 ///
 /// `sink` gets every simulator output (the recording); `observe` sees the agent after every
@@ -262,11 +264,6 @@ pub fn run_agent(
     let mut last_true: Option<Pose2> = None;
     let mut first_move: Option<f64> = None;
     let mut end_time = 0.0;
-    let mut reaction = Reaction {
-        seen: HashMap::new(),
-        waiting: Vec::new(),
-        latency: Latency::new(),
-    };
     let mut discovered: HashMap<(i32, i32), f64> = HashMap::new();
     while sim.time() < opts.max_time_s {
         let outs = sim.step(lidarnav_sim::DriveCommand {
@@ -280,43 +277,16 @@ pub fn run_agent(
                 (Channel::LidarData, Payload::Raw(b)) => agent.on_lidar_packet(o.log_time, b),
                 (Channel::ImuSerial, Payload::Raw(b)) => agent.on_imu_bytes(o.log_time, b),
                 (Channel::GnssSerial, Payload::Raw(b)) => agent.on_gnss_bytes(o.log_time, b),
-                (Channel::TruthLabels, Payload::Json(v)) => {
-                    if let Some(ids) = v.get("ids").and_then(|i| i.as_array()) {
-                        for id in ids.iter().filter_map(|i| i.as_i64()) {
-                            if id > 0 {
-                                let id = id as u16;
-                                if let std::collections::hash_map::Entry::Vacant(e) =
-                                    reaction.seen.entry(id)
-                                {
-                                    e.insert(t);
-                                    // is the current plan in this obstacle's way?
-                                    if let Some(plan) = agent.plan() {
-                                        let prims: Vec<_> = statics
-                                            .iter()
-                                            .filter(|(i, _)| *i == id)
-                                            .map(|(_, p)| *p)
-                                            .collect();
-                                        if plan_hits(plan.poses(), &prims, size, center) {
-                                            reaction.waiting.push((id, t));
-                                        }
-                                    }
-                                }
-                            }
-                        }
-                    }
-                }
                 _ => {}
             }
         }
         let now = sim.host_time(t);
-        let wall_tick = Instant::now();
         let c = agent.tick(now);
         if let Err(e) = vehicle.command(c) {
             tracing::error!(error = %e, "the vehicle refused a command; stopping");
             let _ = vehicle.stop(&e.to_string());
         }
         cmd = vehicle.held();
-        let tick_wall = wall_tick.elapsed().as_secs_f64();
         let new_pts = agent.take_points();
         let plan_changed = agent.plan_seq() != last_seq;
         observe(&TickView {
@@ -343,21 +313,6 @@ pub fn run_agent(
             last_seq = agent.plan_seq();
             if let Some(plan) = agent.plan() {
                 plans.push((t, plan.poses().to_vec()));
-                // obstacles waiting for an avoiding plan
-                let poses = plan.poses().to_vec();
-                reaction.waiting.retain(|(id, t_seen)| {
-                    let prims: Vec<_> = statics
-                        .iter()
-                        .filter(|(i, _)| i == id)
-                        .map(|(_, p)| *p)
-                        .collect();
-                    if plan_hits(&poses, &prims, size, center) {
-                        true
-                    } else {
-                        reaction.latency.push(t - t_seen + tick_wall);
-                        false
-                    }
-                });
             }
         }
         // ground truth
@@ -425,6 +380,7 @@ pub fn run_agent(
         })?;
     }
     let m = agent.metrics();
+    let reaction = m.reaction.clone();
     let waypoints_reached = m.waypoints_reached;
     let metrics = RunMetrics {
         scenario: sc.name.clone(),
@@ -448,11 +404,14 @@ pub fn run_agent(
         map_update_ms: m.map_update.summary(),
         planning_ms: m.planning.summary(),
         revalidation_ms: m.revalidation.summary(),
-        reaction_ms: reaction.latency.summary(),
+        reaction_ms: m.reaction.summary(),
+        reaction_after_map_ms: m.reaction_after_map.summary(),
+        reactions_pending: usize::from(agent.reaction_pending()),
         map_updates: m.map_updates,
         points_in: m.points_in,
         points_obstacle: m.points_obstacle,
         points_ground: m.points_ground,
+        points_demoted: m.points_demoted,
         sim_time_s: end_time,
         wall_time_s: wall0.elapsed().as_secs_f64(),
         events: agent.events().to_vec(),
@@ -469,7 +428,7 @@ pub fn run_agent(
         plans,
         discovered,
         scenario: sc.clone(),
-        reaction: reaction.latency,
+        reaction,
     })
 }
 
@@ -521,33 +480,6 @@ pub fn record_survey_part(
         }
     }
     Ok(())
-}
-
-/// Whether the vehicle box swept along `poses` (sampled every 5 cm) touches any primitive.
-fn plan_hits(
-    poses: &[Pose2],
-    prims: &[lidarnav_sim::world::Prim],
-    size: [f64; 3],
-    center: [f64; 3],
-) -> bool {
-    for w in poses.windows(2) {
-        let d = w[0].distance(&w[1]);
-        let n = (d / 0.05).ceil().max(1.0) as usize;
-        let dyaw = lidarnav_core::geom::wrap_angle(w[1].yaw - w[0].yaw);
-        for s in 0..=n {
-            let f = s as f64 / n as f64;
-            let p = Pose2::new(
-                w[0].x + f * (w[1].x - w[0].x),
-                w[0].y + f * (w[1].y - w[0].y),
-                w[0].yaw + f * dyaw,
-            );
-            let b = TrueBox::at(p, 0.0, size, center);
-            if prims.iter().any(|q| b.touches(q)) {
-                return true;
-            }
-        }
-    }
-    false
 }
 
 /// The top-down figure of a run: occupied map columns coloured by when they were discovered,

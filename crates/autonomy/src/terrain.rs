@@ -26,6 +26,8 @@ pub struct GroundMap {
     ny: usize,
     sum: Vec<f32>,
     n: Vec<u32>,
+    /// Lowest ground observation per column (+∞ where none).
+    min: Vec<f32>,
     cnx: usize,
     cny: usize,
     csum: Vec<f32>,
@@ -60,6 +62,7 @@ impl GroundMap {
             ny,
             sum: vec![0.0; nx * ny],
             n: vec![0; nx * ny],
+            min: vec![f32::INFINITY; nx * ny],
             cnx,
             cny,
             csum: vec![0.0; cnx * cny],
@@ -97,6 +100,7 @@ impl GroundMap {
         let k = self.index(i, j)?;
         self.sum[k] += z as f32;
         self.n[k] += 1;
+        self.min[k] = self.min[k].min(z as f32);
         let (ci, cj) = ((i - self.i0) / COARSE, (j - self.j0) / COARSE);
         if let Some(c) = self.coarse_index(ci, cj) {
             self.csum[c] += z as f32;
@@ -151,6 +155,20 @@ impl GroundMap {
         None
     }
 
+    /// The lowest ground observation in the columns within `r` columns of `(i, j)` (a square
+    /// of side `2r + 1`); `None` when none of them has one.
+    pub fn lowest_around(&self, i: i32, j: i32, r: i32) -> Option<f64> {
+        let mut m = f32::INFINITY;
+        for dj in -r..=r {
+            for di in -r..=r {
+                if let Some(k) = self.index(i + di, j + dj) {
+                    m = m.min(self.min[k]);
+                }
+            }
+        }
+        m.is_finite().then_some(f64::from(m))
+    }
+
     /// The map layer (index of the `res`-high slab) that holds the ground of column `(i, j)`,
     /// with `fallback_z` where nothing was seen nearby.
     pub fn layer(&self, i: i32, j: i32, fallback_z: f64) -> (i32, GroundSource) {
@@ -187,6 +205,12 @@ mod tests {
         assert_eq!(g.height(3, 0).unwrap().1, GroundSource::Coarse);
         // far away: nothing
         assert_eq!(g.height(40, 40), None);
+        // the lowest observation around
+        assert!((g.lowest_around(1, 1, 1).unwrap() - 0.30).abs() < 1e-6);
+        assert_eq!(g.lowest_around(3, 0, 1), None);
+        g.add(0.5, 0.1, 0.1);
+        assert!((g.lowest_around(1, 1, 1).unwrap() - 0.10).abs() < 1e-6);
+        assert!((g.height(0, 0).unwrap().0 - 0.32).abs() < 1e-6);
         // outside the map
         assert_eq!(g.add(100.0, 0.0, 0.0), None);
         assert_eq!(g.add(f64::NAN, 0.0, 0.0), None);

@@ -3,7 +3,8 @@ use crate::ui::Ctx;
 use anyhow::Context;
 use lidarnav_autonomy::agent::reason_kind;
 use lidarnav_autonomy::batch::{
-    apply_faults, batch_world, corridor_feasible, Faults, InjectedFault,
+    apply_faults, batch_world, corridor_feasible, route_length_m, time_limit_s, Faults,
+    InjectedFault,
 };
 use lidarnav_autonomy::{
     agent_config_for, figure, run_on_the_fly, Latency, LatencySummary, RunOptions,
@@ -35,9 +36,10 @@ pub struct BatchArgs {
     /// Output folder: runs.jsonl (one line per run), summary.json, figures.
     #[arg(short, long, default_value = "out/batch")]
     pub out: PathBuf,
-    /// Give up a run after this much simulated time, s.
-    #[arg(long, default_value_t = 180.0)]
-    pub max_time: f64,
+    /// Give up a run after this much simulated time, s. Default: per mission, 30 s plus three
+    /// times the straight route at the mission's speed (`batch::time_limit_s`).
+    #[arg(long)]
+    pub max_time: Option<f64>,
     /// Which runs get a figure-SEED.png: failures, all or none.
     #[arg(long, default_value = "failures")]
     pub figures: String,
@@ -51,6 +53,9 @@ struct RunLine {
     feasible: bool,
     blockers: usize,
     faults: Vec<InjectedFault>,
+    /// Straight-line route length, m, and the run's simulated time limit, s.
+    route_length_m: f64,
+    time_limit_s: f64,
     success: bool,
     waypoints_reached: usize,
     waypoints_total: usize,
@@ -63,6 +68,9 @@ struct RunLine {
     final_state: String,
     stop_reasons: Vec<String>,
     reaction_ms: LatencySummary,
+    reaction_after_map_ms: LatencySummary,
+    /// 1 when the run ended while an invalidated plan still waited for a new one.
+    reactions_pending: usize,
     map_update_ms: LatencySummary,
     planning_ms: LatencySummary,
     sim_time_s: f64,
@@ -76,6 +84,8 @@ pub struct BatchSummary {
     pub seeds: String,
     pub faults: Faults,
     pub blockers_per_world: usize,
+    /// The simulated time limit of a run: `--max-time`, or the per-mission rule.
+    pub time_limit: String,
     pub runs: usize,
     pub errors: usize,
     pub feasible: usize,
@@ -90,7 +100,13 @@ pub struct BatchSummary {
     pub stops: usize,
     /// Stop reasons (numbers stripped) and how often they were given.
     pub stop_reasons: BTreeMap<String, usize>,
+    /// Reaction over every run: from the oldest LiDAR return of the map update that made
+    /// the current plan collide to the adoption of a new plan (see `AgentMetrics::reaction`).
     pub reaction_ms: LatencySummary,
+    /// The part of the reaction after the map update (see `AgentMetrics::reaction_after_map`).
+    pub reaction_after_map_ms: LatencySummary,
+    /// Runs that ended while an invalidated plan still waited for a new one (no sample).
+    pub reactions_pending: usize,
     pub map_update_ms: LatencySummary,
     pub planning_ms: LatencySummary,
     pub sim_time_s: f64,
@@ -142,12 +158,14 @@ pub fn run(ctx: &Ctx, a: &BatchArgs) -> anyhow::Result<BatchSummary> {
     struct Acc {
         lines: Vec<RunLine>,
         reaction: Latency,
+        after_map: Latency,
         map_update: Latency,
         planning: Latency,
     }
     let acc = Mutex::new(Acc {
         lines: Vec::new(),
         reaction: Latency::new(),
+        after_map: Latency::new(),
         map_update: Latency::new(),
         planning: Latency::new(),
     });
@@ -160,7 +178,7 @@ pub fn run(ctx: &Ctx, a: &BatchArgs) -> anyhow::Result<BatchSummary> {
                 let Some(&seed) = seeds.get(i) else { break };
                 let res = one_run(a, seed, &faults);
                 let line = match res {
-                    Ok((line, reaction, mu, pl, png)) => {
+                    Ok((line, reaction, after_map, mu, pl, png)) => {
                         if let Some(png) = png {
                             let p = a.out.join(format!("figure-{seed}.png"));
                             if let Err(e) = std::fs::write(&p, png) {
@@ -169,6 +187,7 @@ pub fn run(ctx: &Ctx, a: &BatchArgs) -> anyhow::Result<BatchSummary> {
                         }
                         if let Ok(mut g) = acc.lock() {
                             g.reaction.extend(&reaction);
+                            g.after_map.extend(&after_map);
                             g.map_update.extend(&mu);
                             g.planning.extend(&pl);
                         }
@@ -237,6 +256,16 @@ pub fn run(ctx: &Ctx, a: &BatchArgs) -> anyhow::Result<BatchSummary> {
         seeds: a.seeds.clone(),
         faults,
         blockers_per_world: a.blockers,
+        time_limit: a.max_time.map_or_else(
+            || {
+                format!(
+                    "per mission: {} s + {} x straight route / speed",
+                    lidarnav_autonomy::batch::TIME_BASE_S,
+                    lidarnav_autonomy::batch::TIME_FACTOR
+                )
+            },
+            |t| format!("{t} s"),
+        ),
         runs: lines.len(),
         errors: lines.len() - ok.len(),
         feasible,
@@ -266,6 +295,8 @@ pub fn run(ctx: &Ctx, a: &BatchArgs) -> anyhow::Result<BatchSummary> {
         stops: ok.iter().map(|l| l.stops).sum(),
         stop_reasons,
         reaction_ms: acc.reaction.summary(),
+        reaction_after_map_ms: acc.after_map.summary(),
+        reactions_pending: ok.iter().map(|l| l.reactions_pending).sum(),
         map_update_ms: acc.map_update.summary(),
         planning_ms: acc.planning.summary(),
         sim_time_s,
@@ -280,7 +311,7 @@ pub fn run(ctx: &Ctx, a: &BatchArgs) -> anyhow::Result<BatchSummary> {
     ctx.summary(s, || {
         format!(
             "batch {} (faults: {}): {} runs, {} feasible by the ground truth; {} of those succeeded ({:.1} %); \
-             {} collisions (ground truth){}; {} stops; reaction p50 {:.1} ms / p99 {:.1} ms over {} obstacles in the plan's way; \
+             {} collisions (ground truth){}; {} stops; reaction p50 {:.1} ms / p99 {:.1} ms / max {:.1} ms over {} plan invalidations; \
              map update p99 {:.1} ms, planning p99 {:.1} ms; {:.0} s simulated, {} CPU s per simulated s; {:.0} s wall.\n\
              outputs in {}: runs.jsonl, summary.json{}",
             s.seeds,
@@ -298,6 +329,7 @@ pub fn run(ctx: &Ctx, a: &BatchArgs) -> anyhow::Result<BatchSummary> {
             s.stops,
             s.reaction_ms.p50_ms,
             s.reaction_ms.p99_ms,
+            s.reaction_ms.max_ms,
             s.reaction_ms.count,
             s.map_update_ms.p99_ms,
             s.planning_ms.p99_ms,
@@ -311,7 +343,7 @@ pub fn run(ctx: &Ctx, a: &BatchArgs) -> anyhow::Result<BatchSummary> {
     Ok(summary)
 }
 
-type RunOut = (RunLine, Latency, Latency, Latency, Option<Vec<u8>>);
+type RunOut = (RunLine, Latency, Latency, Latency, Latency, Option<Vec<u8>>);
 
 fn one_run(a: &BatchArgs, seed: u64, faults: &Faults) -> anyhow::Result<RunOut> {
     let (mut sc, blockers) = batch_world(seed, a.blockers).context("building the world")?;
@@ -319,9 +351,14 @@ fn one_run(a: &BatchArgs, seed: u64, faults: &Faults) -> anyhow::Result<RunOut> 
     let injected = apply_faults(&mut sc, faults, seed);
     let mut cfg = agent_config_for(&sc);
     cfg.planner.seed = seed;
+    let limit = a.max_time.unwrap_or_else(|| time_limit_s(&sc));
+    anyhow::ensure!(
+        limit.is_finite() && limit > 0.0,
+        "--max-time must be a positive number of seconds, not {limit}"
+    );
     let opts = RunOptions {
         seed,
-        max_time_s: a.max_time,
+        max_time_s: limit,
     };
     let r = run_on_the_fly(
         &sc,
@@ -351,6 +388,8 @@ fn one_run(a: &BatchArgs, seed: u64, faults: &Faults) -> anyhow::Result<RunOut> 
         feasible,
         blockers,
         faults: injected,
+        route_length_m: route_length_m(&sc),
+        time_limit_s: limit,
         success: m.success,
         waypoints_reached: m.waypoints_reached,
         waypoints_total: m.waypoints_total,
@@ -366,6 +405,8 @@ fn one_run(a: &BatchArgs, seed: u64, faults: &Faults) -> anyhow::Result<RunOut> 
         },
         stop_reasons,
         reaction_ms: m.reaction_ms,
+        reaction_after_map_ms: m.reaction_after_map_ms,
+        reactions_pending: m.reactions_pending,
         map_update_ms: m.map_update_ms,
         planning_ms: m.planning_ms,
         sim_time_s: m.sim_time_s,
@@ -375,6 +416,7 @@ fn one_run(a: &BatchArgs, seed: u64, faults: &Faults) -> anyhow::Result<RunOut> 
     Ok((
         line,
         r.reaction.clone(),
+        am.reaction_after_map.clone(),
         am.map_update.clone(),
         am.planning.clone(),
         png,
@@ -388,6 +430,8 @@ fn error_line(seed: u64, e: &anyhow::Error) -> RunLine {
         feasible: false,
         blockers: 0,
         faults: Vec::new(),
+        route_length_m: 0.0,
+        time_limit_s: 0.0,
         success: false,
         waypoints_reached: 0,
         waypoints_total: 0,
@@ -400,6 +444,8 @@ fn error_line(seed: u64, e: &anyhow::Error) -> RunLine {
         final_state: "error".into(),
         stop_reasons: Vec::new(),
         reaction_ms: empty,
+        reaction_after_map_ms: empty,
+        reactions_pending: 0,
         map_update_ms: empty,
         planning_ms: empty,
         sim_time_s: 0.0,

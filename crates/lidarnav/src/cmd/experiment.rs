@@ -398,7 +398,7 @@ pub fn print_summary(ctx: &Ctx, r: &RunResult, out: &Path) {
         format!(
             "{}: {} — {} of {} waypoints reached, {} collisions (ground truth), minimum clearance {:.2} m, \
              {:.1} m driven in {:.1} s of mission time, {} replans, {} stops; map updates p50 {:.1} ms / p99 {:.1} ms, \
-             planning p50 {:.1} ms / p99 {:.1} ms, reaction p99 {:.1} ms ({} obstacles in the way); \
+             planning p50 {:.1} ms / p99 {:.1} ms, reaction p99 {:.1} ms ({} plan invalidations); \
              {:.1} s simulated in {:.1} s wall time.\n\
              outputs in {}: metrics.json, map.bt (opens in Octovis), cloud.las, run.mcap, figure.png",
             m.scenario,
