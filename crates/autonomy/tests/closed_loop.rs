@@ -217,3 +217,85 @@ fn rover_stays_safe_under_faults() {
         .fold(0.0f64, f64::max);
     assert!(moved < 0.1, "moved {moved:.2} m during float RTK");
 }
+
+/// Occupied voxels of the conservative grid (layers of the vehicle box) in a run's map,
+/// split by the ground truth into (on or next to a true object, false).
+fn occupied_by_truth(r: &RunResult) -> (usize, usize) {
+    use lidarnav_autonomy::truth::TrueBox;
+    use lidarnav_core::DVec3;
+    let world = lidarnav_sim::World::new(&r.scenario);
+    let prims: Vec<_> = (1..=world.object_count() as u16)
+        .flat_map(|id| world.object_prims(id).to_vec())
+        .collect();
+    let a = &r.agent;
+    let g = a.checker().grid();
+    let res = g.resolution();
+    let fallback = a.pose().map_or(0.0, |(_, p)| p.translation.z);
+    let (mut real, mut false_) = (0, 0);
+    for v in g.occupied() {
+        let (kg, _) = a.ground_map().layer(v[0], v[1], fallback);
+        let z = (f64::from(v[2] + kg) + 0.5) * res;
+        let b = TrueBox {
+            center: DVec3::new(
+                (f64::from(v[0]) + 0.5) * res,
+                (f64::from(v[1]) + 0.5) * res,
+                z,
+            ),
+            half: DVec3::splat(res / 2.0),
+            yaw: 0.0,
+        };
+        if prims.iter().any(|p| b.distance(p) < 0.1) {
+            real += 1;
+        } else {
+            false_ += 1;
+        }
+    }
+    (real, false_)
+}
+
+/// On the rough terrain of batch world 2 (±7 cm at 0.8 m, a 2.3 % slope) the filter chain
+/// labels crests as obstacles; the agent's ground band must keep many of them out of the
+/// collision grid (they boxed the rover in) while the true objects stay mapped. The ground
+/// truth (the simulator's shapes) tells the voxels apart.
+#[test]
+fn rough_ground_crests_are_not_obstacles() {
+    let (sc, _) = lidarnav_autonomy::batch::batch_world(2, 2).unwrap();
+    let run = |band: f64| {
+        let mut cfg = agent_config_for(&sc);
+        cfg.safety.ground_band_m = band;
+        // creep: both runs see the world from (nearly) the same place, whatever the planner
+        // (whose budget is wall time) chose
+        cfg.follower.cruise_speed_mps = 0.05;
+        let r = run_on_the_fly(
+            &sc,
+            cfg,
+            &RunOptions {
+                seed: 2,
+                max_time_s: 5.0,
+            },
+            &mut |_| Ok(()),
+            &mut |_| Ok(()),
+            &mut |_, _| {},
+        )
+        .unwrap();
+        occupied_by_truth(&r)
+    };
+    let (real_band, false_band) = run(lidarnav_autonomy::SafetyConfig::default().ground_band_m);
+    let (real_off, false_off) = run(0.0);
+    eprintln!("with the band: {real_band} real, {false_band} false; without: {real_off} real, {false_off} false");
+    assert!(
+        false_off > 100,
+        "the scene no longer shows false obstacles ({false_off})"
+    );
+    // measured at 5 s (the ground map is still sparse): 222 false with the band, 493
+    // without; 272 / 289 voxels on or next to true objects (the band drops some of the
+    // lowest voxels at their feet, not the objects: those are ≥ 10 cm tall)
+    assert!(
+        10 * false_band < 6 * false_off,
+        "false obstacles: {false_band} with the band, {false_off} without"
+    );
+    assert!(
+        10 * real_band >= 8 * real_off,
+        "true obstacles lost: {real_band} voxels with the band, {real_off} without"
+    );
+}
