@@ -663,6 +663,11 @@ impl Agent {
             });
         }
         self.metrics.points_demoted += (n_obs - obstacles.len()) as u64;
+        for p in &demoted {
+            if let Some(c) = self.ground_map.mark_floor(f64::from(p[0]), f64::from(p[1])) {
+                cols.push(c);
+            }
+        }
 
         self.last_obstacles.clone_from(&obstacles);
         self.last_ground.clone_from(&ground);
@@ -745,7 +750,11 @@ impl Agent {
                 continue;
             }
             let (kg, _) = self.ground_map.layer(i, j, fallback);
-            let floor_free = self.tree_state([i, j, kg]) == Some(false);
+            // the floor is known when its voxel was seen free, or when a return at ground
+            // level came from it (a demoted point does not clear its voxel)
+            let floor_state = self.tree_state([i, j, kg]);
+            let floor_free = floor_state == Some(false)
+                || (floor_state.is_none() && self.ground_map.floor_seen(i, j));
             let start = self.start_clear.contains(&(i, j));
             for k in k0..=k1 {
                 let v = [i, j, k];

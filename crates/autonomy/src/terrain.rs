@@ -28,6 +28,9 @@ pub struct GroundMap {
     n: Vec<u32>,
     /// Lowest ground observation per column (+∞ where none).
     min: Vec<f32>,
+    /// A return at ground level was seen in the column (a ground point, or an obstacle point
+    /// of the chain within the agent's ground band).
+    floor: Vec<bool>,
     cnx: usize,
     cny: usize,
     csum: Vec<f32>,
@@ -63,6 +66,7 @@ impl GroundMap {
             sum: vec![0.0; nx * ny],
             n: vec![0; nx * ny],
             min: vec![f32::INFINITY; nx * ny],
+            floor: vec![false; nx * ny],
             cnx,
             cny,
             csum: vec![0.0; cnx * cny],
@@ -101,6 +105,7 @@ impl GroundMap {
         self.sum[k] += z as f32;
         self.n[k] += 1;
         self.min[k] = self.min[k].min(z as f32);
+        self.floor[k] = true;
         let (ci, cj) = ((i - self.i0) / COARSE, (j - self.j0) / COARSE);
         if let Some(c) = self.coarse_index(ci, cj) {
             self.csum[c] += z as f32;
@@ -153,6 +158,23 @@ impl GroundMap {
             return Some((s / n as f64, GroundSource::Coarse));
         }
         None
+    }
+
+    /// Records a return at ground level that is not used as a height (see
+    /// [`GroundMap::floor_seen`]); returns its column when it lies in the map.
+    pub fn mark_floor(&mut self, x: f64, y: f64) -> Option<(i32, i32)> {
+        if !(x.is_finite() && y.is_finite()) {
+            return None;
+        }
+        let (i, j) = self.column(x, y);
+        let k = self.index(i, j)?;
+        self.floor[k] = true;
+        Some((i, j))
+    }
+
+    /// Whether a return at ground level was seen in column `(i, j)`.
+    pub fn floor_seen(&self, i: i32, j: i32) -> bool {
+        self.index(i, j).is_some_and(|k| self.floor[k])
     }
 
     /// The lowest ground observation in the columns within `r` columns of `(i, j)` (a square
@@ -211,6 +233,11 @@ mod tests {
         g.add(0.5, 0.1, 0.1);
         assert!((g.lowest_around(1, 1, 1).unwrap() - 0.10).abs() < 1e-6);
         assert!((g.height(0, 0).unwrap().0 - 0.32).abs() < 1e-6);
+        // floor marks: no height
+        assert!(g.floor_seen(0, 0) && !g.floor_seen(5, 5));
+        assert_eq!(g.mark_floor(1.05, 1.05), Some((5, 5)));
+        assert!(g.floor_seen(5, 5));
+        assert_eq!(g.height(5, 5).unwrap().1, GroundSource::Neighbours);
         // outside the map
         assert_eq!(g.add(100.0, 0.0, 0.0), None);
         assert_eq!(g.add(f64::NAN, 0.0, 0.0), None);
