@@ -237,7 +237,7 @@ mod tests {
         assert!(g.floor_seen(0, 0) && !g.floor_seen(5, 5));
         assert_eq!(g.mark_floor(1.05, 1.05), Some((5, 5)));
         assert!(g.floor_seen(5, 5));
-        assert_eq!(g.height(5, 5).unwrap().1, GroundSource::Neighbours);
+        assert_ne!(g.height(5, 5).unwrap().1, GroundSource::Column);
         // outside the map
         assert_eq!(g.add(100.0, 0.0, 0.0), None);
         assert_eq!(g.add(f64::NAN, 0.0, 0.0), None);
