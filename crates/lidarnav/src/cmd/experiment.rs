@@ -394,11 +394,19 @@ pub fn cpu_time_s() -> Option<f64> {
 
 pub fn print_summary(ctx: &Ctx, r: &RunResult, out: &Path) {
     let m = &r.metrics;
+    let reaction = if m.reaction_ms.count == 0 {
+        "no plan invalidated by a map update".to_string()
+    } else {
+        format!(
+            "reaction p99 {:.1} ms over {} plan invalidations",
+            m.reaction_ms.p99_ms, m.reaction_ms.count
+        )
+    };
     ctx.summary(m, || {
         format!(
             "{}: {} — {} of {} waypoints reached, {} collisions (ground truth), minimum clearance {:.2} m, \
              {:.1} m driven in {:.1} s of mission time, {} replans, {} stops; map updates p50 {:.1} ms / p99 {:.1} ms, \
-             planning p50 {:.1} ms / p99 {:.1} ms, reaction p99 {:.1} ms ({} plan invalidations); \
+             planning p50 {:.1} ms / p99 {:.1} ms, {}; \
              {:.1} s simulated in {:.1} s wall time.\n\
              outputs in {}: metrics.json, map.bt (opens in Octovis), cloud.las, run.mcap, figure.png",
             m.scenario,
@@ -415,8 +423,7 @@ pub fn print_summary(ctx: &Ctx, r: &RunResult, out: &Path) {
             m.map_update_ms.p99_ms,
             m.planning_ms.p50_ms,
             m.planning_ms.p99_ms,
-            m.reaction_ms.p99_ms,
-            m.reaction_ms.count,
+            reaction,
             m.sim_time_s,
             m.wall_time_s,
             out.display()
