@@ -24,7 +24,8 @@ pub struct InsertOptions {
     pub lazy: bool,
     /// Ray-cast to voxel centres, one per distinct endpoint voxel (OctoMap's `discretize`).
     pub discretize: bool,
-    /// Worker threads for ray casting and sorting (1 = none; 0 = rayon's default pool).
+    /// Worker threads for ray casting and the tree update (1 = none; otherwise the current
+    /// rayon pool is used).
     pub threads: usize,
 }
 
@@ -502,7 +503,7 @@ impl OcTree {
             opts.discretize,
             opts.threads,
         );
-        self.apply_scan_keys(&keys, opts.lazy);
+        self.apply_scan_keys_with(&keys, opts.lazy, opts.threads);
         ScanUpdateStats {
             free: keys.free.len(),
             occupied: keys.occupied.len(),
@@ -513,8 +514,22 @@ impl OcTree {
     /// Applies a scan's free (miss) and occupied (hit) keys, both sorted Morton codes and
     /// disjoint, in one Morton-ordered pass.
     pub fn apply_scan_keys(&mut self, keys: &ScanKeys, lazy: bool) {
+        self.apply_scan_keys_with(keys, lazy, 1);
+    }
+
+    /// [`OcTree::apply_scan_keys`] with `threads` workers (1 = sequential; otherwise the
+    /// current rayon pool updates disjoint subtrees in parallel, see `par.rs`). The tree
+    /// is the same for every thread count; only the node pool's block layout differs.
+    pub fn apply_scan_keys_with(&mut self, keys: &ScanKeys, lazy: bool, threads: usize) {
         let (miss, hit) = (self.params.miss, self.params.hit);
         let (f, o) = (&keys.free, &keys.occupied);
+        if threads != 1
+            && rayon::current_num_threads() > 1
+            && f.len() + o.len() >= crate::par::MIN_PARALLEL_KEYS
+        {
+            self.apply_parallel(f, o, lazy);
+            return;
+        }
         // room for the blocks a scan typically adds (≈ one per 8–10 new leaves in a fresh
         // region), so the pool does not grow by repeated doubling and copying
         let extra = (f.len() + o.len()) / 8;
@@ -535,6 +550,14 @@ impl OcTree {
         walk.finish(self, lazy);
     }
 
+    /// The parallel update of [`OcTree::apply_scan_keys_with`] forced on (whatever the
+    /// number of keys or threads), splitting into at least `target_groups` subtrees where
+    /// the keys allow: for tests of the split at every depth.
+    #[doc(hidden)]
+    pub fn apply_scan_keys_parallel(&mut self, keys: &ScanKeys, lazy: bool, target_groups: usize) {
+        self.apply_parallel_target(&keys.free, &keys.occupied, lazy, target_groups);
+    }
+
     /// Applies one update to each of `mortons` (sorted ascending, distinct) in one pass.
     pub fn update_sorted(&mut self, mortons: &[u64], update: f32, lazy: bool) {
         let mut walk = SortedWalk::new();
@@ -545,29 +568,110 @@ impl OcTree {
     }
 }
 
+/// The node operations the sorted walk needs: the tree itself (sequential update) or one
+/// worker's view of a subtree (parallel update, `par.rs`). Each mirrors the `OcTree`
+/// method of the same name.
+pub(crate) trait NodeStore {
+    fn child(&self, id: u32, pos: usize) -> Option<u32>;
+    fn has_children(&self, id: u32) -> bool;
+    fn value(&self, id: u32) -> f32;
+    fn create_child(&mut self, id: u32, pos: usize) -> u32;
+    fn expand_node(&mut self, id: u32);
+    fn prune_node(&mut self, id: u32) -> bool;
+    fn update_from_children(&mut self, id: u32);
+    fn update_leaf_value(&mut self, id: u32, key: OcTreeKey, update: f32, just_created: bool);
+    fn clamps(&self) -> (f32, f32);
+    /// Creates the root if missing; whether it did (only the whole-tree walk asks).
+    fn ensure_root_for_walk(&mut self) -> bool;
+}
+
+impl NodeStore for OcTree {
+    #[inline(always)]
+    fn child(&self, id: u32, pos: usize) -> Option<u32> {
+        OcTree::child(self, id, pos)
+    }
+    #[inline(always)]
+    fn has_children(&self, id: u32) -> bool {
+        OcTree::has_children(self, id)
+    }
+    #[inline(always)]
+    fn value(&self, id: u32) -> f32 {
+        self.node(id).value
+    }
+    #[inline(always)]
+    fn create_child(&mut self, id: u32, pos: usize) -> u32 {
+        OcTree::create_child(self, id, pos)
+    }
+    #[inline(always)]
+    fn expand_node(&mut self, id: u32) {
+        OcTree::expand_node(self, id);
+    }
+    #[inline(always)]
+    fn prune_node(&mut self, id: u32) -> bool {
+        OcTree::prune_node(self, id)
+    }
+    #[inline(always)]
+    fn update_from_children(&mut self, id: u32) {
+        OcTree::update_from_children(self, id);
+    }
+    #[inline(always)]
+    fn update_leaf_value(&mut self, id: u32, key: OcTreeKey, update: f32, just_created: bool) {
+        OcTree::update_leaf_value(self, id, key, update, just_created);
+    }
+    #[inline(always)]
+    fn clamps(&self) -> (f32, f32) {
+        (self.params.clamp_min, self.params.clamp_max)
+    }
+    #[inline(always)]
+    fn ensure_root_for_walk(&mut self) -> bool {
+        self.ensure_root()
+    }
+}
+
 /// A root-to-leaf path cache for updates in Morton order.
-struct SortedWalk {
+pub(crate) struct SortedWalk {
     /// Node ids at depths 0..=16 on the current path; `len` of them are valid.
     path: [u32; TREE_DEPTH as usize + 1],
     /// Whether an update went through the node at that depth (needs finalising).
     dirty: [bool; TREE_DEPTH as usize + 1],
     len: usize,
     prev: u64,
+    /// Depth of the first path entry (0 for the whole tree, the split depth for a worker).
+    base: usize,
+    /// The node at `base` was just created: the first update builds from it unconditionally.
+    fresh: bool,
+    /// Whether any update was applied (some path was built and marked dirty).
+    pub(crate) touched: bool,
 }
 
 impl SortedWalk {
-    fn new() -> Self {
+    pub(crate) fn new() -> Self {
         SortedWalk {
             path: [ROOT; TREE_DEPTH as usize + 1],
             dirty: [false; TREE_DEPTH as usize + 1],
             len: 0,
             prev: 0,
+            base: 0,
+            fresh: false,
+            touched: false,
         }
+    }
+
+    /// A walk over one subtree whose root `node` (at depth `base`, on the path of the
+    /// Morton code `first`) exists; `fresh` = that node was just created.
+    pub(crate) fn at_subtree(node: u32, base: usize, first: u64, fresh: bool) -> Self {
+        let mut w = SortedWalk::new();
+        w.path[base] = node;
+        w.len = base + 1;
+        w.prev = first;
+        w.base = base;
+        w.fresh = fresh;
+        w
     }
 
     /// Finalises (prune or max-of-children) the path nodes at depths `>= keep`.
     #[inline]
-    fn unwind(&mut self, tree: &mut OcTree, keep: usize, lazy: bool) {
+    fn unwind<T: NodeStore>(&mut self, tree: &mut T, keep: usize, lazy: bool) {
         while self.len > keep {
             self.len -= 1;
             let d = self.len;
@@ -584,7 +688,7 @@ impl SortedWalk {
     }
 
     #[inline]
-    fn update(&mut self, tree: &mut OcTree, m: u64, upd: f32, lazy: bool) {
+    pub(crate) fn update<T: NodeStore>(&mut self, tree: &mut T, m: u64, upd: f32, lazy: bool) {
         let key = OcTreeKey::from_morton(m);
         // depth of the deepest common ancestor with the previous key
         let common = if self.len == 0 {
@@ -601,13 +705,17 @@ impl SortedWalk {
         // keep path[0..=common]
         self.unwind(tree, (common + 1).min(self.len), lazy);
         self.prev = m;
-        let cmin = tree.params.clamp_min;
-        let cmax = tree.params.clamp_max;
+        let (cmin, cmax) = tree.clamps();
+        if self.fresh {
+            // the subtree root was just created: an update always happens below it
+            self.fresh = false;
+            self.build_path(tree, key, self.len - 1, true, upd);
+            return;
+        }
         if self.len == 0 {
             // start at the root; the early-exit check needs the root to exist first
-            if tree.root().is_none() {
+            if tree.ensure_root_for_walk() {
                 // an update always happens for a missing node: build the whole path
-                tree.ensure_root();
                 self.path[0] = ROOT;
                 self.len = 1;
                 self.build_path(tree, key, 0, true, upd);
@@ -636,7 +744,7 @@ impl SortedWalk {
             return;
         }
         // reached a leaf (at depth 16, or a pruned leaf above): early exit at the threshold
-        let v = tree.node(cur).value;
+        let v = tree.value(cur);
         if (upd >= 0.0 && v >= cmax) || (upd <= 0.0 && v <= cmin) {
             return;
         }
@@ -646,7 +754,14 @@ impl SortedWalk {
     /// From path depth `d` (whose node exists), creates/expands down to depth 16 and
     /// updates the leaf; marks the path dirty.
     #[inline]
-    fn build_path(&mut self, tree: &mut OcTree, key: OcTreeKey, d: usize, created: bool, upd: f32) {
+    fn build_path<T: NodeStore>(
+        &mut self,
+        tree: &mut T,
+        key: OcTreeKey,
+        d: usize,
+        created: bool,
+        upd: f32,
+    ) {
         let mut just_created = created;
         let mut cur = self.path[d];
         for level in d..TREE_DEPTH as usize {
@@ -674,9 +789,10 @@ impl SortedWalk {
         // the whole path is dirty (one array store; an inclusive-range loop compiled to a
         // byte loop here)
         self.dirty = [true; TREE_DEPTH as usize + 1];
+        self.touched = true;
     }
 
-    fn finish(&mut self, tree: &mut OcTree, lazy: bool) {
-        self.unwind(tree, 0, lazy);
+    pub(crate) fn finish<T: NodeStore>(&mut self, tree: &mut T, lazy: bool) {
+        self.unwind(tree, self.base, lazy);
     }
 }

@@ -20,6 +20,7 @@ pub mod insert;
 pub mod io;
 pub mod key;
 pub mod math;
+mod par;
 pub mod ray;
 pub mod tree;
 pub mod vlp16;

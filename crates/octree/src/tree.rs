@@ -35,11 +35,11 @@ pub(crate) struct Block {
     pub(crate) nodes: [Node; 8],
 }
 
-const EMPTY_NODE: Node = Node {
+pub(crate) const EMPTY_NODE: Node = Node {
     value: 0.0,
     children: NONE,
 };
-const EMPTY_BLOCK: Block = Block {
+pub(crate) const EMPTY_BLOCK: Block = Block {
     nodes: [EMPTY_NODE; 8],
 };
 
@@ -151,12 +151,12 @@ pub struct OcTree {
     pub(crate) blocks: Vec<Block>,
     /// Child-existence bits of each block (bit i = child i exists); 0 for free blocks.
     pub(crate) masks: Vec<u8>,
-    free_blocks: Vec<u32>,
+    pub(crate) free_blocks: Vec<u32>,
     has_root: bool,
-    size: usize,
+    pub(crate) size: usize,
     pub(crate) params: OccupancyParams,
-    change_detection: bool,
-    changed: HashMap<OcTreeKey, bool>,
+    pub(crate) change_detection: bool,
+    pub(crate) changed: HashMap<OcTreeKey, bool>,
 }
 
 impl OcTree {

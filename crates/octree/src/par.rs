@@ -1,0 +1,558 @@
+//! Parallel tree update of one scan (`--threads N`), byte-identical to the sequential walk.
+//!
+//! The scan's sorted free/occupied Morton codes are cut into *groups*, one per non-empty
+//! subtree at a split depth `D` (the shallowest depth with enough groups for the pool's
+//! threads, at most [`MAX_SPLIT`]). Then:
+//! 1. **Sequentially**, for each group in Morton order, the path from the root to the
+//!    group's depth-`D` node is made to exist exactly as the sequential walk's first
+//!    update below it would do it: missing nodes are created (the walk then starts
+//!    "fresh", building from the new node unconditionally), a pruned leaf above `D` is
+//!    expanded down to `D` only if some key of the group is not stopped by the early exit
+//!    at its value (otherwise the whole group is a no-op, as in the sequential walk).
+//! 2. **In parallel**, each group runs the ordinary [`SortedWalk`] from its depth-`D`
+//!    node over its keys through a [`TaskStore`]: a view of the node pool that touches only
+//!    the blocks below that node plus the blocks it was handed for allocation (see
+//!    `SAFETY` below). The walk finalises (prunes or maxes) every dirty node at depth
+//!    `>= D`, as the sequential walk does when it leaves a subtree.
+//! 3. **Sequentially**, the node counts, freed/unused blocks and change-tracking records
+//!    of the workers are merged, and the dirty nodes above `D` (those with a worker below
+//!    that applied an update) are finalised bottom-up, each once.
+//!
+//! Why this equals the sequential walk: the sequential walk never looks at a node of one
+//! depth-`D` subtree while updating another one, except for the path above `D`; what it
+//! does there (creation, expansion, early exit at a pruned leaf) depends only on the
+//! state of that path and on the keys of the group (step 1 replays it); finalising a node
+//! above `D` later instead of when the walk leaves it changes nothing, because nothing
+//! below it changes afterwards. Only block indices (and hence the pool's spare capacity)
+//! differ, which no query, iterator or file writer can see.
+//!
+//! Block allocation: a worker allocates at most one block per distinct node at depths
+//! `D..=15` on its keys' paths (a node receives a child block only while it has none, and
+//! a node that is pruned is never visited again in the scan). That count,
+//! `(16 - D) + Σ (15 - depth of the deepest common ancestor with the previous key)`, is
+//! handed to it up front, from the free list first and then from fresh blocks appended
+//! to the pool; what it does not use (and what it frees) goes back to the free list.
+use crate::insert::{NodeStore, SortedWalk};
+use crate::key::{OcTreeKey, TREE_DEPTH};
+use crate::tree::{Block, Node, OcTree, OccupancyParams, EMPTY_BLOCK, EMPTY_NODE, NONE, ROOT};
+use rayon::prelude::*;
+use std::collections::HashMap;
+
+/// Deepest split depth considered.
+const MAX_SPLIT: usize = 12;
+/// Fewer keys than this are updated sequentially (the split would not pay).
+pub(crate) const MIN_PARALLEL_KEYS: usize = 1 << 14;
+
+/// One group: the keys of one depth-`D` subtree.
+struct Group {
+    /// Morton prefix of the subtree (`m >> 3·(16 − D)`).
+    prefix: u64,
+    free: std::ops::Range<usize>,
+    occ: std::ops::Range<usize>,
+}
+
+/// Cuts `f` and `o` (sorted) into the non-empty subtrees at the shallowest depth that
+/// gives at least `target` groups (or [`MAX_SPLIT`]).
+fn split_groups(f: &[u64], o: &[u64], target: usize) -> (usize, Vec<Group>) {
+    let mut groups = vec![Group {
+        prefix: 0,
+        free: 0..f.len(),
+        occ: 0..o.len(),
+    }];
+    let mut depth = 0;
+    while depth < MAX_SPLIT && groups.len() < target {
+        depth += 1;
+        let shift = 3 * (TREE_DEPTH as usize - depth);
+        let mut next = Vec::with_capacity(groups.len() * 8);
+        for g in &groups {
+            let (mut fl, mut ol) = (g.free.start, g.occ.start);
+            for c in 0..8u64 {
+                let p = g.prefix * 8 + c;
+                let fh = fl + f[fl..g.free.end].partition_point(|&m| m >> shift <= p);
+                let oh = ol + o[ol..g.occ.end].partition_point(|&m| m >> shift <= p);
+                if fh > fl || oh > ol {
+                    next.push(Group {
+                        prefix: p,
+                        free: fl..fh,
+                        occ: ol..oh,
+                    });
+                }
+                fl = fh;
+                ol = oh;
+            }
+        }
+        groups = next;
+    }
+    (depth, groups)
+}
+
+/// Calls `visit(m, is_hit)` for the group's keys in Morton order (free and occupied
+/// merged; they are disjoint).
+#[inline]
+fn merged(f: &[u64], o: &[u64], mut visit: impl FnMut(u64, bool)) {
+    let (mut i, mut j) = (0, 0);
+    while i < f.len() || j < o.len() {
+        if j >= o.len() || (i < f.len() && f[i] < o[j]) {
+            visit(f[i], false);
+            i += 1;
+        } else {
+            visit(o[j], true);
+            j += 1;
+        }
+    }
+}
+
+/// Upper bound of the blocks a worker allocates below depth `depth` (module docs).
+fn block_budget(f: &[u64], o: &[u64], depth: usize) -> usize {
+    let mut n = 0usize;
+    let mut prev: Option<u64> = None;
+    merged(f, o, |m, _| {
+        n += match prev {
+            None => TREE_DEPTH as usize - depth,
+            Some(p) => {
+                let x = m ^ p;
+                let common = 15 - (63 - x.leading_zeros() as usize) / 3;
+                15 - common
+            }
+        };
+        prev = Some(m);
+    });
+    n
+}
+
+/// How a group's worker starts.
+#[derive(Clone, Copy)]
+enum Start {
+    /// Every key of the group stops at a pruned leaf above the split depth: nothing to do.
+    Skip,
+    /// The depth-`D` node, and whether it was just created.
+    At(u32, bool),
+}
+
+/// The raw node pool shared by the workers.
+struct Pool {
+    blocks: *mut Block,
+    masks: *mut u8,
+    len: usize,
+}
+
+// SAFETY: `Pool` is only used during step 2, while the `OcTree` owning the vectors is
+// mutably borrowed by `apply_parallel` and not otherwise accessed, so the buffers neither
+// move nor get resized. Each worker reads and writes only (a) the one `Node` element of
+// its depth-`D` node (a distinct element of a block shared with its siblings: accessed
+// through element pointers, never through a reference to the whole block), (b) the
+// blocks reachable from that node (each block has exactly one parent node, so these sets
+// are disjoint between workers) and their mask bytes, and (c) the blocks handed to it for
+// allocation (disjoint by construction, and unreachable before it links them). No two
+// threads access the same memory location, so there is no data race.
+unsafe impl Send for Pool {}
+// SAFETY: see `Send` above.
+unsafe impl Sync for Pool {}
+
+/// A change-tracking record to apply after the parallel step: insert (`Some`) or remove.
+type ChangeOp = (OcTreeKey, Option<bool>);
+
+/// One worker's view of the pool (see [`Pool`]).
+struct TaskStore<'a> {
+    pool: &'a Pool,
+    avail: Vec<u32>,
+    size_delta: isize,
+    params: OccupancyParams,
+    changed: Option<&'a HashMap<OcTreeKey, bool>>,
+    ops: Vec<ChangeOp>,
+}
+
+impl TaskStore<'_> {
+    #[inline(always)]
+    fn node_ptr(&self, id: u32) -> *mut Node {
+        let b = (id >> 3) as usize;
+        assert!(b < self.pool.len, "node {id} outside the pool");
+        // SAFETY: `b < len`, so the block lies in the vector's buffer; `Block` is
+        // `repr(C)` with `nodes: [Node; 8]` as its only field, so its address is that of
+        // node 0 and `+ (id & 7)` stays inside the block.
+        unsafe {
+            self.pool
+                .blocks
+                .add(b)
+                .cast::<Node>()
+                .add((id & 7) as usize)
+        }
+    }
+    #[inline(always)]
+    fn get(&self, id: u32) -> Node {
+        // SAFETY: in bounds (`node_ptr`), aligned, initialised; only this worker accesses
+        // this node during step 2 (see `Pool`).
+        unsafe { self.node_ptr(id).read() }
+    }
+    #[inline(always)]
+    fn set(&mut self, id: u32, n: Node) {
+        // SAFETY: as in `get`.
+        unsafe { self.node_ptr(id).write(n) }
+    }
+    #[inline(always)]
+    fn mask_ptr(&self, b: u32) -> *mut u8 {
+        assert!((b as usize) < self.pool.len, "block {b} outside the pool");
+        // SAFETY: `b < len` and the masks vector has the same length as the blocks.
+        unsafe { self.pool.masks.add(b as usize) }
+    }
+    #[inline(always)]
+    fn mask(&self, b: u32) -> u8 {
+        // SAFETY: in bounds (`mask_ptr`); block `b` belongs to this worker (see `Pool`).
+        unsafe { self.mask_ptr(b).read() }
+    }
+    #[inline(always)]
+    fn set_mask(&mut self, b: u32, m: u8) {
+        // SAFETY: as in `mask`.
+        unsafe { self.mask_ptr(b).write(m) }
+    }
+    #[inline]
+    fn alloc_block(&mut self, b: Block, mask: u8) -> u32 {
+        // the budget is an upper bound of the allocations (module docs), so this is an
+        // internal invariant, not an input-driven failure
+        let Some(i) = self.avail.pop() else {
+            panic!("parallel octree update exceeded its block budget")
+        };
+        for (s, n) in b.nodes.iter().enumerate() {
+            self.set(i * 8 + s as u32, *n);
+        }
+        self.set_mask(i, mask);
+        i
+    }
+}
+
+impl NodeStore for TaskStore<'_> {
+    #[inline(always)]
+    fn child(&self, id: u32, pos: usize) -> Option<u32> {
+        let c = self.get(id).children;
+        if c != NONE && self.mask(c) >> pos & 1 == 1 {
+            Some(c * 8 + pos as u32)
+        } else {
+            None
+        }
+    }
+    #[inline(always)]
+    fn has_children(&self, id: u32) -> bool {
+        self.get(id).children != NONE
+    }
+    #[inline(always)]
+    fn value(&self, id: u32) -> f32 {
+        self.get(id).value
+    }
+    #[inline]
+    fn create_child(&mut self, id: u32, pos: usize) -> u32 {
+        let mut n = self.get(id);
+        if n.children == NONE {
+            n.children = self.alloc_block(EMPTY_BLOCK, 0);
+            self.set(id, n);
+        }
+        let c = n.children;
+        self.set(c * 8 + pos as u32, EMPTY_NODE);
+        let m = self.mask(c);
+        self.set_mask(c, m | 1 << pos);
+        self.size_delta += 1;
+        c * 8 + pos as u32
+    }
+    #[inline]
+    fn expand_node(&mut self, id: u32) {
+        let mut n = self.get(id);
+        let c = self.alloc_block(
+            Block {
+                nodes: [Node {
+                    value: n.value,
+                    children: NONE,
+                }; 8],
+            },
+            0xff,
+        );
+        n.children = c;
+        self.set(id, n);
+        self.size_delta += 8;
+    }
+    #[inline]
+    fn prune_node(&mut self, id: u32) -> bool {
+        let n = self.get(id);
+        let c = n.children;
+        if c == NONE || self.mask(c) != 0xff {
+            return false;
+        }
+        let v0 = self.get(c * 8).value;
+        for s in 0..8 {
+            let k = self.get(c * 8 + s);
+            if k.children != NONE || k.value != v0 {
+                return false;
+            }
+        }
+        self.set_mask(c, 0);
+        self.avail.push(c);
+        self.set(
+            id,
+            Node {
+                value: v0,
+                children: NONE,
+            },
+        );
+        self.size_delta -= 8;
+        true
+    }
+    #[inline]
+    fn update_from_children(&mut self, id: u32) {
+        let mut n = self.get(id);
+        let c = n.children;
+        if c == NONE {
+            return;
+        }
+        let mask = self.mask(c);
+        let mut m = f32::MIN;
+        for s in 0..8u32 {
+            if mask >> s & 1 == 1 {
+                let v = self.get(c * 8 + s).value;
+                if v > m {
+                    m = v;
+                }
+            }
+        }
+        n.value = m;
+        self.set(id, n);
+    }
+    #[inline]
+    fn update_leaf_value(&mut self, id: u32, key: OcTreeKey, update: f32, just_created: bool) {
+        let p = self.params;
+        let mut n = self.get(id);
+        let before = n.value >= p.occ_thres;
+        let mut v = n.value + update;
+        if v < p.clamp_min {
+            v = p.clamp_min;
+        } else if v > p.clamp_max {
+            v = p.clamp_max;
+        }
+        n.value = v;
+        self.set(id, n);
+        if let Some(map) = self.changed {
+            // `OcTree::record_change` against the state before the scan: every key is
+            // updated at most once per scan, so no earlier record of this scan exists
+            let after = v >= p.occ_thres;
+            if just_created {
+                self.ops.push((key, Some(true)));
+            } else if before != after {
+                match map.get(&key) {
+                    None => self.ops.push((key, Some(false))),
+                    Some(false) => self.ops.push((key, None)),
+                    Some(true) => {}
+                }
+            }
+        }
+    }
+    #[inline(always)]
+    fn clamps(&self) -> (f32, f32) {
+        (self.params.clamp_min, self.params.clamp_max)
+    }
+    #[inline(always)]
+    fn ensure_root_for_walk(&mut self) -> bool {
+        // a worker's walk starts at its subtree's node, never at an empty path
+        false
+    }
+}
+
+/// What a worker hands back.
+struct TaskResult {
+    touched: bool,
+    avail: Vec<u32>,
+    size_delta: isize,
+    ops: Vec<ChangeOp>,
+}
+
+impl OcTree {
+    /// Applies a scan's sorted, disjoint free (miss) and occupied (hit) keys with the
+    /// subtrees below the split depth updated in parallel on the current rayon pool; the
+    /// resulting tree is the one [`OcTree::apply_scan_keys`] builds.
+    pub(crate) fn apply_parallel(&mut self, f: &[u64], o: &[u64], lazy: bool) {
+        let target = 16 * rayon::current_num_threads().max(1);
+        self.apply_parallel_target(f, o, lazy, target);
+    }
+
+    /// [`OcTree::apply_parallel`] with at least `target` groups where the keys allow.
+    pub(crate) fn apply_parallel_target(
+        &mut self,
+        f: &[u64],
+        o: &[u64],
+        lazy: bool,
+        target: usize,
+    ) {
+        let (miss, hit) = (self.params.miss, self.params.hit);
+        let (cmin, cmax) = (self.params.clamp_min, self.params.clamp_max);
+        let blocked = |upd: f32, v: f32| (upd >= 0.0 && v >= cmax) || (upd <= 0.0 && v <= cmin);
+        let (depth, groups) = split_groups(f, o, target);
+
+        // step 1: the paths above the split depth, in Morton order
+        let mut starts = Vec::with_capacity(groups.len());
+        let mut ancestors: Vec<[u32; MAX_SPLIT]> = Vec::with_capacity(groups.len());
+        for g in &groups {
+            let shift = 3 * (TREE_DEPTH as usize - depth);
+            let key = OcTreeKey::from_morton(g.prefix << shift);
+            let mut anc = [ROOT; MAX_SPLIT];
+            let created = self.ensure_root();
+            let mut cur = ROOT;
+            let mut d = 0;
+            if !created {
+                while d < depth {
+                    match self.child(cur, key.child_index(d as u8)) {
+                        Some(c) => {
+                            cur = c;
+                            d += 1;
+                            if d < depth {
+                                anc[d] = c;
+                            }
+                        }
+                        None => break,
+                    }
+                }
+            }
+            let start = if d == depth && !created {
+                Start::At(cur, false)
+            } else if created || self.has_children(cur) {
+                // a missing node (or the root just created): the sequential walk creates
+                // the path and never checks for an early exit
+                for level in d..depth {
+                    cur = self.create_child(cur, key.child_index(level as u8));
+                    if level + 1 < depth {
+                        anc[level + 1] = cur;
+                    }
+                }
+                Start::At(cur, true)
+            } else {
+                let v = self.node(cur).value;
+                let all_blocked = (g.free.is_empty() || blocked(miss, v))
+                    && (g.occ.is_empty() || blocked(hit, v));
+                if all_blocked {
+                    Start::Skip
+                } else {
+                    for level in d..depth {
+                        self.expand_node(cur);
+                        cur = self.child(cur, key.child_index(level as u8)).unwrap_or(cur);
+                        if level + 1 < depth {
+                            anc[level + 1] = cur;
+                        }
+                    }
+                    Start::At(cur, false)
+                }
+            };
+            starts.push(start);
+            ancestors.push(anc);
+        }
+
+        // block budgets, then the blocks themselves: free list first, then fresh ones
+        let budgets: Vec<usize> = groups
+            .par_iter()
+            .zip(&starts)
+            .map(|(g, s)| match s {
+                Start::Skip => 0,
+                Start::At(..) => block_budget(&f[g.free.clone()], &o[g.occ.clone()], depth),
+            })
+            .collect();
+        let total: usize = budgets.iter().sum();
+        let from_free = total.min(self.free_blocks.len());
+        let mut handout: Vec<u32> = self
+            .free_blocks
+            .split_off(self.free_blocks.len() - from_free);
+        let fresh = total - from_free;
+        let first_fresh = self.blocks.len();
+        self.blocks.resize(first_fresh + fresh, EMPTY_BLOCK);
+        self.masks.resize(first_fresh + fresh, 0);
+        handout.extend((first_fresh..first_fresh + fresh).map(|b| b as u32));
+
+        let mut jobs = Vec::with_capacity(groups.len());
+        for ((g, s), &b) in groups.iter().zip(&starts).zip(&budgets) {
+            if let Start::At(node, fresh) = *s {
+                let avail = handout.split_off(handout.len() - b);
+                jobs.push((g, node, fresh, avail));
+            }
+        }
+
+        // step 2: the subtrees in parallel
+        let pool = Pool {
+            blocks: self.blocks.as_mut_ptr(),
+            masks: self.masks.as_mut_ptr(),
+            len: self.blocks.len().min(self.masks.len()),
+        };
+        let changed = self.change_detection.then_some(&self.changed);
+        let params = self.params;
+        let results: Vec<TaskResult> = jobs
+            .into_par_iter()
+            .map(|(g, node, fresh, avail)| {
+                let (gf, go) = (&f[g.free.clone()], &o[g.occ.clone()]);
+                let first = match (gf.first(), go.first()) {
+                    (Some(&a), Some(&b)) => a.min(b),
+                    (Some(&a), None) | (None, Some(&a)) => a,
+                    (None, None) => g.prefix,
+                };
+                let mut st = TaskStore {
+                    pool: &pool,
+                    avail,
+                    size_delta: 0,
+                    params,
+                    changed,
+                    ops: Vec::new(),
+                };
+                let mut walk = SortedWalk::at_subtree(node, depth, first, fresh);
+                merged(gf, go, |m, is_hit| {
+                    walk.update(&mut st, m, if is_hit { hit } else { miss }, lazy);
+                });
+                walk.finish(&mut st, lazy);
+                TaskResult {
+                    touched: walk.touched,
+                    avail: st.avail,
+                    size_delta: st.size_delta,
+                    ops: st.ops,
+                }
+            })
+            .collect();
+
+        // step 3: merge, then finalise the dirty nodes above the split depth
+        let mut touched = Vec::with_capacity(groups.len());
+        let mut it = results.into_iter();
+        for s in &starts {
+            match s {
+                Start::Skip => touched.push(false),
+                Start::At(..) => {
+                    let Some(r) = it.next() else { break };
+                    touched.push(r.touched);
+                    self.size = self.size.wrapping_add_signed(r.size_delta);
+                    self.free_blocks.extend(r.avail);
+                    for (k, op) in r.ops {
+                        match op {
+                            Some(c) => {
+                                self.changed.insert(k, c);
+                            }
+                            None => {
+                                self.changed.remove(&k);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        self.free_blocks.extend(handout);
+        if lazy {
+            return;
+        }
+        for d in (0..depth).rev() {
+            let shift = 3 * (depth - d);
+            let mut i = 0;
+            while i < groups.len() {
+                let p = groups[i].prefix >> shift;
+                let mut node = None;
+                while i < groups.len() && groups[i].prefix >> shift == p {
+                    if touched[i] {
+                        node = Some(ancestors[i][d]);
+                    }
+                    i += 1;
+                }
+                if let Some(id) = node {
+                    if !self.prune_node(id) {
+                        self.update_from_children(id);
+                    }
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,248 @@
+//! The parallel tree update (`--threads N`) builds the same tree as the sequential one:
+//! the same `.bt`/`.ot` bytes as liboctomap's goldens, and the same bytes, counts, queries
+//! and change records as `--threads 1` on real scans, on a real map updated further, and
+//! on random key sets split at every depth.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+mod common;
+use lidarnav_octree::{InsertOptions, OcTree, OcTreeKey, OccupancyParams, ScanGraph, ScanKeys};
+use proptest::prelude::*;
+
+fn pool(threads: usize) -> rayon::ThreadPool {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap()
+}
+
+fn insert_graph(tree: &mut OcTree, graph: &str, max_range: f64, lazy: bool, threads: usize) {
+    let g = ScanGraph::parse(&common::read(graph)).unwrap();
+    pool(threads.max(1)).install(|| {
+        for node in &g.nodes {
+            let (pts, origin) = node.to_world();
+            tree.insert_point_cloud_with(
+                &pts,
+                origin,
+                InsertOptions {
+                    max_range,
+                    lazy,
+                    discretize: false,
+                    threads,
+                },
+            );
+        }
+    });
+}
+
+fn ot(t: &OcTree) -> Vec<u8> {
+    let mut v = Vec::new();
+    t.write_ot(&mut v).unwrap();
+    v
+}
+
+fn bt(t: &OcTree) -> Vec<u8> {
+    let mut v = Vec::new();
+    t.write_bt_const(&mut v).unwrap();
+    v
+}
+
+/// Everything observable of two trees: counts, file bytes, leaves, change records.
+fn assert_same(a: &OcTree, b: &OcTree, what: &str) {
+    assert_eq!(a.size(), b.size(), "{what}: size");
+    assert_eq!(a.stats(), b.stats(), "{what}: stats");
+    common::assert_bytes_eq(&ot(a), &ot(b), &format!("{what}: .ot"));
+    common::assert_bytes_eq(&bt(a), &bt(b), &format!("{what}: .bt"));
+    assert!(a.leaves().eq(b.leaves()), "{what}: leaves");
+    assert_eq!(a.changed_keys(), b.changed_keys(), "{what}: changed keys");
+    assert_eq!(a.metric_bounds(), b.metric_bounds(), "{what}: bounds");
+}
+
+/// Multi-threaded insertion against liboctomap's goldens (one scan at 0.2 and 0.1 m; the
+/// spherical graph's several scans at 0.2 m, which update existing and pruned nodes).
+#[test]
+fn parallel_update_matches_goldens() {
+    let params = OccupancyParams::from_probabilities(0.63, 0.4, 0.12, 0.97, 0.5);
+    for (name, graph, res) in [
+        ("dat__ref_r0.2", "scan_dat.graph.gz", 0.2),
+        ("dat__ref_r0.1", "scan_dat.graph.gz", 0.1),
+        ("sph__ref_r0.2", "spherical_scan.graph.gz", 0.2),
+    ] {
+        let ref_ot = common::read(&format!("golden/{name}/tree.ot.gz"));
+        let ref_bt = common::read(&format!("golden/{name}/tree.bt.gz"));
+        for threads in [2, 4] {
+            let mut t = OcTree::with_params(res, params).unwrap();
+            insert_graph(&mut t, graph, 60.0, false, threads);
+            common::assert_bytes_eq(&ot(&t), &ref_ot, &format!("{name} threads={threads} .ot"));
+            let mut bytes = Vec::new();
+            t.write_bt(&mut bytes).unwrap();
+            common::assert_bytes_eq(&bytes, &ref_bt, &format!("{name} threads={threads} .bt"));
+        }
+    }
+}
+
+/// A real map (geb079.bt, pruned, with change tracking on) updated by a real scan, and the
+/// spherical graph inserted lazily: threads 2 and 4 equal threads 1 in everything.
+#[test]
+fn parallel_update_equals_sequential_on_real_maps() {
+    let base = OcTree::read_bt(&common::read("geb079.bt")[..]).unwrap();
+    let mut seq = base.clone();
+    seq.enable_change_detection(true);
+    insert_graph(&mut seq, "scan_dat.graph.gz", 30.0, false, 1);
+    assert!(seq.num_changes() > 0);
+    for threads in [2, 4] {
+        let mut par = base.clone();
+        par.enable_change_detection(true);
+        insert_graph(&mut par, "scan_dat.graph.gz", 30.0, false, threads);
+        assert_same(&seq, &par, &format!("geb079 + scan_dat, threads={threads}"));
+        // queries at the scan's voxels and around them
+        for l in seq.leaves().step_by(97) {
+            for dk in [0u16, 1, 3] {
+                let k = OcTreeKey([
+                    l.min_key.0[0].wrapping_add(dk),
+                    l.min_key.0[1],
+                    l.min_key.0[2],
+                ]);
+                assert_eq!(seq.search(k), par.search(k), "search {k:?}");
+            }
+        }
+    }
+    let params = OccupancyParams::from_probabilities(0.7, 0.4, 0.1192, 0.971, 0.5);
+    let mut seq = OcTree::with_params(0.1, params).unwrap();
+    insert_graph(&mut seq, "spherical_scan.graph.gz", -1.0, true, 1);
+    for threads in [2, 4] {
+        let mut par = OcTree::with_params(0.1, params).unwrap();
+        insert_graph(&mut par, "spherical_scan.graph.gz", -1.0, true, threads);
+        assert_same(&seq, &par, &format!("spherical lazy, threads={threads}"));
+    }
+}
+
+fn scan_keys(keys: &[([u16; 3], bool)], skip: usize) -> ScanKeys {
+    let mut free = std::collections::BTreeSet::new();
+    let mut occ = std::collections::BTreeSet::new();
+    for (i, (k, hit)) in keys.iter().enumerate() {
+        if (i + skip).is_multiple_of(3) {
+            continue;
+        }
+        // some keys alternate between hit and miss from scan to scan, so that occupancy
+        // flips back and change records get removed again
+        if *hit ^ (i.is_multiple_of(5) && !skip.is_multiple_of(2)) {
+            occ.insert(OcTreeKey(*k).morton());
+        } else {
+            free.insert(OcTreeKey(*k).morton());
+        }
+    }
+    for k in &occ {
+        free.remove(k);
+    }
+    ScanKeys {
+        free: free.into_iter().collect(),
+        occupied: occ.into_iter().collect(),
+        rays_out_of_bounds: 0,
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 48, ..ProptestConfig::default() })]
+
+    /// Random scans in a small cube around the centre (so that nodes clamp, prune and get
+    /// expanded again) and a few far keys (other root octants), several scans on one tree,
+    /// split at depths 0 to 12: the parallel update equals the sequential one.
+    #[test]
+    fn parallel_update_equals_sequential_on_random_keys(
+        near in prop::collection::vec((prop::array::uniform3(32760u16..32776), any::<bool>()), 1..300),
+        far in prop::collection::vec((prop::array::uniform3(any::<u16>()), any::<bool>()), 0..20),
+        scans in 1usize..5,
+        lazy in any::<bool>(),
+        target in prop::sample::select(vec![1usize, 2, 8, 64, 4096, 1 << 20]),
+        threads in prop::sample::select(vec![2usize, 4]),
+    ) {
+        let params = OccupancyParams::from_probabilities(0.7, 0.4, 0.3, 0.8, 0.5);
+        let mut a = OcTree::with_params(0.1, params).unwrap();
+        let mut b = OcTree::with_params(0.1, params).unwrap();
+        a.enable_change_detection(true);
+        b.enable_change_detection(true);
+        let keys: Vec<_> = near.iter().chain(&far).copied().collect();
+        let p = pool(threads);
+        for s in 0..scans {
+            let sk = scan_keys(&keys, s);
+            a.apply_scan_keys(&sk, lazy);
+            p.install(|| b.apply_scan_keys_parallel(&sk, lazy, target));
+            prop_assert_eq!(a.size(), b.size());
+            prop_assert_eq!(a.changed_keys(), b.changed_keys());
+            if s == 1 {
+                a.reset_change_detection();
+                b.reset_change_detection();
+            }
+        }
+        prop_assert_eq!(a.stats(), b.stats());
+        prop_assert!(ot(&a) == ot(&b), ".ot differs");
+        prop_assert!(bt(&a) == bt(&b), ".bt differs");
+        for (k, _) in &keys {
+            let k = OcTreeKey(*k);
+            prop_assert_eq!(a.search(k), b.search(k));
+        }
+        // the pool stays consistent for later sequential updates
+        let sk = scan_keys(&keys, 7);
+        a.apply_scan_keys(&sk, false);
+        b.apply_scan_keys(&sk, false);
+        prop_assert!(ot(&a) == ot(&b), ".ot differs after a sequential scan");
+    }
+}
+
+/// A 32³ cube of free voxels, pruned to one leaf at depth 11 (above the deepest split
+/// depth 12), then scans that stop at it (early exit for every key), expand it again
+/// (hits) or mix both, with change tracking on.
+#[test]
+fn pruned_leaves_above_the_split_depth() {
+    let params = OccupancyParams::from_probabilities(0.7, 0.4, 0.3, 0.8, 0.5);
+    let cube = |lo: u16, n: u16, step: u16| -> Vec<u64> {
+        let mut v = Vec::new();
+        for x in (lo..lo + n).step_by(step as usize) {
+            for y in (lo..lo + n).step_by(step as usize) {
+                for z in (lo..lo + n).step_by(step as usize) {
+                    v.push(OcTreeKey([x, y, z]).morton());
+                }
+            }
+        }
+        v.sort_unstable();
+        v
+    };
+    let full = cube(32736, 32, 1);
+    let sparse = cube(32737, 30, 7);
+    let far = cube(40000, 4, 1);
+    let scans: Vec<(Vec<u64>, Vec<u64>)> = vec![
+        (full.clone(), far.clone()),
+        (full.clone(), far.clone()),
+        (full.clone(), vec![]),
+        (sparse.clone(), far.clone()), // every key of the cube stops at the pruned leaf
+        (vec![], sparse.clone()),      // hits: the leaf is expanded
+        (full.clone(), vec![]),
+        (full.clone(), vec![]),
+        (far.clone(), sparse.clone()),
+    ];
+    for (target, threads) in [(1usize << 20, 2usize), (64, 4), (8, 2)] {
+        let mut a = OcTree::with_params(0.1, params).unwrap();
+        let mut b = OcTree::with_params(0.1, params).unwrap();
+        let p = pool(threads);
+        for (i, (free, occupied)) in scans.iter().enumerate() {
+            if i == 2 {
+                a.enable_change_detection(true);
+                b.enable_change_detection(true);
+            }
+            let free: Vec<u64> = free
+                .iter()
+                .copied()
+                .filter(|m| occupied.binary_search(m).is_err())
+                .collect();
+            let sk = ScanKeys {
+                free,
+                occupied: occupied.clone(),
+                rays_out_of_bounds: 0,
+            };
+            a.apply_scan_keys(&sk, false);
+            p.install(|| b.apply_scan_keys_parallel(&sk, false, target));
+            assert_same(&a, &b, &format!("scan {i}, target {target}"));
+        }
+        // the cube really was pruned above depth 12 at some point
+        assert!(a.size() < 4000, "{}", a.size());
+    }
+}
