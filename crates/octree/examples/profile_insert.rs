@@ -1,6 +1,8 @@
 //! Phase CPU and wall-clock times of one scan insertion (ray casting + dedup, tree
 //! update), best of N (the CPU clock may tick coarsely; the wall minimum is finer).
-//! `cargo run --release -p lidarnav-octree --example profile_insert -- GRAPH RES [N]`
+//! `cargo run --release -p lidarnav-octree --example profile_insert -- GRAPH RES [N] [THREADS]`
+//! (with THREADS > 1 both phases run on a rayon pool of that size and the CPU figures are
+//! the sum over all threads of the process).
 use lidarnav_octree::{OcTree, OccupancyParams, ScanGraph};
 
 /// CPU time of this thread in seconds (Linux `/proc/thread-self/schedstat`), so that the
@@ -16,6 +18,28 @@ fn cpu() -> f64 {
         .map_or(0.0, |ns| ns * 1e-9)
 }
 
+/// CPU time of each thread of this process in seconds (per-thread schedstat), by thread id.
+fn cpu_threads() -> Vec<(String, f64)> {
+    let Ok(dir) = std::fs::read_dir("/proc/self/task") else {
+        return Vec::new();
+    };
+    let mut v: Vec<(String, f64)> = dir
+        .filter_map(|e| e.ok())
+        .filter_map(|e| {
+            let s = std::fs::read_to_string(e.path().join("schedstat")).ok()?;
+            let ns = s.split_whitespace().next()?.parse::<f64>().ok()?;
+            Some((e.file_name().to_string_lossy().into_owned(), ns * 1e-9))
+        })
+        .collect();
+    v.sort_by(|a, b| a.0.cmp(&b.0));
+    v
+}
+
+/// CPU time of all threads of this process in seconds.
+fn cpu_all() -> f64 {
+    cpu_threads().iter().map(|t| t.1).sum()
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let (Some(path), Some(res)) = (args.get(1), args.get(2).and_then(|s| s.parse::<f64>().ok()))
@@ -24,6 +48,7 @@ fn main() {
         std::process::exit(2);
     };
     let n: usize = args.get(3).and_then(|s| s.parse().ok()).unwrap_or(5);
+    let threads: usize = args.get(4).and_then(|s| s.parse().ok()).unwrap_or(1);
     let scans: Vec<(Vec<[f32; 3]>, [f32; 3])> = if path == "vlp16" {
         (0..10)
             .map(|i| {
@@ -34,7 +59,14 @@ fn main() {
     } else {
         read_graph(path)
     };
-    run(&scans, res, n);
+    let Ok(pool) = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads.max(1))
+        .build()
+    else {
+        eprintln!("cannot start {threads} threads");
+        std::process::exit(2);
+    };
+    pool.install(|| run(&scans, res, n, threads));
 }
 
 fn read_graph(path: &str) -> Vec<(Vec<[f32; 3]>, [f32; 3])> {
@@ -55,30 +87,49 @@ fn read_graph(path: &str) -> Vec<(Vec<[f32; 3]>, [f32; 3])> {
     g.nodes.iter().map(|s| s.to_world()).collect()
 }
 
-fn run(scans: &[(Vec<[f32; 3]>, [f32; 3])], res: f64, n: usize) {
+fn run(scans: &[(Vec<[f32; 3]>, [f32; 3])], res: f64, n: usize, threads: usize) {
+    let cpu = if threads > 1 { cpu_all } else { cpu };
     let params = OccupancyParams::from_probabilities(0.63, 0.4, 0.12, 0.97, 0.5);
     let (mut best_keys, mut best_apply) = (f64::MAX, f64::MAX);
     let (mut wall_keys, mut wall_apply) = (f64::MAX, f64::MAX);
     let mut nkeys = 0;
+    let mut apply_shares = String::new();
     for _ in 0..n {
         let Ok(mut t) = OcTree::with_params(res, params) else {
             return;
         };
         let (mut tk, mut ta) = (0.0, 0.0);
         let (mut wk, mut wa) = (0.0, 0.0);
+        let mut per_thread: Vec<(String, f64)> = Vec::new();
         for (pts, o) in scans {
             let t0 = cpu();
             let w0 = std::time::Instant::now();
-            let k = t.compute_update(pts, *o, 60.0, false, 1);
+            let k = t.compute_update(pts, *o, 60.0, false, threads);
             let t1 = cpu();
             let w1 = std::time::Instant::now();
-            t.apply_scan_keys(&k, false);
+            let before = cpu_threads();
+            t.apply_scan_keys_with(&k, false, threads);
             let t2 = cpu();
+            for (id, c) in cpu_threads() {
+                let c0 = before.iter().find(|b| b.0 == id).map_or(0.0, |b| b.1);
+                match per_thread.iter_mut().find(|p| p.0 == id) {
+                    Some(p) => p.1 += c - c0,
+                    None => per_thread.push((id, c - c0)),
+                }
+            }
             tk += t1 - t0;
             ta += t2 - t1;
             wk += (w1 - w0).as_secs_f64();
             wa += w1.elapsed().as_secs_f64();
             nkeys = k.free.len() + k.occupied.len();
+        }
+        if threads > 1 && ta < best_apply {
+            let shares: Vec<String> = per_thread
+                .iter()
+                .filter(|p| p.1 > 0.0005)
+                .map(|p| format!("{:.4}", p.1))
+                .collect();
+            apply_shares = shares.join(" + ");
         }
         best_keys = best_keys.min(tk);
         best_apply = best_apply.min(ta);
@@ -95,6 +146,9 @@ fn run(scans: &[(Vec<[f32; 3]>, [f32; 3])], res: f64, n: usize) {
     }
     let dda = cpu() - t0;
     println!("res {res}: bare DDA {dda:.4} s for {steps} steps");
-    println!("res {res}: keys {best_keys:.4} s, apply {best_apply:.4} s, distinct keys {nkeys}");
-    println!("res {res}: wall (best of {n}): keys {wall_keys:.4} s, apply {wall_apply:.4} s");
+    println!("res {res} threads {threads}: keys {best_keys:.4} s, apply {best_apply:.4} s, distinct keys {nkeys}");
+    if threads > 1 {
+        println!("res {res} threads {threads}: apply CPU by thread (best run): {apply_shares} s");
+    }
+    println!("res {res} threads {threads}: wall (best of {n}): keys {wall_keys:.4} s, apply {wall_apply:.4} s");
 }

@@ -464,7 +464,7 @@ impl OcTree {
         for ((g, s), &b) in groups.iter().zip(&starts).zip(&budgets) {
             if let Start::At(node, fresh) = *s {
                 let avail = handout.split_off(handout.len() - b);
-                jobs.push((g, node, fresh, avail));
+                jobs.push((jobs.len(), g, node, fresh, avail));
             }
         }
 
@@ -476,9 +476,13 @@ impl OcTree {
         };
         let changed = self.change_detection.then_some(&self.changed);
         let params = self.params;
-        let results: Vec<TaskResult> = jobs
+        // largest groups first, one group per work item: the thread that ends first takes
+        // the remaining small ones (longest-processing-time-first)
+        jobs.sort_by_key(|j| std::cmp::Reverse(j.1.free.len() + j.1.occ.len()));
+        let mut results: Vec<(usize, TaskResult)> = jobs
             .into_par_iter()
-            .map(|(g, node, fresh, avail)| {
+            .with_max_len(1)
+            .map(|(index, g, node, fresh, avail)| {
                 let (gf, go) = (&f[g.free.clone()], &o[g.occ.clone()]);
                 let first = match (gf.first(), go.first()) {
                     (Some(&a), Some(&b)) => a.min(b),
@@ -498,14 +502,16 @@ impl OcTree {
                     walk.update(&mut st, m, if is_hit { hit } else { miss }, lazy);
                 });
                 walk.finish(&mut st, lazy);
-                TaskResult {
+                let r = TaskResult {
                     touched: walk.touched,
                     avail: st.avail,
                     size_delta: st.size_delta,
                     ops: st.ops,
-                }
+                };
+                (index, r)
             })
             .collect();
+        results.sort_unstable_by_key(|r| r.0);
 
         // step 3: merge, then finalise the dirty nodes above the split depth
         let mut touched = Vec::with_capacity(groups.len());
@@ -514,7 +520,7 @@ impl OcTree {
             match s {
                 Start::Skip => touched.push(false),
                 Start::At(..) => {
-                    let Some(r) = it.next() else { break };
+                    let Some((_, r)) = it.next() else { break };
                     touched.push(r.touched);
                     self.size = self.size.wrapping_add_signed(r.size_delta);
                     self.free_blocks.extend(r.avail);
