@@ -378,6 +378,10 @@ impl OcTree {
         lazy: bool,
         target: usize,
     ) {
+        if f.is_empty() && o.is_empty() {
+            // nothing to update (the split below would still create the root)
+            return;
+        }
         let (miss, hit) = (self.params.miss, self.params.hit);
         let (cmin, cmax) = (self.params.clamp_min, self.params.clamp_max);
         let blocked = |upd: f32, v: f32| (upd >= 0.0 && v >= cmax) || (upd <= 0.0 && v <= cmin);

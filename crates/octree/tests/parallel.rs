@@ -246,3 +246,17 @@ fn pruned_leaves_above_the_split_depth() {
         assert!(a.size() < 4000, "{}", a.size());
     }
 }
+
+/// An empty scan leaves the tree as it is, empty or not (found by the `scan_keys` fuzz
+/// target: the split used to create the root).
+#[test]
+fn empty_scan_changes_nothing() {
+    let p = pool(2);
+    let empty = ScanKeys::default();
+    let mut t = OcTree::new(0.1).unwrap();
+    for target in [1, 8, 1 << 20] {
+        p.install(|| t.apply_scan_keys_parallel(&empty, false, target));
+        assert_eq!(t.size(), 0);
+        assert!(t.root_info().is_none());
+    }
+}

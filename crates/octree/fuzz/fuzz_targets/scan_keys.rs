@@ -1,7 +1,9 @@
 #![no_main]
 //! `compute_update` (rays walked two at a time, paged bitmaps) must give exactly the voxel
 //! sets of the one-ray-at-a-time `compute_ray_keys`: free = union of all rays' keys minus
-//! the occupied end voxels, occupied = the end voxels, for any finite points.
+//! the occupied end voxels, occupied = the end voxels, for any finite points. Then the
+//! parallel tree update of those keys (split at a depth chosen by the input, on rayon's
+//! global pool) must build the same tree as the sequential walk, over two scans.
 use libfuzzer_sys::fuzz_target;
 use lidarnav_octree::{compute_ray_keys, KeyMap, OcTree};
 
@@ -53,4 +55,21 @@ fuzz_target!(|data: &[u8]| {
     assert_eq!(keys.occupied, occ);
     assert_eq!(keys.free, free);
     assert_eq!(keys.rays_out_of_bounds, oob);
+
+    let target = [1usize, 8, 64, 1 << 20][(r.to_bits() >> 2 & 3) as usize];
+    let lazy = r.to_bits() >> 4 & 1 == 1;
+    let (Ok(mut a), Ok(mut b)) = (OcTree::new(res), OcTree::new(res)) else {
+        return;
+    };
+    a.enable_change_detection(true);
+    b.enable_change_detection(true);
+    for _ in 0..2 {
+        a.apply_scan_keys(&keys, lazy);
+        b.apply_scan_keys_parallel(&keys, lazy, target);
+        assert_eq!(a.size(), b.size());
+        assert_eq!(a.changed_keys(), b.changed_keys());
+    }
+    let (mut oa, mut ob) = (Vec::new(), Vec::new());
+    assert!(a.write_ot(&mut oa).is_ok() && b.write_ot(&mut ob).is_ok());
+    assert!(oa == ob, "parallel update built another tree");
 });
