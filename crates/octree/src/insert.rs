@@ -638,8 +638,6 @@ pub(crate) struct SortedWalk {
     prev: u64,
     /// Depth of the first path entry (0 for the whole tree, the split depth for a worker).
     base: usize,
-    /// The node at `base` was just created: the first update builds from it unconditionally.
-    fresh: bool,
     /// Whether any update was applied (some path was built and marked dirty).
     pub(crate) touched: bool,
 }
@@ -652,21 +650,27 @@ impl SortedWalk {
             len: 0,
             prev: 0,
             base: 0,
-            fresh: false,
             touched: false,
         }
     }
 
     /// A walk over one subtree whose root `node` (at depth `base`, on the path of the
-    /// Morton code `first`) exists; `fresh` = that node was just created.
-    pub(crate) fn at_subtree(node: u32, base: usize, first: u64, fresh: bool) -> Self {
+    /// Morton code `first`) exists.
+    pub(crate) fn at_subtree(node: u32, base: usize, first: u64) -> Self {
         let mut w = SortedWalk::new();
         w.path[base] = node;
         w.len = base + 1;
         w.prev = first;
         w.base = base;
-        w.fresh = fresh;
         w
+    }
+
+    /// The first update of a walk from [`SortedWalk::at_subtree`] whose root was just
+    /// created: an update always happens below a new node, so the path is built from it
+    /// without looking (what [`SortedWalk::update`] does for a missing root).
+    pub(crate) fn update_fresh<T: NodeStore>(&mut self, tree: &mut T, m: u64, upd: f32) {
+        self.prev = m;
+        self.build_path(tree, OcTreeKey::from_morton(m), self.len - 1, true, upd);
     }
 
     /// Finalises (prune or max-of-children) the path nodes at depths `>= keep`.
@@ -706,12 +710,6 @@ impl SortedWalk {
         self.unwind(tree, (common + 1).min(self.len), lazy);
         self.prev = m;
         let (cmin, cmax) = tree.clamps();
-        if self.fresh {
-            // the subtree root was just created: an update always happens below it
-            self.fresh = false;
-            self.build_path(tree, key, self.len - 1, true, upd);
-            return;
-        }
         if self.len == 0 {
             // start at the root; the early-exit check needs the root to exist first
             if tree.ensure_root_for_walk() {

@@ -501,9 +501,16 @@ impl OcTree {
                     changed,
                     ops: Vec::new(),
                 };
-                let mut walk = SortedWalk::at_subtree(node, depth, first, fresh);
+                let mut walk = SortedWalk::at_subtree(node, depth, first);
+                let mut fresh = fresh;
                 merged(gf, go, |m, is_hit| {
-                    walk.update(&mut st, m, if is_hit { hit } else { miss }, lazy);
+                    let upd = if is_hit { hit } else { miss };
+                    if fresh {
+                        fresh = false;
+                        walk.update_fresh(&mut st, m, upd);
+                    } else {
+                        walk.update(&mut st, m, upd, lazy);
+                    }
                 });
                 walk.finish(&mut st, lazy);
                 let r = TaskResult {
