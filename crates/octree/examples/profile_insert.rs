@@ -48,7 +48,13 @@ fn main() {
         std::process::exit(2);
     };
     let n: usize = args.get(3).and_then(|s| s.parse().ok()).unwrap_or(5);
-    let threads: usize = args.get(4).and_then(|s| s.parse().ok()).unwrap_or(1);
+    // "1p": the parallel update's algorithm on one thread (its overhead without contention)
+    let split_on_one = args.get(4).is_some_and(|s| s == "1p");
+    let threads: usize = if split_on_one {
+        1
+    } else {
+        args.get(4).and_then(|s| s.parse().ok()).unwrap_or(1)
+    };
     let scans: Vec<(Vec<[f32; 3]>, [f32; 3])> = if path == "vlp16" {
         (0..10)
             .map(|i| {
@@ -66,7 +72,7 @@ fn main() {
         eprintln!("cannot start {threads} threads");
         std::process::exit(2);
     };
-    pool.install(|| run(&scans, res, n, threads));
+    pool.install(|| run(&scans, res, n, threads, split_on_one));
 }
 
 fn read_graph(path: &str) -> Vec<(Vec<[f32; 3]>, [f32; 3])> {
@@ -87,7 +93,13 @@ fn read_graph(path: &str) -> Vec<(Vec<[f32; 3]>, [f32; 3])> {
     g.nodes.iter().map(|s| s.to_world()).collect()
 }
 
-fn run(scans: &[(Vec<[f32; 3]>, [f32; 3])], res: f64, n: usize, threads: usize) {
+fn run(
+    scans: &[(Vec<[f32; 3]>, [f32; 3])],
+    res: f64,
+    n: usize,
+    threads: usize,
+    split_on_one: bool,
+) {
     let cpu = if threads > 1 { cpu_all } else { cpu };
     let params = OccupancyParams::from_probabilities(0.63, 0.4, 0.12, 0.97, 0.5);
     let (mut best_keys, mut best_apply) = (f64::MAX, f64::MAX);
@@ -108,7 +120,11 @@ fn run(scans: &[(Vec<[f32; 3]>, [f32; 3])], res: f64, n: usize, threads: usize) 
             let t1 = cpu();
             let w1 = std::time::Instant::now();
             let before = cpu_threads();
-            t.apply_scan_keys_with(&k, false, threads);
+            if split_on_one {
+                t.apply_scan_keys_parallel(&k, false, 32, None);
+            } else {
+                t.apply_scan_keys_with(&k, false, threads);
+            }
             let t2 = cpu();
             for (id, c) in cpu_threads() {
                 let c0 = before.iter().find(|b| b.0 == id).map_or(0.0, |b| b.1);

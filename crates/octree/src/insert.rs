@@ -552,10 +552,24 @@ impl OcTree {
 
     /// The parallel update of [`OcTree::apply_scan_keys_with`] forced on (whatever the
     /// number of keys or threads), splitting into at least `target_groups` subtrees where
-    /// the keys allow: for tests of the split at every depth.
+    /// the keys allow, with `reserve_blocks` blocks for the workers (`None`: the usual
+    /// guess) after which they stop and are finished sequentially: for tests of every
+    /// split depth and of the fallback.
     #[doc(hidden)]
-    pub fn apply_scan_keys_parallel(&mut self, keys: &ScanKeys, lazy: bool, target_groups: usize) {
-        self.apply_parallel_target(&keys.free, &keys.occupied, lazy, target_groups);
+    pub fn apply_scan_keys_parallel(
+        &mut self,
+        keys: &ScanKeys,
+        lazy: bool,
+        target_groups: usize,
+        reserve_blocks: Option<usize>,
+    ) {
+        self.apply_parallel_target(
+            &keys.free,
+            &keys.occupied,
+            lazy,
+            target_groups,
+            reserve_blocks,
+        );
     }
 
     /// Applies one update to each of `mortons` (sorted ascending, distinct) in one pass.

@@ -26,20 +26,26 @@
 //! below it changes afterwards. Only block indices (and hence the pool's spare capacity)
 //! differ, which no query, iterator or file writer can see.
 //!
-//! Block allocation: a worker allocates at most one block per distinct node at depths
-//! `D..=15` on its keys' paths (a node receives a child block only while it has none, and
-//! a node that is pruned is never visited again in the scan). That count,
-//! `(16 - D) + Σ (15 - depth of the deepest common ancestor with the previous key)`, is
-//! handed to it up front, from the free list first and then from fresh blocks appended
-//! to the pool; what it does not use (and what it frees) goes back to the free list.
+//! Block allocation: before step 2 a *reserve* is set up, the free list followed by fresh
+//! blocks appended to the pool (about twice what the previous parallel scan used, at most
+//! one per 5 keys: a scan into empty space needs about one per 8); workers claim it in chunks of [`CHUNK`] blocks through an atomic
+//! counter, so every block goes to one worker only. Before each update a worker makes sure
+//! it holds `16 − D` blocks (an update allocates at most one per level below `D`); when
+//! the reserve is used up it stops, and step 3 finishes its walk sequentially on the tree
+//! itself (the walk state is plain data). Fresh blocks nobody claimed are cut off the
+//! pool again, claimed but unused ones and freed ones go to the free list, so the pool
+//! holds at most a chunk per group more than the sequential update leaves.
 use crate::insert::{NodeStore, SortedWalk};
 use crate::key::{OcTreeKey, TREE_DEPTH};
 use crate::tree::{Block, Node, OcTree, OccupancyParams, EMPTY_BLOCK, EMPTY_NODE, NONE, ROOT};
 use rayon::prelude::*;
 use std::collections::HashMap;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// Deepest split depth considered.
 const MAX_SPLIT: usize = 12;
+/// Blocks a worker claims from the reserve at a time.
+const CHUNK: usize = 128;
 /// Fewer keys than this are updated sequentially (the split would not pay).
 pub(crate) const MIN_PARALLEL_KEYS: usize = 1 << 14;
 
@@ -86,40 +92,6 @@ fn split_groups(f: &[u64], o: &[u64], target: usize) -> (usize, Vec<Group>) {
     (depth, groups)
 }
 
-/// Calls `visit(m, is_hit)` for the group's keys in Morton order (free and occupied
-/// merged; they are disjoint).
-#[inline]
-fn merged(f: &[u64], o: &[u64], mut visit: impl FnMut(u64, bool)) {
-    let (mut i, mut j) = (0, 0);
-    while i < f.len() || j < o.len() {
-        if j >= o.len() || (i < f.len() && f[i] < o[j]) {
-            visit(f[i], false);
-            i += 1;
-        } else {
-            visit(o[j], true);
-            j += 1;
-        }
-    }
-}
-
-/// Upper bound of the blocks a worker allocates below depth `depth` (module docs).
-fn block_budget(f: &[u64], o: &[u64], depth: usize) -> usize {
-    let mut n = 0usize;
-    let mut prev: Option<u64> = None;
-    merged(f, o, |m, _| {
-        n += match prev {
-            None => TREE_DEPTH as usize - depth,
-            Some(p) => {
-                let x = m ^ p;
-                let common = 15 - (63 - x.leading_zeros() as usize) / 3;
-                15 - common
-            }
-        };
-        prev = Some(m);
-    });
-    n
-}
-
 /// How a group's worker starts.
 #[derive(Clone, Copy)]
 enum Start {
@@ -142,8 +114,9 @@ struct Pool {
 // its depth-`D` node (a distinct element of a block shared with its siblings: accessed
 // through element pointers, never through a reference to the whole block), (b) the
 // blocks reachable from that node (each block has exactly one parent node, so these sets
-// are disjoint between workers) and their mask bytes, and (c) the blocks handed to it for
-// allocation (disjoint by construction, and unreachable before it links them). No two
+// are disjoint between workers) and their mask bytes, and (c) the blocks it claimed from
+// the reserve (each claimed by one worker through the atomic counter, and unreachable
+// before it links them). No two
 // threads access the same memory location, so there is no data race.
 unsafe impl Send for Pool {}
 // SAFETY: see `Send` above.
@@ -155,6 +128,8 @@ type ChangeOp = (OcTreeKey, Option<bool>);
 /// One worker's view of the pool (see [`Pool`]).
 struct TaskStore<'a> {
     pool: &'a Pool,
+    reserve: &'a Reserve<'a>,
+    /// Blocks this worker may allocate (claimed chunks and blocks it freed).
     avail: Vec<u32>,
     size_delta: isize,
     params: OccupancyParams,
@@ -205,12 +180,29 @@ impl TaskStore<'_> {
         // SAFETY: as in `mask`.
         unsafe { self.mask_ptr(b).write(m) }
     }
+    /// Makes sure `need` blocks are at hand, claiming chunks of the reserve; `false` when
+    /// the reserve is used up.
+    #[inline]
+    fn refill(&mut self, need: usize) -> bool {
+        while self.avail.len() < need {
+            let a = self.reserve.next.fetch_add(CHUNK, Ordering::Relaxed);
+            if a >= self.reserve.total {
+                return false;
+            }
+            let b = (a + CHUNK).min(self.reserve.total);
+            // pushed backwards, so that blocks are used in ascending order
+            self.avail
+                .extend((a..b).rev().map(|k| self.reserve.block(k)));
+        }
+        true
+    }
+
     #[inline]
     fn alloc_block(&mut self, b: Block, mask: u8) -> u32 {
-        // the budget is an upper bound of the allocations (module docs), so this is an
-        // internal invariant, not an input-driven failure
+        // `refill` ran before every update, and an update allocates at most one block per
+        // level below the split depth: an internal invariant, not an input-driven failure
         let Some(i) = self.avail.pop() else {
-            panic!("parallel octree update exceeded its block budget")
+            panic!("parallel octree update: a worker ran out of blocks it had claimed")
         };
         for (s, n) in b.nodes.iter().enumerate() {
             self.set(i * 8 + s as u32, *n);
@@ -359,6 +351,74 @@ struct TaskResult {
     avail: Vec<u32>,
     size_delta: isize,
     ops: Vec<ChangeOp>,
+    /// Where it stopped when the reserve ran out (finished sequentially).
+    rest: Option<Resume>,
+}
+
+/// Blocks for the workers: `free` (taken from the free list), then fresh blocks from
+/// `first_fresh` on; `total` in all, claimed in chunks through `next`.
+struct Reserve<'a> {
+    free: &'a [u32],
+    first_fresh: usize,
+    total: usize,
+    next: AtomicUsize,
+}
+
+impl Reserve<'_> {
+    /// The `k`-th block of the reserve.
+    #[inline]
+    fn block(&self, k: usize) -> u32 {
+        match self.free.get(k) {
+            Some(&b) => b,
+            None => (self.first_fresh + k - self.free.len()) as u32,
+        }
+    }
+}
+
+/// A group's walk and how far it got.
+struct Resume {
+    walk: SortedWalk,
+    /// Next free and occupied key of the group.
+    i: usize,
+    j: usize,
+    /// The group's depth-`D` node was just created and no key has been applied yet.
+    fresh: bool,
+}
+
+impl Resume {
+    /// Applies the group's keys from where it stopped, in Morton order, while `ready`
+    /// says the store can take another update; finishes the walk and returns `true` when
+    /// all keys are done, else returns `false` (state kept for another call).
+    fn run<T: NodeStore>(
+        &mut self,
+        st: &mut T,
+        f: &[u64],
+        o: &[u64],
+        (miss, hit): (f32, f32),
+        lazy: bool,
+        mut ready: impl FnMut(&mut T) -> bool,
+    ) -> bool {
+        while self.i < f.len() || self.j < o.len() {
+            if !ready(st) {
+                return false;
+            }
+            let (m, upd) = if self.j >= o.len() || (self.i < f.len() && f[self.i] < o[self.j]) {
+                self.i += 1;
+                (f[self.i - 1], miss)
+            } else {
+                self.j += 1;
+                (o[self.j - 1], hit)
+            };
+            if self.fresh {
+                self.fresh = false;
+                self.walk.update_fresh(st, m, upd);
+            } else {
+                self.walk.update(st, m, upd, lazy);
+            }
+        }
+        self.walk.finish(st, lazy);
+        true
+    }
 }
 
 impl OcTree {
@@ -367,16 +427,18 @@ impl OcTree {
     /// resulting tree is the one [`OcTree::apply_scan_keys`] builds.
     pub(crate) fn apply_parallel(&mut self, f: &[u64], o: &[u64], lazy: bool) {
         let target = 16 * rayon::current_num_threads().max(1);
-        self.apply_parallel_target(f, o, lazy, target);
+        self.apply_parallel_target(f, o, lazy, target, None);
     }
 
-    /// [`OcTree::apply_parallel`] with at least `target` groups where the keys allow.
+    /// [`OcTree::apply_parallel`] with at least `target` groups where the keys allow, and
+    /// (`Some`) a fixed number of blocks for the workers instead of the guess.
     pub(crate) fn apply_parallel_target(
         &mut self,
         f: &[u64],
         o: &[u64],
         lazy: bool,
         target: usize,
+        reserve_blocks: Option<usize>,
     ) {
         if f.is_empty() && o.is_empty() {
             // nothing to update (the split below would still create the root)
@@ -444,31 +506,33 @@ impl OcTree {
             ancestors.push(anc);
         }
 
-        // block budgets, then the blocks themselves: free list first, then fresh ones
-        let budgets: Vec<usize> = groups
-            .par_iter()
-            .zip(&starts)
-            .map(|(g, s)| match s {
-                Start::Skip => 0,
-                Start::At(..) => block_budget(&f[g.free.clone()], &o[g.occ.clone()], depth),
-            })
-            .collect();
-        let total: usize = budgets.iter().sum();
-        let from_free = total.min(self.free_blocks.len());
-        let mut handout: Vec<u32> = self
-            .free_blocks
-            .split_off(self.free_blocks.len() - from_free);
-        let fresh = total - from_free;
+        // the blocks the workers may allocate: the free list first, then fresh blocks
+        // appended to the pool, claimed in chunks in this order; fresh blocks nobody claimed
+        // are cut off again afterwards. The amount is a guess (a worker that runs out stops
+        // and is finished sequentially below): twice what the last parallel scan claimed,
+        // at most one block per 5 keys (a scan into empty space needs about one per 8).
+        let keys = f.len() + o.len();
+        let guess = match self.par_block_hint {
+            0 => keys / 5,
+            h => (2 * h).min(keys / 5),
+        };
+        let want = reserve_blocks.unwrap_or(guess + groups.len() * CHUNK);
+        let free_part = std::mem::take(&mut self.free_blocks);
+        let fresh = want.saturating_sub(free_part.len());
         let first_fresh = self.blocks.len();
         self.blocks.resize(first_fresh + fresh, EMPTY_BLOCK);
         self.masks.resize(first_fresh + fresh, 0);
-        handout.extend((first_fresh..first_fresh + fresh).map(|b| b as u32));
+        let reserve = Reserve {
+            free: &free_part,
+            first_fresh,
+            total: free_part.len() + fresh,
+            next: AtomicUsize::new(0),
+        };
 
         let mut jobs = Vec::with_capacity(groups.len());
-        for ((g, s), &b) in groups.iter().zip(&starts).zip(&budgets) {
+        for (gi, (g, s)) in groups.iter().zip(&starts).enumerate() {
             if let Start::At(node, fresh) = *s {
-                let avail = handout.split_off(handout.len() - b);
-                jobs.push((jobs.len(), g, node, fresh, avail));
+                jobs.push((gi, g, node, fresh));
             }
         }
 
@@ -480,13 +544,14 @@ impl OcTree {
         };
         let changed = self.change_detection.then_some(&self.changed);
         let params = self.params;
+        let need = TREE_DEPTH as usize - depth;
         // largest groups first, one group per work item: the thread that ends first takes
         // the remaining small ones (longest-processing-time-first)
         jobs.sort_by_key(|j| std::cmp::Reverse(j.1.free.len() + j.1.occ.len()));
         let mut results: Vec<(usize, TaskResult)> = jobs
             .into_par_iter()
             .with_max_len(1)
-            .map(|(index, g, node, fresh, avail)| {
+            .map(|(gi, g, node, fresh)| {
                 let (gf, go) = (&f[g.free.clone()], &o[g.occ.clone()]);
                 let first = match (gf.first(), go.first()) {
                     (Some(&a), Some(&b)) => a.min(b),
@@ -495,60 +560,69 @@ impl OcTree {
                 };
                 let mut st = TaskStore {
                     pool: &pool,
-                    avail,
+                    reserve: &reserve,
+                    avail: Vec::new(),
                     size_delta: 0,
                     params,
                     changed,
                     ops: Vec::new(),
                 };
-                let mut walk = SortedWalk::at_subtree(node, depth, first);
-                let mut fresh = fresh;
-                merged(gf, go, |m, is_hit| {
-                    let upd = if is_hit { hit } else { miss };
-                    if fresh {
-                        fresh = false;
-                        walk.update_fresh(&mut st, m, upd);
-                    } else {
-                        walk.update(&mut st, m, upd, lazy);
-                    }
-                });
-                walk.finish(&mut st, lazy);
+                let mut rest = Resume {
+                    walk: SortedWalk::at_subtree(node, depth, first),
+                    i: 0,
+                    j: 0,
+                    fresh,
+                };
+                // an update allocates at most one block per level below the split
+                let done = rest.run(&mut st, gf, go, (miss, hit), lazy, |st| st.refill(need));
                 let r = TaskResult {
-                    touched: walk.touched,
+                    touched: rest.walk.touched,
                     avail: st.avail,
                     size_delta: st.size_delta,
                     ops: st.ops,
+                    rest: (!done).then_some(rest),
                 };
-                (index, r)
+                (gi, r)
             })
             .collect();
         results.sort_unstable_by_key(|r| r.0);
 
-        // step 3: merge, then finalise the dirty nodes above the split depth
-        let mut touched = Vec::with_capacity(groups.len());
-        let mut it = results.into_iter();
-        for s in &starts {
-            match s {
-                Start::Skip => touched.push(false),
-                Start::At(..) => {
-                    let Some((_, r)) = it.next() else { break };
-                    touched.push(r.touched);
-                    self.size = self.size.wrapping_add_signed(r.size_delta);
-                    self.free_blocks.extend(r.avail);
-                    for (k, op) in r.ops {
-                        match op {
-                            Some(c) => {
-                                self.changed.insert(k, c);
-                            }
-                            None => {
-                                self.changed.remove(&k);
-                            }
-                        }
+        // step 3: give back unclaimed blocks, merge, finish stopped workers, then finalise
+        // the dirty nodes above the split depth
+        let claimed = reserve.next.load(Ordering::Relaxed).min(reserve.total);
+        let free_len = free_part.len();
+        self.free_blocks
+            .extend_from_slice(&free_part[claimed.min(free_len)..]);
+        let kept = first_fresh + claimed.saturating_sub(free_len);
+        self.blocks.truncate(kept);
+        self.masks.truncate(kept);
+        self.par_block_hint = claimed.max(1);
+        let mut touched = vec![false; groups.len()];
+        let mut stopped = Vec::new();
+        for (gi, r) in results {
+            touched[gi] = r.touched;
+            self.size = self.size.wrapping_add_signed(r.size_delta);
+            self.free_blocks.extend(r.avail);
+            for (k, op) in r.ops {
+                match op {
+                    Some(c) => {
+                        self.changed.insert(k, c);
+                    }
+                    None => {
+                        self.changed.remove(&k);
                     }
                 }
             }
+            if let Some(rest) = r.rest {
+                stopped.push((gi, rest));
+            }
         }
-        self.free_blocks.extend(handout);
+        for (gi, mut rest) in stopped {
+            let g = &groups[gi];
+            let (gf, go) = (&f[g.free.clone()], &o[g.occ.clone()]);
+            rest.run(self, gf, go, (miss, hit), lazy, |_| true);
+            touched[gi] = rest.walk.touched;
+        }
         if lazy {
             return;
         }

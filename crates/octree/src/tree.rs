@@ -157,6 +157,8 @@ pub struct OcTree {
     pub(crate) params: OccupancyParams,
     pub(crate) change_detection: bool,
     pub(crate) changed: HashMap<OcTreeKey, bool>,
+    /// Blocks the last parallel update claimed (sizes the next one's reserve; 0 = none yet).
+    pub(crate) par_block_hint: usize,
 }
 
 impl OcTree {
@@ -189,6 +191,7 @@ impl OcTree {
             params,
             change_detection: false,
             changed: HashMap::new(),
+            par_block_hint: 0,
         })
     }
 

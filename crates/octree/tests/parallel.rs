@@ -154,6 +154,7 @@ proptest! {
         lazy in any::<bool>(),
         target in prop::sample::select(vec![1usize, 2, 8, 64, 4096, 1 << 20]),
         threads in prop::sample::select(vec![2usize, 4]),
+        reserve in prop::sample::select(vec![None, Some(0usize), Some(20), Some(300)]),
     ) {
         let params = OccupancyParams::from_probabilities(0.7, 0.4, 0.3, 0.8, 0.5);
         let mut a = OcTree::with_params(0.1, params).unwrap();
@@ -165,7 +166,7 @@ proptest! {
         for s in 0..scans {
             let sk = scan_keys(&keys, s);
             a.apply_scan_keys(&sk, lazy);
-            p.install(|| b.apply_scan_keys_parallel(&sk, lazy, target));
+            p.install(|| b.apply_scan_keys_parallel(&sk, lazy, target, reserve));
             prop_assert_eq!(a.size(), b.size());
             prop_assert_eq!(a.changed_keys(), b.changed_keys());
             if s == 1 {
@@ -219,7 +220,13 @@ fn pruned_leaves_above_the_split_depth() {
         (full.clone(), vec![]),
         (far.clone(), sparse.clone()),
     ];
-    for (target, threads) in [(1usize << 20, 2usize), (64, 4), (8, 2)] {
+    for (target, threads, reserve) in [
+        (1usize << 20, 2usize, None),
+        (64, 4, None),
+        (8, 2, None),
+        (64, 2, Some(0)),
+        (1 << 20, 4, Some(500)),
+    ] {
         let mut a = OcTree::with_params(0.1, params).unwrap();
         let mut b = OcTree::with_params(0.1, params).unwrap();
         let p = pool(threads);
@@ -239,8 +246,12 @@ fn pruned_leaves_above_the_split_depth() {
                 rays_out_of_bounds: 0,
             };
             a.apply_scan_keys(&sk, false);
-            p.install(|| b.apply_scan_keys_parallel(&sk, false, target));
-            assert_same(&a, &b, &format!("scan {i}, target {target}"));
+            p.install(|| b.apply_scan_keys_parallel(&sk, false, target, reserve));
+            assert_same(
+                &a,
+                &b,
+                &format!("scan {i}, target {target}, reserve {reserve:?}"),
+            );
         }
         // the cube really was pruned above depth 12 at some point
         assert!(a.size() < 4000, "{}", a.size());
@@ -255,7 +266,7 @@ fn empty_scan_changes_nothing() {
     let empty = ScanKeys::default();
     let mut t = OcTree::new(0.1).unwrap();
     for target in [1, 8, 1 << 20] {
-        p.install(|| t.apply_scan_keys_parallel(&empty, false, target));
+        p.install(|| t.apply_scan_keys_parallel(&empty, false, target, None));
         assert_eq!(t.size(), 0);
         assert!(t.root_info().is_none());
     }

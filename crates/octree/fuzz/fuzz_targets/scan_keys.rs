@@ -58,6 +58,7 @@ fuzz_target!(|data: &[u8]| {
 
     let target = [1usize, 8, 64, 1 << 20][(r.to_bits() >> 2 & 3) as usize];
     let lazy = r.to_bits() >> 4 & 1 == 1;
+    let reserve = [None, Some(0), Some(16), Some(100)][(r.to_bits() >> 5 & 3) as usize];
     let (Ok(mut a), Ok(mut b)) = (OcTree::new(res), OcTree::new(res)) else {
         return;
     };
@@ -65,7 +66,7 @@ fuzz_target!(|data: &[u8]| {
     b.enable_change_detection(true);
     for _ in 0..2 {
         a.apply_scan_keys(&keys, lazy);
-        b.apply_scan_keys_parallel(&keys, lazy, target);
+        b.apply_scan_keys_parallel(&keys, lazy, target, reserve);
         assert_eq!(a.size(), b.size());
         assert_eq!(a.changed_keys(), b.changed_keys());
     }
