@@ -108,16 +108,16 @@ struct Pool {
     len: usize,
 }
 
-// SAFETY: `Pool` is only used during step 2, while the `OcTree` owning the vectors is
-// mutably borrowed by `apply_parallel` and not otherwise accessed, so the buffers neither
-// move nor get resized. Each worker reads and writes only (a) the one `Node` element of
-// its depth-`D` node (a distinct element of a block shared with its siblings: accessed
-// through element pointers, never through a reference to the whole block), (b) the
-// blocks reachable from that node (each block has exactly one parent node, so these sets
-// are disjoint between workers) and their mask bytes, and (c) the blocks it claimed from
-// the reserve (each claimed by one worker through the atomic counter, and unreachable
-// before it links them). No two
-// threads access the same memory location, so there is no data race.
+// SAFETY: a `Pool` lives only during step 2 of `apply_parallel_target`, which holds the
+// `OcTree` mutably and does not touch its `blocks`/`masks` vectors meanwhile, so the
+// buffers neither move nor get resized. Each worker reads and writes only (a) the one
+// `Node` element of its depth-`D` node (a distinct element of a block shared with its
+// siblings: accessed through element pointers, never through a reference to the whole
+// block), (b) the blocks reachable from that node (each block has exactly one parent
+// node, so these sets are disjoint between workers) and their mask bytes, and (c) the
+// blocks it claimed from the reserve (each claimed by one worker through the atomic
+// counter, and unreachable before it links them). No two threads access the same memory
+// location, so there is no data race.
 unsafe impl Send for Pool {}
 // SAFETY: see `Send` above.
 unsafe impl Sync for Pool {}
