@@ -24,8 +24,8 @@ pub struct InsertOptions {
     pub lazy: bool,
     /// Ray-cast to voxel centres, one per distinct endpoint voxel (OctoMap's `discretize`).
     pub discretize: bool,
-    /// Worker threads for ray casting and the tree update (1 = none; otherwise the current
-    /// rayon pool is used).
+    /// Worker threads for ray casting and the tree update (1 = none; any other value, e.g.
+    /// 0, uses the current rayon pool). The tree is the same for every value.
     pub threads: usize,
 }
 
