@@ -4,7 +4,7 @@
 //! Nodes live in a pool of *blocks*; a block holds the 8 children of one inner node
 //! (`[Node; 8]`; which of them exist is one mask byte per block, kept apart), so a node is
 //! addressed by a `u32` `block·8 + slot`. Block 0 is a pseudo block whose slot 0 is the
-//! root. A node is 8 bytes (`f32` log-odds + `u32` index of its child block, or [`NONE`]);
+//! root. A node is 8 bytes (`f32` log-odds + `u32` index of its child block, or `NONE`);
 //! an inner node costs its 64-byte child block plus the mask byte. OctoMap spends 16 bytes
 //! per node plus 64 bytes per inner node. With `--threads N` a scan's update runs on
 //! disjoint subtrees of this one pool in parallel (`par.rs`).
