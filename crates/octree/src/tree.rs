@@ -2,10 +2,12 @@
 //!
 //! # Storage
 //! Nodes live in a pool of *blocks*; a block holds the 8 children of one inner node
-//! (`[Node; 8]` plus an existence mask), so a node is addressed by a `u32`
-//! `block·8 + slot`. Block 0 is a pseudo block whose slot 0 is the root. A node is 8 bytes
-//! (`f32` log-odds + `u32` index of its child block, or [`NONE`]); an inner node's block is
-//! 68 bytes. OctoMap spends 16 bytes per node plus 64 bytes per inner node.
+//! (`[Node; 8]`; which of them exist is one mask byte per block, kept apart), so a node is
+//! addressed by a `u32` `block·8 + slot`. Block 0 is a pseudo block whose slot 0 is the
+//! root. A node is 8 bytes (`f32` log-odds + `u32` index of its child block, or `NONE`);
+//! an inner node costs its 64-byte child block plus the mask byte. OctoMap spends 16 bytes
+//! per node plus 64 bytes per inner node. With `--threads N` a scan's update runs on
+//! disjoint subtrees of this one pool in parallel (`par.rs`).
 //!
 //! # Semantics
 //! Every update reproduces OctoMap 1.9.7 (`OccupancyOcTreeBase::updateNode`) exactly:
@@ -35,11 +37,11 @@ pub(crate) struct Block {
     pub(crate) nodes: [Node; 8],
 }
 
-const EMPTY_NODE: Node = Node {
+pub(crate) const EMPTY_NODE: Node = Node {
     value: 0.0,
     children: NONE,
 };
-const EMPTY_BLOCK: Block = Block {
+pub(crate) const EMPTY_BLOCK: Block = Block {
     nodes: [EMPTY_NODE; 8],
 };
 
@@ -151,12 +153,14 @@ pub struct OcTree {
     pub(crate) blocks: Vec<Block>,
     /// Child-existence bits of each block (bit i = child i exists); 0 for free blocks.
     pub(crate) masks: Vec<u8>,
-    free_blocks: Vec<u32>,
+    pub(crate) free_blocks: Vec<u32>,
     has_root: bool,
-    size: usize,
+    pub(crate) size: usize,
     pub(crate) params: OccupancyParams,
-    change_detection: bool,
-    changed: HashMap<OcTreeKey, bool>,
+    pub(crate) change_detection: bool,
+    pub(crate) changed: HashMap<OcTreeKey, bool>,
+    /// Blocks the last parallel update claimed (sizes the next one's reserve; 0 = none yet).
+    pub(crate) par_block_hint: usize,
 }
 
 impl OcTree {
@@ -189,6 +193,7 @@ impl OcTree {
             params,
             change_detection: false,
             changed: HashMap::new(),
+            par_block_hint: 0,
         })
     }
 
