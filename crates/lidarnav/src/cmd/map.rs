@@ -52,7 +52,7 @@ pub struct Args {
     /// The graph's scans are already in world coordinates (graph2tree -g).
     #[arg(long)]
     pub global: bool,
-    /// Worker threads for ray casting (1 = single-threaded).
+    /// Worker threads for ray casting and the tree update (1 = single-threaded; every count gives the same tree).
     #[arg(long, default_value_t = 1)]
     pub threads: usize,
 }
