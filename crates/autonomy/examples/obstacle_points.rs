@@ -78,23 +78,9 @@ fn main() {
             *e = e.min(p[2]);
         }
         let gm = v.agent.ground_map();
-        for p in g {
+        // A point's true height above the terrain and its distance to the nearest object.
+        let truth = |p: &[f32; 3]| {
             let (x, y, z) = (f64::from(p[0]), f64::from(p[1]), f64::from(p[2]));
-            let th = z - terrain.height(x, y);
-            let b = TrueBox {
-                center: DVec3::new(x, y, z),
-                half: DVec3::ZERO,
-                yaw: 0.0,
-            };
-            if th >= 0.03 && prims.iter().any(|q| b.distance(q) < 0.05) {
-                let (i, j) = col(p[0], p[1]);
-                let mean = gm.height(i, j).map_or(f64::NAN, |(h, _)| z - h);
-                eprintln!("object point mapped as ground: true height {th:.3}, above column mean {mean:.3}");
-            }
-        }
-        for p in o {
-            let (x, y, z) = (f64::from(p[0]), f64::from(p[1]), f64::from(p[2]));
-            let th = z - terrain.height(x, y);
             let b = TrueBox {
                 center: DVec3::new(x, y, z),
                 half: DVec3::ZERO,
@@ -104,6 +90,18 @@ fn main() {
                 .iter()
                 .map(|q| b.distance(q))
                 .fold(f64::INFINITY, f64::min);
+            (z, z - terrain.height(x, y), d)
+        };
+        for p in g {
+            let (z, th, d) = truth(p);
+            if th >= 0.03 && d < 0.05 {
+                let (i, j) = col(p[0], p[1]);
+                let mean = gm.height(i, j).map_or(f64::NAN, |(h, _)| z - h);
+                eprintln!("object point mapped as ground: true height {th:.3}, above column mean {mean:.3}");
+            }
+        }
+        for p in o {
+            let (z, th, d) = truth(p);
             let (i, j) = col(p[0], p[1]);
             let mean = gm.height(i, j).map(|(h, _)| z - h);
             let m3 = |m: &HashMap<(i32, i32), f32>| {
