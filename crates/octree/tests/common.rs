@@ -1,6 +1,16 @@
 //! Helpers shared by the integration tests.
 #![allow(dead_code, clippy::unwrap_used, clippy::expect_used)]
+use lidarnav_octree::{InsertOptions, OcTree, ScanGraph};
 use std::io::Read;
+
+/// Inserts every scan of the test-data graph `graph` into `tree` with these options.
+pub fn insert_graph(tree: &mut OcTree, graph: &str, opts: InsertOptions) {
+    let g = ScanGraph::parse(&read(graph)).unwrap();
+    for node in &g.nodes {
+        let (pts, origin) = node.to_world();
+        tree.insert_point_cloud_with(&pts, origin, opts);
+    }
+}
 
 pub fn data(rel: &str) -> String {
     concat!(env!("CARGO_MANIFEST_DIR"), "/../../test-data/octomap/").to_string() + rel

@@ -18,22 +18,15 @@ struct Case {
 const REF: (f64, f64) = (0.12, 0.97);
 
 fn build(c: &Case, lazy: bool, threads: usize) -> OcTree {
-    let g = ScanGraph::parse(&common::read(c.graph)).unwrap();
     let params = OccupancyParams::from_probabilities(c.hit, c.miss, c.clamp.0, c.clamp.1, 0.5);
     let mut tree = OcTree::with_params(c.res, params).unwrap();
-    for node in &g.nodes {
-        let (pts, origin) = node.to_world();
-        tree.insert_point_cloud_with(
-            &pts,
-            origin,
-            InsertOptions {
-                max_range: c.max_range,
-                lazy,
-                discretize: c.discretize,
-                threads,
-            },
-        );
-    }
+    let opts = InsertOptions {
+        max_range: c.max_range,
+        lazy,
+        discretize: c.discretize,
+        threads,
+    };
+    common::insert_graph(&mut tree, c.graph, opts);
     if lazy {
         tree.update_inner_occupancy();
         tree.prune();

@@ -4,7 +4,7 @@
 //! on random key sets split at every depth.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 mod common;
-use lidarnav_octree::{InsertOptions, OcTree, OcTreeKey, OccupancyParams, ScanGraph, ScanKeys};
+use lidarnav_octree::{InsertOptions, OcTree, OcTreeKey, OccupancyParams, ScanKeys};
 use proptest::prelude::*;
 
 fn pool(threads: usize) -> rayon::ThreadPool {
@@ -15,22 +15,13 @@ fn pool(threads: usize) -> rayon::ThreadPool {
 }
 
 fn insert_graph(tree: &mut OcTree, graph: &str, max_range: f64, lazy: bool, threads: usize) {
-    let g = ScanGraph::parse(&common::read(graph)).unwrap();
-    pool(threads.max(1)).install(|| {
-        for node in &g.nodes {
-            let (pts, origin) = node.to_world();
-            tree.insert_point_cloud_with(
-                &pts,
-                origin,
-                InsertOptions {
-                    max_range,
-                    lazy,
-                    discretize: false,
-                    threads,
-                },
-            );
-        }
-    });
+    let opts = InsertOptions {
+        max_range,
+        lazy,
+        discretize: false,
+        threads,
+    };
+    pool(threads.max(1)).install(|| common::insert_graph(tree, graph, opts));
 }
 
 fn ot(t: &OcTree) -> Vec<u8> {
