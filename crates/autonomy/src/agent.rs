@@ -88,8 +88,14 @@ pub struct LoopPlannerConfig {
     pub max_iterations: usize,
     /// Radius of the goal disk around a waypoint, m.
     pub goal_radius_m: f64,
-    /// While stopped without a path, the agent replans at most this often, s.
+    /// While stopped without a path, the agent replans at most this often, s; the interval
+    /// doubles with every failed retry up to `retry_max_s` (a failing RRT* spends its whole
+    /// budget, and a rover that stands waiting for a path must not burn the CPU the loop
+    /// needs) and falls back to `retry_s` when a plan is found.
     pub retry_s: f64,
+    /// The longest interval between retries while stopped, s.
+    #[serde(default = "default_retry_max_s")]
+    pub retry_max_s: f64,
     pub seed: u64,
 }
 
@@ -97,13 +103,18 @@ impl Default for LoopPlannerConfig {
     fn default() -> Self {
         LoopPlannerConfig {
             time_limit_s: 0.25,
-            replan_time_limit_s: 0.06,
+            replan_time_limit_s: 0.04,
             max_iterations: 6000,
             goal_radius_m: 0.35,
             retry_s: 0.3,
+            retry_max_s: default_retry_max_s(),
             seed: 1,
         }
     }
+}
+
+fn default_retry_max_s() -> f64 {
+    2.0
 }
 
 /// Safety settings.
@@ -232,6 +243,8 @@ pub struct AgentMetrics {
     pub grid_changes_outside: u64,
     /// Control ticks the rover held still because the way just ahead was not seen yet.
     pub holds: u64,
+    /// Back-out manoeuvres started (the rover was too close to an obstacle to plan).
+    pub back_outs: u64,
     /// Reaction samples, s: from the oldest LiDAR return of the map update whose changes made
     /// the current plan collide (a segment still ahead) to the adoption of a new plan — the
     /// host time between the two plus the wall time the agent spent in the adopting tick
@@ -287,6 +300,12 @@ pub struct Agent {
     /// Columns around the start whose unknown cells the conservative view takes as free.
     start_clear: HashSet<(i32, i32)>,
     last_retry: Option<HostTime>,
+    /// Failed retries in a row while stopped (the retry interval doubles with each).
+    failed_retries: u32,
+    /// Where the current back-out manoeuvre started (see [`Agent::back_out`]).
+    backing_from: Option<Pose2>,
+    /// The current back-out went its whole length.
+    backed_out: bool,
     /// The oldest return (host time, s) of the map update that made the current plan
     /// collide, while no new plan has been adopted.
     reaction_from: Option<(f64, f64)>,
@@ -333,7 +352,11 @@ impl Agent {
             [idx(a.xmax) + 2, idx(a.ymax) + 2, idx(3.0)],
         )?;
         let v = &cfg.vehicle;
+        // poses are the rear axle's (the bicycle model's reference point): the box centre lies
+        // `box_center_m` ahead of it
+        let offset = [v.box_center_m[0], v.box_center_m[1]];
         let vb = VehicleBox::new(v.box_size_m[0], v.box_size_m[1], v.box_size_m[2])?
+            .with_offset(offset)
             .with_margin(cfg.safety.margin_m)
             .at_z(cfg.safety.ground_clearance_m + cfg.safety.margin_m + v.box_size_m[2] / 2.0);
         let unknown = if cfg.safety.unknown_is_occupied {
@@ -347,6 +370,7 @@ impl Agent {
             [idx(a.xmax) + 2, idx(a.ymax) + 2],
         );
         let vb_plan = VehicleBox::new(v.box_size_m[0], v.box_size_m[1], v.box_size_m[2])?
+            .with_offset(offset)
             .with_margin(cfg.safety.margin_m + cfg.safety.plan_margin_m.max(0.0))
             .at_z(cfg.safety.ground_clearance_m + cfg.safety.margin_m + v.box_size_m[2] / 2.0);
         let planner = CollisionChecker::new(grid.clone(), vb_plan, UnknownSpace::Free)?;
@@ -385,6 +409,9 @@ impl Agent {
             ground_map,
             start_clear: HashSet::new(),
             last_retry: None,
+            failed_retries: 0,
+            backing_from: None,
+            backed_out: false,
             reaction_from: None,
             tick_wall: None,
             update_first_packet: None,
@@ -545,6 +572,9 @@ impl Agent {
         self.follower = PurePursuit::new(self.cfg.follower, self.cfg.vehicle);
         self.metrics = AgentMetrics::default();
         self.reaction_from = None;
+        self.failed_retries = 0;
+        self.backing_from = None;
+        self.backed_out = false;
         Ok(())
     }
 
@@ -909,6 +939,8 @@ impl Agent {
                 );
                 self.plan = Some(plan);
                 self.plan_seq += 1;
+                self.backing_from = None;
+                self.backed_out = false;
                 if let Some((t_ret, t_map)) = self.reaction_from.take() {
                     let wall = self.tick_wall.map_or(0.0, |w| w.elapsed().as_secs_f64());
                     let t = now.as_secs_f64();
@@ -923,6 +955,12 @@ impl Agent {
             Err(e) => {
                 self.metrics.plans_failed += 1;
                 self.plan = None;
+                if quick {
+                    // a replan while driving failed on its short budget: the first retry
+                    // with the full budget comes right after the next map update
+                    self.last_retry = None;
+                    self.failed_retries = 0;
+                }
                 self.stop(
                     now,
                     format!("no collision-free path to waypoint {}: {e}", self.wp + 1),
@@ -981,15 +1019,23 @@ impl Agent {
             AgentState::Stopped(_) => {
                 // try again after a map update, at most every `retry_s` (a failing RRT*
                 // spends its whole budget, and the map changes little in a quarter turn)
+                let p = &self.cfg.planner;
+                let interval = (p.retry_s * f64::from(1u32 << self.failed_retries.min(8)))
+                    .min(p.retry_max_s.max(p.retry_s));
                 let due = self
                     .last_retry
-                    .is_none_or(|t| now.secs_since(t) >= self.cfg.planner.retry_s);
+                    .is_none_or(|t| now.secs_since(t) >= interval);
                 if self.metrics.map_updates > 0 && self.packets_since_update == 0 && due {
                     self.last_retry = Some(now);
                     self.replan(now, true, false);
+                    if self.state == AgentState::Driving {
+                        self.failed_retries = 0;
+                    } else {
+                        self.failed_retries = self.failed_retries.saturating_add(1);
+                    }
                 }
                 if self.state != AgentState::Driving {
-                    return DriveCommand::STOP;
+                    return self.back_out(now, pose);
                 }
             }
             AgentState::Driving => {}
@@ -1059,6 +1105,53 @@ impl Agent {
 }
 
 impl Agent {
+    /// While stopped because even the plain-margin planner finds the rover's own pose inside
+    /// an obstacle's margin (it was pushed or drove too close), backs straight out slowly, at
+    /// most [`BACK_OUT_M`], as long as the motion behind is free in the conservative view
+    /// (unknown space counts as occupied; the LiDAR sees all round). Otherwise stands still.
+    fn back_out(&mut self, now: HostTime, pose: Pose2) -> DriveCommand {
+        let inside =
+            matches!(&self.state, AgentState::Stopped(r) if r.contains("inside an obstacle"));
+        if !inside {
+            return DriveCommand::STOP;
+        }
+        let from = *self.backing_from.get_or_insert(pose);
+        if from.distance(&pose) >= BACK_OUT_M {
+            if !self.backed_out {
+                // out: plan again right away
+                self.backed_out = true;
+                self.last_retry = None;
+                self.failed_retries = 0;
+            }
+            return DriveCommand::STOP;
+        }
+        let cmd = DriveCommand {
+            steer_rad: 0.0,
+            speed_mps: -BACK_OUT_SPEED_MPS,
+        };
+        // Straight back is a translation along the box's own axis: while the step is shorter
+        // than the box, the swept volume is the box where it stands (the rover itself, whose
+        // margin touches the obstacle) and the box where it ends up. So the end box alone
+        // must be free, in both views.
+        let behind = predict(pose, cmd, self.cfg.vehicle.wheelbase_m, 0.5);
+        let step = pose.distance(&behind);
+        if step >= self.cfg.vehicle.box_size_m[0]
+            || self.checker.collides(behind)
+            || self.tight.collides(behind)
+        {
+            return DriveCommand::STOP;
+        }
+        if from.distance(&pose) < 1e-3 {
+            self.event(
+                now,
+                "back_out",
+                format!("backing out up to {BACK_OUT_M} m: too close to an obstacle to plan"),
+            );
+            self.metrics.back_outs += 1;
+        }
+        cmd
+    }
+
     /// Checks the plan's next stretch from `pose` (1.2 m, or the braking distance at cruise
     /// speed plus 0.4 m when that is longer) in the conservative view:
     /// `None` when free, `Some(true)` when it is blocked by something occupied (replan),
@@ -1097,6 +1190,11 @@ impl Agent {
         None
     }
 }
+
+/// Longest straight back-out when the rover is too close to an obstacle to plan, m.
+pub const BACK_OUT_M: f64 = 0.6;
+/// Speed of a back-out, m/s.
+pub const BACK_OUT_SPEED_MPS: f64 = 0.3;
 
 /// A reason with its numbers replaced by `#`, so that equal causes compare equal.
 pub fn reason_kind(r: &str) -> String {
@@ -1143,6 +1241,99 @@ pub fn predict(p: Pose2, cmd: DriveCommand, wheelbase: f64, dt: f64) -> Pose2 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// An agent on flat seen ground with a wall across x ∈ [1.0, 1.2] (|y| ≤ 1), free space
+    /// everywhere else below 1 m, and the rover's rear axle at (`x`, 0) facing the wall.
+    fn agent_before_a_wall(x: f64) -> (Agent, HostTime) {
+        let sc = lidarnav_sim::Scenario::from_toml(
+            r#"
+name = "wall"
+description = "t"
+[area]
+min = [-4.0, -3.0]
+max = [4.0, 3.0]
+[mission]
+start = [0.0, 0.0, 0.0]
+waypoints = [[3.0, 0.0]]
+speed_mps = 1.0
+"#,
+            "t",
+        )
+        .unwrap();
+        let cfg = crate::experiment::agent_config_for(&sc);
+        let mut a = Agent::new(cfg, Mission::new(vec![[3.0, 0.0]], 0.3).unwrap()).unwrap();
+        let res = a.cfg.map.resolution_m;
+        let mut cols = Vec::new();
+        let n = |v: f64| (v / res).round() as i32;
+        for i in n(-4.0)..n(4.0) {
+            for j in n(-3.0)..n(3.0) {
+                let (px, py) = ((f64::from(i) + 0.5) * res, (f64::from(j) + 0.5) * res);
+                cols.extend(a.ground_map.add(px, py, 0.0));
+                for k in 0..5 {
+                    let pz = (f64::from(k) + 0.5) * res;
+                    let wall = (1.0..1.2).contains(&px) && py.abs() <= 1.0;
+                    let key = a.tree.key_map().dpoint_to_key([px, py, pz]).unwrap();
+                    for _ in 0..4 {
+                        a.tree.update_node_hit(key, wall, false);
+                    }
+                }
+            }
+        }
+        let now = HostTime::from_secs_f64(100.0);
+        a.pose = Some((
+            now,
+            Pose3::new(lidarnav_core::DQuat::IDENTITY, DVec3::new(x, 0.0, 0.0)),
+        ));
+        a.tree.reset_change_detection();
+        a.start_cleared = true;
+        a.rebuild_columns(&mut cols);
+        (a, now)
+    }
+
+    #[test]
+    fn backs_out_when_too_close_to_plan_and_never_into_anything() {
+        // the box's front (0.36 m ahead of the axle) plus the 5 cm margin reaches into the wall
+        let (mut a, now) = agent_before_a_wall(0.62);
+        a.replan(now, false, false);
+        assert!(
+            matches!(&a.state, AgentState::Stopped(r) if r.contains("inside an obstacle")),
+            "{:?}",
+            a.state
+        );
+        let pose = a.pose2().unwrap();
+        let cmd = a.back_out(now, pose);
+        assert!(cmd.speed_mps < 0.0 && cmd.steer_rad == 0.0, "{cmd:?}");
+        assert_eq!(a.metrics.back_outs, 1);
+        // 0.6 m later it stops backing and plans again at once
+        let back = Pose2::new(pose.x - BACK_OUT_M, 0.0, 0.0);
+        assert_eq!(a.back_out(now, back), DriveCommand::STOP);
+        assert!(a.last_retry.is_none());
+        // from there a plan exists
+        a.pose = Some((
+            now,
+            Pose3::new(lidarnav_core::DQuat::IDENTITY, DVec3::new(back.x, 0.0, 0.0)),
+        ));
+        a.replan(now, true, false);
+        assert_eq!(a.state, AgentState::Driving, "{:?}", a.events);
+
+        // with the wall right behind as well, it does not move
+        let (mut a, now) = agent_before_a_wall(0.62);
+        let key = a.tree.key_map().dpoint_to_key([0.45, 0.0, 0.3]).unwrap();
+        for _ in 0..6 {
+            a.tree.update_node_hit(key, true, false);
+        }
+        let v = voxel_index(key);
+        a.rebuild_columns(&mut vec![(v[0], v[1])]);
+        a.replan(now, false, false);
+        let pose = a.pose2().unwrap();
+        assert_eq!(a.back_out(now, pose), DriveCommand::STOP);
+        assert_eq!(a.metrics.back_outs, 0);
+        // and a rover stopped for another reason never backs
+        let (mut a, now) = agent_before_a_wall(-1.0);
+        a.state = AgentState::Stopped("no fresh pose estimate".into());
+        let pose = a.pose2().unwrap();
+        assert_eq!(a.back_out(now, pose), DriveCommand::STOP);
+    }
 
     #[test]
     fn reasons_group_by_kind() {

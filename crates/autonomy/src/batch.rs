@@ -147,6 +147,27 @@ pub fn apply_faults(sc: &mut Scenario, faults: &Faults, seed: u64) -> Vec<Inject
     out
 }
 
+/// Largest relief amplitude of a batch world's rough ground, ±m.
+pub const MAX_ROUGHNESS_M: f64 = 0.03;
+/// Smallest radius of a batch world's bump, m.
+pub const MIN_BUMP_RADIUS_M: f64 = 2.0;
+
+/// Scales the terrain of `random:SEED` into the envelope the vehicle can drive and the
+/// feasibility check can vouch for. `random:SEED` draws relief up to ±8 cm on a 0.6 m lattice
+/// (local slopes up to 40 %, 16 cm of relief under a 0.32 m wheelbase) and bumps from 1 m
+/// radius: a boulder field for a 1:8 rover with a few centimetres of ground clearance, whose
+/// crests are as tall as the 7 cm brick the rover must avoid. [`corridor_feasible`] only
+/// knows the objects, so in such terrain "feasible" would promise a drive the vehicle cannot
+/// make. Batch worlds therefore keep the relief within ±3 cm (grass, gravel; slopes ≤ 15 %)
+/// and bumps 2–6 m in radius (≤ 16 % at 20 cm): the amplitudes are the drawn ones scaled by
+/// 3/8, the radii doubled, everything else as drawn.
+pub fn within_terrain_envelope(t: &mut lidarnav_sim::scenario::TerrainSpec) {
+    t.roughness *= MAX_ROUGHNESS_M / 0.08;
+    for b in &mut t.bumps {
+        b.radius = (2.0 * b.radius).max(MIN_BUMP_RADIUS_M);
+    }
+}
+
 /// The batch world of `seed`: `random:SEED` plus up to `blockers` boxes across the route,
 /// each kept only if the mission stays feasible ([`corridor_feasible`]). Returns the scenario
 /// and how many blockers were placed.
@@ -156,6 +177,7 @@ pub fn batch_world(
 ) -> Result<(Scenario, usize), lidarnav_sim::SimError> {
     let mut sc = lidarnav_sim::builtin::random(seed);
     sc.name = format!("batch:{seed}");
+    within_terrain_envelope(&mut sc.terrain);
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xB10C_4E25);
     let v = sc.rover.vehicle;
     let mut legs = Vec::new();

@@ -129,6 +129,9 @@ pub fn agent_config_for(sc: &Scenario) -> AgentConfig {
     // earlier straight drive (`lidarnav cloud --estimate-misalignment`); the estimator keeps
     // running as a check. A rover cannot map before it knows its heading.
     settings.georef.misalignment.heading_deg = Some(sc.sensors.imu_heading_misalignment_deg);
+    // the loop places its newest returns on extrapolated RTK positions instead of waiting up
+    // to one RTK period plus the receiver latency for the next fix (see GeorefConfig)
+    settings.georef.max_rtk_extrapolation_ms = 200.0;
     AgentConfig {
         settings,
         vehicle: sc.rover.vehicle,
@@ -140,7 +143,7 @@ pub fn agent_config_for(sc: &Scenario) -> AgentConfig {
         },
         planner: crate::agent::LoopPlannerConfig::default(),
         safety: crate::agent::SafetyConfig::default(),
-        update_every_packets: 19,
+        update_every_packets: 10,
         area: lidarnav_planning::Bounds {
             xmin: sc.area.min[0] - 1.0,
             xmax: sc.area.max[0] + 1.0,

@@ -19,6 +19,11 @@ pub struct Vehicle {
     /// Safety margin added to every side of length and width (not height: the box stands on
     /// the ground), metres.
     pub margin: f64,
+    /// Where the box centre lies in the frame of the checked poses (x forward, y left),
+    /// metres: a pose is then the vehicle's reference point (e.g. the rear axle of a
+    /// bicycle-model rover, whose box centre is ahead of it), not the box centre. Default 0.
+    #[serde(default)]
+    pub offset: [f64; 2],
 }
 
 impl Vehicle {
@@ -29,6 +34,7 @@ impl Vehicle {
         height: 0.6,
         z: 0.3,
         margin: 0.0,
+        offset: [0.0, 0.0],
     };
 
     /// A box standing on `z = 0` with the given full sides.
@@ -39,6 +45,7 @@ impl Vehicle {
             height,
             z: height / 2.0,
             margin: 0.0,
+            offset: [0.0, 0.0],
         };
         v.validate()?;
         Ok(v)
@@ -61,6 +68,29 @@ impl Vehicle {
     /// The same vehicle with a safety margin on length and width.
     pub fn with_margin(self, margin: f64) -> Self {
         Vehicle { margin, ..self }
+    }
+
+    /// The same vehicle checked at poses of a reference point the box centre is `offset`
+    /// from (body frame, x forward, y left), metres.
+    pub fn with_offset(self, offset: [f64; 2]) -> Self {
+        Vehicle { offset, ..self }
+    }
+
+    /// The pose of the box centre for the vehicle at `pose`.
+    #[inline]
+    pub fn box_pose(&self, pose: Pose2) -> Pose2 {
+        let [ox, oy] = self.offset;
+        if ox == 0.0 && oy == 0.0 {
+            return pose;
+        }
+        let (s, c) = pose.yaw.sin_cos();
+        Pose2::new(pose.x + c * ox - s * oy, pose.y + s * ox + c * oy, pose.yaw)
+    }
+
+    /// The largest distance of a footprint point (margin included) from the pose's
+    /// reference point: how far a point of the box moves per radian of yaw.
+    pub fn reach(&self) -> f64 {
+        self.circumradius() + self.offset[0].hypot(self.offset[1])
     }
 
     /// Checks that every dimension is finite and positive (margin ≥ 0, z finite).
@@ -86,6 +116,14 @@ impl Vehicle {
                 value: self.z,
             });
         }
+        for v in self.offset {
+            if !v.is_finite() {
+                return Err(VehicleError::BadDimension {
+                    name: "offset",
+                    value: v,
+                });
+            }
+        }
         Ok(())
     }
 
@@ -97,7 +135,8 @@ impl Vehicle {
         )
     }
 
-    /// Radius of the circle circumscribing the footprint (margin included).
+    /// Radius of the circle circumscribing the footprint (margin included), about the box
+    /// centre.
     pub fn circumradius(&self) -> f64 {
         let (a, b) = self.half_xy();
         a.hypot(b)
@@ -359,7 +398,7 @@ impl CollisionChecker {
     /// Whether the vehicle at `pose` collides (touching counts).
     pub fn collides(&self, pose: Pose2) -> bool {
         let (hx, hy) = self.vehicle.half_xy();
-        self.polygon_hits(&rect(pose, hx, hy))
+        self.polygon_hits(&rect(self.vehicle.box_pose(pose), hx, hy))
     }
 
     /// Whether the same box at another centre height `z` collides (grid lookups instead of the
@@ -368,7 +407,7 @@ impl CollisionChecker {
         let v = self.vehicle.at_z(z);
         let (k0, k1) = z_layers(&v, self.grid.resolution());
         let (hx, hy) = v.half_xy();
-        let poly = rect(pose, hx, hy);
+        let poly = rect(v.box_pose(pose), hx, hy);
         let res = self.grid.resolution();
         let (mut ymin, mut ymax) = (f64::INFINITY, f64::NEG_INFINITY);
         for p in &poly {
@@ -420,7 +459,7 @@ impl CollisionChecker {
             return true;
         }
         let (hx, hy) = self.vehicle.half_xy();
-        let rate = lin + ang * hx.hypot(hy);
+        let rate = lin + ang * self.vehicle.reach();
         if !rate.is_finite() {
             return true;
         }
@@ -430,7 +469,7 @@ impl CollisionChecker {
             let tm = 0.5 * (t0 + t1);
             let delta = rate * 0.5 * (t1 - t0);
             let p = pose(tm);
-            if !self.polygon_hits(&rect(p, hx + delta, hy + delta)) {
+            if !self.polygon_hits(&rect(self.vehicle.box_pose(p), hx + delta, hy + delta)) {
                 continue;
             }
             if self.collides(p) || delta < SWEEP_TOLERANCE {
@@ -454,7 +493,7 @@ impl CollisionChecker {
             return Some(0.0);
         }
         let (hx, hy) = self.vehicle.half_xy();
-        let rate = lin + ang * hx.hypot(hy);
+        let rate = lin + ang * self.vehicle.reach();
         if !rate.is_finite() {
             return Some(0.0);
         }
@@ -462,7 +501,11 @@ impl CollisionChecker {
         while let Some((t0, t1)) = stack.pop() {
             let tm = 0.5 * (t0 + t1);
             let delta = rate * 0.5 * (t1 - t0);
-            if !self.polygon_hits(&rect(pose(tm), hx + delta, hy + delta)) {
+            if !self.polygon_hits(&rect(
+                self.vehicle.box_pose(pose(tm)),
+                hx + delta,
+                hy + delta,
+            )) {
                 continue;
             }
             if delta < SWEEP_TOLERANCE {
@@ -483,6 +526,7 @@ impl CollisionChecker {
     pub fn clearance(&self, pose: Pose2, max_range: f64) -> f64 {
         let res = self.grid.resolution();
         let (hx, hy) = self.vehicle.half_xy();
+        let pose = self.vehicle.box_pose(pose);
         let poly = rect(pose, hx, hy);
         let zlo = self.vehicle.z - self.vehicle.height / 2.0;
         let zhi = self.vehicle.z + self.vehicle.height / 2.0;
@@ -558,7 +602,7 @@ impl CollisionChecker {
         let res = self.grid.resolution();
         let lin = a.distance(&b);
         let ang = s.dyaw().abs();
-        let rate = lin + ang * hx.hypot(hy);
+        let rate = lin + ang * self.vehicle.reach();
         // pieces short enough that the inflation is at most half a voxel
         let pieces = ((rate / (0.5 * res)).ceil() as usize).clamp(1, 100_000);
         let mut out = Vec::new();
@@ -566,7 +610,11 @@ impl CollisionChecker {
             let t0 = p as f64 / pieces as f64;
             let t1 = (p + 1) as f64 / pieces as f64;
             let delta = rate * 0.5 * (t1 - t0);
-            let poly = rect(s.at(0.5 * (t0 + t1)), hx + delta, hy + delta);
+            let poly = rect(
+                self.vehicle.box_pose(s.at(0.5 * (t0 + t1))),
+                hx + delta,
+                hy + delta,
+            );
             covered_columns(&poly, res, &mut out);
         }
         out.sort_unstable();

@@ -50,8 +50,12 @@ fn brute_overlap(v: &Vehicle, pose: Pose2, vox: VoxelIndex) -> bool {
     true
 }
 
+/// The box at a pose of the reference point `offset` behind (body frame) the box centre.
 fn brute_collides(v: &Vehicle, vox: &[VoxelIndex], pose: Pose2) -> bool {
-    vox.iter().any(|&q| brute_overlap(v, pose, q))
+    let (s, c) = pose.yaw.sin_cos();
+    let [ox, oy] = v.offset;
+    let centre = Pose2::new(pose.x + ox * c - oy * s, pose.y + ox * s + oy * c, pose.yaw);
+    vox.iter().any(|&q| brute_overlap(v, centre, q))
 }
 
 fn voxels() -> impl Strategy<Value = Vec<VoxelIndex>> {
@@ -68,13 +72,15 @@ fn vehicle() -> impl Strategy<Value = Vehicle> {
         0.1f64..2.2,
         0.0f64..0.2,
         -0.2f64..0.8,
+        prop_oneof![Just([0.0, 0.0]), [-0.6f64..0.6, -0.3f64..0.3]],
     )
-        .prop_map(|(l, w, h, m, z)| Vehicle {
+        .prop_map(|(l, w, h, m, z, offset)| Vehicle {
             length: l,
             width: w,
             height: h,
             z,
             margin: m,
+            offset,
         })
 }
 
@@ -100,7 +106,7 @@ proptest! {
     #[test]
     fn touching_on_the_lattice(vox in voxels(), i in -14i32..14, j in -14i32..14,
                                l in 1i32..6, w in 1i32..6) {
-        let v = Vehicle { length: l as f64 * RES, width: w as f64 * RES, height: 0.6, z: 0.3, margin: 0.0 };
+        let v = Vehicle { length: l as f64 * RES, width: w as f64 * RES, height: 0.6, z: 0.3, margin: 0.0, offset: [0.0, 0.0] };
         let c = checker(&vox, v);
         let yaw = 0.0;
         // centre such that the faces lie on voxel faces
@@ -118,7 +124,7 @@ proptest! {
         let ours = c.motion_collides(a, b);
         // dense reference: points of the box move at most 1 mm between samples
         let dyaw = lidarnav_core::geom::wrap_angle(a1 - a0);
-        let travel = a.distance(&b) + dyaw.abs() * v.circumradius();
+        let travel = a.distance(&b) + dyaw.abs() * (v.circumradius() + v.offset[0].hypot(v.offset[1]));
         let n = ((travel / 0.001).ceil() as usize).max(1);
         let mut sampled = false;
         for s in 0..=n {
@@ -152,6 +158,10 @@ proptest! {
             // sampled boundary of the footprint: an upper bound within half the step of the truth
             let (hx, hy) = (v.length / 2.0 + v.margin, v.width / 2.0 + v.margin);
             let (s, co) = yaw.sin_cos();
+            // the box centre, `offset` ahead of the checked pose's reference point
+            let [ox, oy] = v.offset;
+            let (cx, cy) = (x + ox * co - oy * s, y + ox * s + oy * co);
+            let centre = Pose2::new(cx, cy, yaw);
             let (zlo, zhi) = (v.z - v.height / 2.0, v.z + v.height / 2.0);
             let step = 0.0005;
             let mut pts = Vec::new();
@@ -164,13 +174,13 @@ proptest! {
                 let dz = (z0 - zhi).max(zlo - (z0 + RES)).max(0.0);
                 // footprints overlapping in x–y: the distance is the vertical gap alone
                 let flat = Vehicle { height: 1e6, z: z0, ..v };
-                if brute_overlap(&flat, p, *q) {
+                if brute_overlap(&flat, centre, *q) {
                     best = best.min(dz);
                     continue;
                 }
                 for &(u, w) in &pts {
-                    let px = x + co * u - s * w;
-                    let py = y + s * u + co * w;
+                    let px = cx + co * u - s * w;
+                    let py = cy + s * u + co * w;
                     let dx = (x0 - px).max(px - (x0 + RES)).max(0.0);
                     let dy = (y0 - py).max(py - (y0 + RES)).max(0.0);
                     best = best.min(dx.hypot(dy).hypot(dz));

@@ -73,6 +73,13 @@ pub struct GeorefConfig {
     /// How long a point waits for the records that bracket it before it is dropped, ms
     /// (the latency buffer of the streaming path).
     pub max_latency_ms: f64,
+    /// Points newer than the last RTK position may be placed by extrapolating the last two
+    /// usable positions (constant velocity) up to this long after the last one, ms; 0 (the
+    /// default) waits for the next position. For a low-latency consumer such as the autonomy
+    /// loop: at 10 Hz RTK a point otherwise waits up to one RTK period plus the receiver's
+    /// latency before it can be placed. With a 1.5 m/s² rover and 150 ms the position is off
+    /// by at most ½·a·t² ≈ 17 mm; file outputs keep interpolating.
+    pub max_rtk_extrapolation_ms: f64,
     /// Also use float-RTK positions (decimetres) instead of dropping the points they bracket.
     pub allow_float: bool,
     /// Also use SPP, DGNSS, SBAS and dead-reckoning positions (metres).
@@ -91,6 +98,7 @@ impl Default for GeorefConfig {
             max_imu_gap_ms: 60.0,
             max_rtk_gap_ms: 250.0,
             max_latency_ms: 500.0,
+            max_rtk_extrapolation_ms: 0.0,
             allow_float: false,
             allow_non_rtk: false,
             min_range_m: 0.3,
@@ -164,6 +172,14 @@ impl GeorefConfig {
         positive("georef.max_imu_gap_ms", self.max_imu_gap_ms)?;
         positive("georef.max_rtk_gap_ms", self.max_rtk_gap_ms)?;
         positive("georef.max_latency_ms", self.max_latency_ms)?;
+        if !(self.max_rtk_extrapolation_ms.is_finite()
+            && (0.0..=self.max_rtk_gap_ms).contains(&self.max_rtk_extrapolation_ms))
+        {
+            return Err(GeorefError::config(
+                "georef.max_rtk_extrapolation_ms",
+                "must be between 0 and max_rtk_gap_ms",
+            ));
+        }
         if !(self.min_range_m.is_finite() && self.min_range_m >= 0.0) {
             return Err(GeorefError::config(
                 "georef.min_range_m",

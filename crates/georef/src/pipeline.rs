@@ -60,6 +60,10 @@ pub struct GeorefSummary {
     pub lidar_packets: u64,
     pub points_in: u64,
     pub points_out: u64,
+    /// Of `points_out`, those placed with an extrapolated RTK position
+    /// (`georef.max_rtk_extrapolation_ms`).
+    #[serde(default)]
+    pub points_extrapolated: u64,
     /// Points still waiting for records (0 after [`Georeferencer::finish`]).
     pub points_pending: u64,
     /// Dropped points by reason. `points_in == points_out + dropped.total() + points_pending`.
@@ -119,7 +123,13 @@ struct RtkBracket {
     inv_dt: f64,
     p0: DVec3,
     p1: DVec3,
+    /// `t1` lies beyond the last position: the last two positions extended at constant
+    /// velocity (valid until the next position arrives).
+    extrapolated: bool,
 }
+
+/// How many recent RTK positions the extrapolation's line is fitted to.
+const EXTRAPOLATION_FIXES: usize = 4;
 
 enum Locate<T> {
     Ready(T),
@@ -256,6 +266,7 @@ pub struct Georeferencer {
     min_range2: f32,
     max_imu_gap: i64,
     max_rtk_gap: i64,
+    max_rtk_extrapolation: i64,
     max_latency: i64,
     frame: Frame,
     imu: VecDeque<Imu>,
@@ -329,6 +340,7 @@ impl Georeferencer {
             min_range2: (g.min_range_m * g.min_range_m) as f32,
             max_imu_gap: ms(g.max_imu_gap_ms),
             max_rtk_gap: ms(g.max_rtk_gap_ms),
+            max_rtk_extrapolation: ms(g.max_rtk_extrapolation_ms),
             max_latency: ms(g.max_latency_ms),
             frame,
             imu: VecDeque::new(),
@@ -601,7 +613,12 @@ impl Georeferencer {
                 self.rtk.insert(i, rec);
                 self.rtk_cache = None;
             }
-            _ => self.rtk.push_back(rec),
+            _ => {
+                self.rtk.push_back(rec);
+                if self.rtk_cache.is_some_and(|c| c.extrapolated) {
+                    self.rtk_cache = None;
+                }
+            }
         }
         if self.estimator.is_some() && rec.fix.is_fixed_rtk() {
             self.rtk_unfed.push_back(rec);
@@ -667,6 +684,9 @@ impl Georeferencer {
         }
         let i = self.rtk.partition_point(|s| s.t <= t);
         if i == self.rtk.len() {
+            if let Some(b) = self.extrapolation(t) {
+                return Locate::Ready(b);
+            }
             if self.watermark - t > self.max_latency {
                 return Locate::Drop(if self.rtk.is_empty() {
                     "no_rtk"
@@ -697,6 +717,54 @@ impl Georeferencer {
             inv_dt: 1.0 / (b.t - a.t) as f64,
             p0: a.p,
             p1: b.p,
+            extrapolated: false,
+        })
+    }
+
+    /// The recent positions extended to `t` (after the last one) at constant velocity, when
+    /// extrapolation is on and `t` is within its limit: a least-squares line through the last
+    /// [`EXTRAPOLATION_FIXES`] usable positions (at least two, each within `max_rtk_gap` of the
+    /// next), evaluated from the last one's time on. The line, not the last two positions alone:
+    /// their difference doubles the receiver's white noise.
+    fn extrapolation(&self, t: i64) -> Option<RtkBracket> {
+        let b = *self.rtk.back()?;
+        if self.max_rtk_extrapolation <= 0 || t < b.t || t - b.t > self.max_rtk_extrapolation {
+            return None;
+        }
+        let usable = |r: &Rtk| self.fix_allowed(r.fix) && r.p.is_finite();
+        let mut n = 0usize;
+        let mut next = b;
+        let (mut st, mut stt) = (0.0f64, 0.0f64);
+        let (mut sp, mut stp) = (DVec3::ZERO, DVec3::ZERO);
+        for r in self.rtk.iter().rev().take(EXTRAPOLATION_FIXES) {
+            if !usable(r) || (n > 0 && (next.t - r.t > self.max_rtk_gap || r.t >= next.t)) {
+                break;
+            }
+            let x = (r.t - b.t) as f64 * 1e-9;
+            st += x;
+            stt += x * x;
+            sp += r.p;
+            stp += r.p * x;
+            n += 1;
+            next = *r;
+        }
+        if n < 2 {
+            return None;
+        }
+        let nf = n as f64;
+        let den = nf * stt - st * st;
+        if den <= 0.0 {
+            return None;
+        }
+        let v = (stp * nf - sp * st) / den; // m/s
+        let c = (sp - v * st) / nf; // the line at the last position's time
+        Some(RtkBracket {
+            t0: b.t,
+            t1: b.t + self.max_rtk_extrapolation,
+            inv_dt: 1e-9,
+            p0: c,
+            p1: c + v,
+            extrapolated: true,
         })
     }
 
@@ -786,6 +854,9 @@ impl Georeferencer {
             });
             self.grow_bounds(pos, time);
             self.summary.points_out += 1;
+            if self.rtk_cache.is_some_and(|c| c.extrapolated) {
+                self.summary.points_extrapolated += 1;
+            }
             self.last_emitted = self.last_emitted.max(p.t);
             self.pending.pop_front();
         }

@@ -219,3 +219,105 @@ fn first_fix_origin_and_mount_rotations() {
         assert!((a.z as f64 - off[2] - s.z as f64).abs() < 1e-3);
     }
 }
+
+/// Runs events through a georeferencer and returns each point with how long after its own
+/// time it came out (the host time of the event that released it), s.
+fn run_with_delay(
+    g: &mut Georeferencer,
+    events: &[Event],
+) -> Vec<(lidarnav_core::CloudPoint, f64)> {
+    let mut out = Vec::new();
+    let mut tagged = Vec::new();
+    for e in events {
+        match e {
+            Event::Lidar {
+                host,
+                stamp,
+                points,
+            } => g.push_lidar(*host, *stamp, points, &mut out),
+            Event::Imu(h, a) => g.push_attitude(*h, a, &mut out),
+            Event::Rtk(h, r) => g.push_rtk(*h, r, &mut out),
+        }
+        let now = rel_host(e.host());
+        tagged.extend(out.drain(..).map(|p| {
+            let d = now - rel_time(&p);
+            (p, d)
+        }));
+    }
+    tagged
+}
+
+fn p99(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[(v.len() * 99 / 100).min(v.len() - 1)]
+}
+
+#[test]
+fn rtk_extrapolation_places_points_sooner_and_still_right() {
+    // straight driving and 60 °/s turns at 1.5 m/s, 10 Hz RTK arriving 80 ms late
+    let sc = Scenario::default();
+    let ev = sc.events();
+    let mut g = Georeferencer::new(&settings(&sc)).unwrap();
+    let waited = run_with_delay(&mut g, &ev);
+    let mut st = settings(&sc);
+    st.georef.max_rtk_extrapolation_ms = 200.0;
+    let mut g = Georeferencer::new(&st).unwrap();
+    let soon = run_with_delay(&mut g, &ev);
+    let sum = g.summary();
+    let d_wait = p99(waited.iter().map(|p| p.1).collect());
+    let d_soon = p99(soon.iter().map(|p| p.1).collect());
+    let e_wait = errors(waited.iter().map(|p| &p.0));
+    let e_soon = errors(soon.iter().map(|p| &p.0));
+    let turns = errors(soon.iter().map(|p| &p.0).filter(|p| turning(&sc, p)));
+    eprintln!(
+        "delay p99 {d_wait:.4} -> {d_soon:.4} s; rms {:.4} -> {:.4} (turns {:.4}), max {:.4} -> {:.4}; extrapolated {} of {}",
+        e_wait.rms, e_soon.rms, turns.rms, e_wait.max, e_soon.max, sum.points_extrapolated, sum.points_out
+    );
+    assert!(d_wait > 0.08, "{d_wait}");
+    assert!(d_soon < 0.02, "{d_soon}");
+    assert!(sum.points_extrapolated > sum.points_out / 2);
+    assert!(e_soon.n >= e_wait.n);
+    // good enough for a 0.2 m obstacle map: rms within 2.5 cm on the whole and 3.5 cm in the
+    // 60 °/s turns (the constant-velocity line cuts the corner; interpolation: 1.5 cm), no
+    // point off by 20 cm
+    assert!(e_soon.rms <= 0.025, "{}", e_soon.rms);
+    assert!(turns.rms <= 0.035, "{}", turns.rms);
+    assert!(
+        e_soon.max < 0.2,
+        "{} (interpolated: {})",
+        e_soon.max,
+        e_wait.max
+    );
+}
+
+#[test]
+fn rtk_extrapolation_never_bridges_a_float_period() {
+    let sc = Scenario {
+        seed: 3,
+        float_periods: vec![(5.0, 8.0)],
+        ..Default::default()
+    };
+    let ev = sc.events();
+    let mut st = settings(&sc);
+    st.georef.max_rtk_extrapolation_ms = 200.0;
+    let mut g = Georeferencer::new(&st).unwrap();
+    let pts = run(&mut g, &ev);
+    let sum = g.summary();
+    let e = errors(pts.iter());
+    assert!(e.max < 0.16, "worst point {}", e.max);
+    // the last fixed position before the float period is at 4.9 s: nothing is placed more
+    // than 200 ms after it, and nothing from the float positions
+    for p in &pts {
+        let t = rel_time(p);
+        assert!(
+            !(5.1..8.0).contains(&t),
+            "point at {t} inside the float period"
+        );
+    }
+    assert_eq!(sum.points_in, sum.points_out + sum.dropped.total());
+    assert!(sum.dropped.count("float_rtk") > 30_000);
+}
+
+fn rel_host(h: lidarnav_core::HostTime) -> f64 {
+    h.as_secs_f64() - HOST0_S
+}

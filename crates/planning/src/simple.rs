@@ -158,7 +158,7 @@ pub fn voxel_obstacles(grid: &OccupancyGrid, vehicle: &Vehicle) -> Vec<Obstacle>
 fn shapes(obstacles: &[Obstacle], vehicle: &Vehicle, clearance: f64) -> Vec<Shape> {
     let zlo = vehicle.z - vehicle.height / 2.0;
     let zhi = vehicle.z + vehicle.height / 2.0;
-    let infl = vehicle.circumradius() + clearance;
+    let infl = vehicle.reach() + clearance;
     obstacles
         .iter()
         .filter_map(|o| match *o {

@@ -20,13 +20,25 @@ pub struct Terrain {
     /// Bounds of `height − plane` over the whole plane.
     rel_min: f64,
     rel_max: f64,
+    /// An upper bound of the relief's horizontal gradient (a Lipschitz constant), or `None`
+    /// where the relief has steps (kerbs): the marcher then walks in fixed steps only.
+    lipschitz: Option<f64>,
+    /// Per lattice cell (`(nx − 1) × (ny − 1)`, row-major) an upper bound of the relief inside
+    /// it, ≥ 0, so that the marcher skips cells the ray passes above. Empty without a
+    /// lattice or with kerbs.
+    cell_max: Vec<f64>,
 }
 
 /// Width of the band inside the area's border over which the relief fades to the plane, m.
 const EDGE_FADE_M: f64 = 1.0;
 
-/// Marching step, m: smaller than the shortest relief feature the scenarios use.
+/// Marching step, m: smaller than the shortest relief feature the scenarios use. The marcher
+/// never steps shorter than this; it steps longer where the ray is further above the relief
+/// than the relief's gradient bound lets it rise within the step.
 const MARCH_STEP: f64 = 0.04;
+
+/// The longest step of the marcher, m.
+const MARCH_STEP_MAX: f64 = 0.5;
 
 impl Terrain {
     pub fn new(spec: &TerrainSpec, area: Area) -> Terrain {
@@ -59,6 +71,53 @@ impl Terrain {
                 rel_min += k.height;
             }
         }
+        // |∇relief| bound: the lattice's smoothstep interpolation (derivative ≤ 1.5 × the
+        // largest neighbour difference 2·roughness per cell, on both axes) faded by the edge
+        // band (value ≤ roughness, fade derivative ≤ 1.5 / EDGE_FADE_M), plus every bump's
+        // raised cosine (≤ π·|h| / 2R)
+        let lipschitz = spec.kerbs.is_empty().then(|| {
+            let r = spec.roughness.abs();
+            let lattice_part = if lattice.is_empty() {
+                0.0
+            } else {
+                std::f64::consts::SQRT_2 * 1.5 * 2.0 * r / cell + 1.5 * r / EDGE_FADE_M
+            };
+            let bumps: f64 = spec
+                .bumps
+                .iter()
+                .map(|b| std::f64::consts::PI * b.height.abs() / (2.0 * b.radius))
+                .sum();
+            lattice_part + bumps
+        });
+        // the smoothstep-bilinear relief inside a cell is a convex combination of its corners,
+        // times the edge fade in [0, 1]; a bump adds at most its height where its disk meets
+        // the cell
+        let mut cell_max = Vec::new();
+        if !lattice.is_empty() && spec.kerbs.is_empty() {
+            cell_max.reserve((nx - 1) * (ny - 1));
+            for j in 0..ny - 1 {
+                for i in 0..nx - 1 {
+                    let l = |ii: usize, jj: usize| lattice[jj * nx + ii];
+                    let corners = l(i, j)
+                        .max(l(i + 1, j))
+                        .max(l(i, j + 1))
+                        .max(l(i + 1, j + 1));
+                    let (x0, y0) = (area.min[0] + i as f64 * cell, area.min[1] + j as f64 * cell);
+                    let bumps: f64 = spec
+                        .bumps
+                        .iter()
+                        .filter(|b| b.height > 0.0)
+                        .filter(|b| {
+                            let dx = (x0 - b.center[0]).max(b.center[0] - (x0 + cell)).max(0.0);
+                            let dy = (y0 - b.center[1]).max(b.center[1] - (y0 + cell)).max(0.0);
+                            dx.hypot(dy) < b.radius
+                        })
+                        .map(|b| b.height)
+                        .sum();
+                    cell_max.push(corners.max(0.0) + bumps);
+                }
+            }
+        }
         Terrain {
             base: spec.height,
             slope: spec.slope,
@@ -70,6 +129,8 @@ impl Terrain {
             spec: spec.clone(),
             rel_min,
             rel_max,
+            lipschitz,
+            cell_max,
         }
     }
 
@@ -93,7 +154,7 @@ impl Terrain {
         if !self.lattice.is_empty() {
             let u = (x - a.min[0]) / self.cell;
             let v = (y - a.min[1]) / self.cell;
-            let (i, j) = (u.floor() as usize, v.floor() as usize);
+            let (i, j) = (u as usize, v as usize);
             let (i, j) = (i.min(self.nx - 2), j.min(self.ny - 2));
             let (fu, fv) = (u - i as f64, v - j as f64);
             let s = |t: f64| t * t * (3.0 - 2.0 * t);
@@ -109,8 +170,9 @@ impl Terrain {
             h += (a0 + (a1 - a0) * sv) * s((edge / EDGE_FADE_M).min(1.0));
         }
         for b in &self.spec.bumps {
-            let d = ((x - b.center[0]).powi(2) + (y - b.center[1]).powi(2)).sqrt();
-            if d < b.radius {
+            let d2 = (x - b.center[0]).powi(2) + (y - b.center[1]).powi(2);
+            if d2 < b.radius * b.radius {
+                let d = d2.sqrt();
                 h += b.height * 0.5 * (1.0 + (std::f64::consts::PI * d / b.radius).cos());
             }
         }
@@ -174,17 +236,61 @@ impl Terrain {
         if f0 <= 0.0 {
             return Some(t0);
         }
+        // f falls at most at this rate along the ray
+        let rate = self.lipschitz.map(|l| s1.abs() + l);
         while t0 < tb {
-            let t1 = (t0 + MARCH_STEP).min(tb);
+            // a lattice cell the ray stays above throughout is skipped whole
+            if let Some((t_exit, bound)) = self.cell_span(o, d, t0) {
+                let te = t_exit.min(tb);
+                if te > t0 && (s0 + s1 * t0).min(s0 + s1 * te) > bound {
+                    t0 = te;
+                    f0 = f(t0);
+                    if f0 <= 0.0 {
+                        return Some(t0);
+                    }
+                    continue;
+                }
+            }
+            let step = match rate {
+                Some(r) if r > 0.0 => (f0 / r).clamp(MARCH_STEP, MARCH_STEP_MAX),
+                _ => MARCH_STEP,
+            };
+            let t1 = (t0 + step).min(tb);
             let f1 = f(t1);
             if f1 <= 0.0 {
+                // Illinois regula falsi to the precision the fixed step's bisection had
+                // (≈ 0.04 mm): a handful of relief evaluations instead of 10–14
                 let (mut lo, mut hi) = (t0, t1);
-                for _ in 0..10 {
-                    let m = 0.5 * (lo + hi);
-                    if f(m) > 0.0 {
+                let (mut flo, mut fhi) = (f0, f1);
+                let mut side = 0i8;
+                for _ in 0..40 {
+                    if hi - lo <= MARCH_STEP / 1024.0 {
+                        break;
+                    }
+                    let m = if flo - fhi > 0.0 {
+                        (lo + (hi - lo) * flo / (flo - fhi)).clamp(lo, hi)
+                    } else {
+                        0.5 * (lo + hi)
+                    };
+                    let fm = f(m);
+                    if fm > 0.0 {
                         lo = m;
+                        flo = fm;
+                        if side == 1 {
+                            fhi *= 0.5;
+                        }
+                        side = 1;
                     } else {
                         hi = m;
+                        fhi = fm;
+                        if side == -1 {
+                            flo *= 0.5;
+                        }
+                        side = -1;
+                    }
+                    // a root pinned to one end: close the bracket from that end
+                    if hi - lo > MARCH_STEP / 1024.0 && (fm.abs() < 1e-9) {
+                        return Some(m);
                     }
                 }
                 return Some(0.5 * (lo + hi));
@@ -192,8 +298,40 @@ impl Terrain {
             t0 = t1;
             f0 = f1;
         }
-        let _ = f0;
         None
+    }
+}
+
+impl Terrain {
+    /// The lattice cell under the ray's point at `t`: the ray parameter where the ray's x–y
+    /// track leaves it, and the cell's relief bound. `None` outside the lattice.
+    fn cell_span(&self, o: DVec3, d: DVec3, t: f64) -> Option<(f64, f64)> {
+        if self.cell_max.is_empty() {
+            return None;
+        }
+        let a = &self.area;
+        let (x, y) = (o.x + d.x * t, o.y + d.y * t);
+        let u = (x - a.min[0]) / self.cell;
+        let v = (y - a.min[1]) / self.cell;
+        if !(u >= 0.0 && v >= 0.0) {
+            return None;
+        }
+        let (i, j) = (u as usize, v as usize);
+        if i >= self.nx - 1 || j >= self.ny - 1 {
+            return None;
+        }
+        let exit = |o: f64, d: f64, lo: f64| {
+            if d > 0.0 {
+                (lo + self.cell - o) / d
+            } else if d < 0.0 {
+                (lo - o) / d
+            } else {
+                f64::INFINITY
+            }
+        };
+        let tx = exit(o.x, d.x, a.min[0] + i as f64 * self.cell);
+        let ty = exit(o.y, d.y, a.min[1] + j as f64 * self.cell);
+        Some((tx.min(ty), self.cell_max[j * (self.nx - 1) + i]))
     }
 }
 
@@ -222,6 +360,60 @@ mod tests {
     }
 
     proptest! {
+        #![proptest_config(ProptestConfig::with_cases(1024))]
+        /// The marcher's long steps and skipped cells never miss a crossing the fixed 4 cm
+        /// march would have found: against a brute march in 5 mm steps (rough ground with
+        /// bumps, shallow LiDAR-like rays) its hit is never before the first crossing, and if
+        /// it is after it, the ray was below the ground there for less than two fixed steps
+        /// (a graze the fixed march may miss as well).
+        #[test]
+        fn long_steps_find_the_first_crossing(ox in -9.0f64..9.0, oy in -9.0f64..9.0,
+                                              az in 0.0f64..std::f64::consts::TAU,
+                                              el in -0.08f64..-0.001, seed in 0u64..200,
+                                              rough in 0.0f64..0.1, wl in 0.4f64..1.5) {
+            let spec = TerrainSpec {
+                roughness: rough,
+                roughness_wavelength: wl,
+                seed,
+                slope: [0.03, -0.02],
+                bumps: vec![Bump { center: [1.0, 1.0], radius: 2.0, height: 0.3 },
+                            Bump { center: [-3.0, 2.0], radius: 1.0, height: -0.15 }],
+                ..Default::default()
+            };
+            let t = Terrain::new(&spec, area());
+            let o = DVec3::new(ox, oy, 0.25 + t.height(ox, oy));
+            let d = DVec3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin());
+            let got = t.raycast(o, d, 40.0);
+            let f = |s: f64| { let p = o + d * s; p.z - t.height(p.x, p.y) };
+            // the brute march's crossings as (entry, exit) intervals below the ground
+            let mut dips: Vec<(f64, f64)> = Vec::new();
+            let mut s = 0.0;
+            let mut inside: Option<f64> = None;
+            while s <= 40.0 {
+                match (f(s) <= 0.0, inside) {
+                    (true, None) => inside = Some(s),
+                    (false, Some(a)) => { dips.push((a, s)); inside = None; }
+                    _ => {}
+                }
+                s += 0.005;
+            }
+            if let Some(a) = inside { dips.push((a, f64::INFINITY)); }
+            match got {
+                None => {
+                    for (a, b) in &dips {
+                        prop_assert!(b - a < 2.0 * MARCH_STEP, "missed a dip {a}..{b}");
+                    }
+                }
+                Some(g) => {
+                    let k = dips.iter().position(|(a, b)| g >= a - 0.01 && g <= b + 0.01);
+                    prop_assert!(k.is_some(), "hit {g} in no dip of {dips:?}");
+                    for (a, b) in &dips[..k.unwrap_or(0)] {
+                        prop_assert!(b - a < 2.0 * MARCH_STEP, "skipped the dip {a}..{b} for {g}");
+                    }
+                }
+            }
+        }
+
         #[test]
         fn march_lands_on_the_surface(ox in -5.0f64..5.0, oy in -5.0f64..5.0, az in 0.0f64..std::f64::consts::TAU,
                                       el in -1.2f64..-0.05, seed in 0u64..50) {
