@@ -1,7 +1,7 @@
 //! The agent: wire bytes in, drive commands out.
 //!
 //! Per LiDAR packet the bytes go through georeferencing; every `update_every_packets` packets
-//! (a quarter revolution at 10 Hz by default, so a new obstacle reaches the map within ~25 ms
+//! (an eighth of a revolution at 10 Hz by default, so a new obstacle reaches the map within ~13 ms
 //! of its packet plus the georeferencing latency) the new points go through the filter chain
 //! into the octree: obstacle points as hits with their rays as misses, ground points as misses
 //! all the way (the ground is where the rover drives). The octree's changed keys update the
@@ -245,6 +245,8 @@ pub struct AgentMetrics {
     pub holds: u64,
     /// Back-out manoeuvres started (the rover was too close to an obstacle to plan).
     pub back_outs: u64,
+    /// Stops because the rover found itself within the plain margin of an obstacle.
+    pub margin_stops: u64,
     /// Reaction samples, s: from the oldest LiDAR return of the map update whose changes made
     /// the current plan collide (a segment still ahead) to the adoption of a new plan — the
     /// host time between the two plus the wall time the agent spent in the adopting tick
@@ -302,10 +304,15 @@ pub struct Agent {
     last_retry: Option<HostTime>,
     /// Failed retries in a row while stopped (the retry interval doubles with each).
     failed_retries: u32,
-    /// Where the current back-out manoeuvre started (see [`Agent::back_out`]).
-    backing_from: Option<Pose2>,
-    /// The current back-out went its whole length.
+    /// The escape manoeuvre under way: its command and where it started
+    /// (see [`Agent::back_out`]).
+    escape: Option<(DriveCommand, Pose2)>,
+    /// The zero-margin conservative view the escape was chosen in.
+    escape_view: Option<CollisionChecker>,
+    /// This stop's escape is over (done, abandoned or impossible).
     backed_out: bool,
+    /// Escapes left before the next plan is found ([`MAX_ESCAPES`] after each plan).
+    escapes_left: u32,
     /// The oldest return (host time, s) of the map update that made the current plan
     /// collide, while no new plan has been adopted.
     reaction_from: Option<(f64, f64)>,
@@ -410,8 +417,10 @@ impl Agent {
             start_clear: HashSet::new(),
             last_retry: None,
             failed_retries: 0,
-            backing_from: None,
+            escape: None,
+            escape_view: None,
             backed_out: false,
+            escapes_left: MAX_ESCAPES,
             reaction_from: None,
             tick_wall: None,
             update_first_packet: None,
@@ -573,8 +582,10 @@ impl Agent {
         self.metrics = AgentMetrics::default();
         self.reaction_from = None;
         self.failed_retries = 0;
-        self.backing_from = None;
+        self.escape = None;
+        self.escape_view = None;
         self.backed_out = false;
+        self.escapes_left = MAX_ESCAPES;
         Ok(())
     }
 
@@ -939,8 +950,10 @@ impl Agent {
                 );
                 self.plan = Some(plan);
                 self.plan_seq += 1;
-                self.backing_from = None;
+                self.escape = None;
+                self.escape_view = None;
                 self.backed_out = false;
+                self.escapes_left = MAX_ESCAPES;
                 if let Some((t_ret, t_map)) = self.reaction_from.take() {
                     let wall = self.tick_wall.map_or(0.0, |w| w.elapsed().as_secs_f64());
                     let t = now.as_secs_f64();
@@ -1032,6 +1045,10 @@ impl Agent {
                         self.failed_retries = 0;
                     } else {
                         self.failed_retries = self.failed_retries.saturating_add(1);
+                        // still stuck after an escape: another one may be possible now
+                        if self.escape.is_none() && self.escapes_left > 0 {
+                            self.backed_out = false;
+                        }
                     }
                 }
                 if self.state != AgentState::Driving {
@@ -1065,6 +1082,20 @@ impl Agent {
                 return DriveCommand::STOP;
             }
             self.replan(now, false, false);
+            return DriveCommand::STOP;
+        }
+        // the rover itself within the plain margin of something occupied (the follower cut a
+        // corner, or the obstacle was seen late): stop here — the checks below look at motions
+        // from a free pose only — and let the stopped state's escape and replanning take over
+        if self.tight.collides(pose) {
+            self.metrics.margin_stops += 1;
+            self.event(
+                now,
+                "safety",
+                "within the safety margin of an obstacle; stopping".into(),
+            );
+            self.plan = None;
+            self.replan(now, true, false);
             return DriveCommand::STOP;
         }
         // the stretch just ahead must be free in the conservative view (seen floor, nothing
@@ -1105,51 +1136,108 @@ impl Agent {
 }
 
 impl Agent {
-    /// While stopped because even the plain-margin planner finds the rover's own pose inside
-    /// an obstacle's margin (it was pushed or drove too close), backs straight out slowly, at
-    /// most [`BACK_OUT_M`], as long as the motion behind is free in the conservative view
-    /// (unknown space counts as occupied; the LiDAR sees all round). Otherwise stands still.
+    /// The escape manoeuvre of a stuck rover. While stopped because even the plain-margin
+    /// planner finds the rover's own pose inside an obstacle's margin (it drove too close,
+    /// or was pushed), the rover moves [`ESCAPE_M`] along one arc at [`ESCAPE_SPEED_MPS`]:
+    /// straight back, back at full lock either way, or forward at full lock either way —
+    /// the first whose swept box is free in the conservative view *without* the margin
+    /// (unknown space counts as occupied; the LiDAR sees all round) and whose end pose is
+    /// free in both views *with* it, so that planning can start from there. One escape per
+    /// stop; it is checked again on every tick and abandoned when it no longer holds.
+    /// Otherwise the rover stands still.
     fn back_out(&mut self, now: HostTime, pose: Pose2) -> DriveCommand {
         let inside =
             matches!(&self.state, AgentState::Stopped(r) if r.contains("inside an obstacle"));
-        if !inside {
+        if !inside || self.backed_out || (self.escape.is_none() && self.escapes_left == 0) {
             return DriveCommand::STOP;
         }
-        let from = *self.backing_from.get_or_insert(pose);
-        if from.distance(&pose) >= BACK_OUT_M {
-            if !self.backed_out {
-                // out: plan again right away
-                self.backed_out = true;
-                self.last_retry = None;
-                self.failed_retries = 0;
+        let (cmd, from) = match self.escape {
+            Some(e) => e,
+            None => {
+                let Some(cmd) = self.choose_escape(pose) else {
+                    // nothing free around: wait for the map (or an operator); the retries go on
+                    self.backed_out = true;
+                    self.escape_view = None;
+                    return DriveCommand::STOP;
+                };
+                self.event(
+                    now,
+                    "back_out",
+                    format!(
+                        "too close to an obstacle to plan: moving {ESCAPE_M} m at speed {:.1} m/s, steering {:.0}°",
+                        cmd.speed_mps,
+                        cmd.steer_rad.to_degrees()
+                    ),
+                );
+                self.metrics.back_outs += 1;
+                self.escapes_left -= 1;
+                self.escape = Some((cmd, pose));
+                (cmd, pose)
             }
-            return DriveCommand::STOP;
-        }
-        let cmd = DriveCommand {
-            steer_rad: 0.0,
-            speed_mps: -BACK_OUT_SPEED_MPS,
         };
-        // Straight back is a translation along the box's own axis: while the step is shorter
-        // than the box, the swept volume is the box where it stands (the rover itself, whose
-        // margin touches the obstacle) and the box where it ends up. So the end box alone
-        // must be free, in both views.
-        let behind = predict(pose, cmd, self.cfg.vehicle.wheelbase_m, 0.5);
-        let step = pose.distance(&behind);
-        if step >= self.cfg.vehicle.box_size_m[0]
-            || self.checker.collides(behind)
-            || self.tight.collides(behind)
-        {
+        let done = from.distance(&pose);
+        let chord = self.escape_chord(cmd);
+        if done >= 0.95 * chord || !self.escape_holds(pose, cmd, (chord - done).max(0.0)) {
+            // out (or no longer safe): stop and plan again right away
+            self.escape = None;
+            self.escape_view = None;
+            self.backed_out = true;
+            self.last_retry = None;
+            self.failed_retries = 0;
             return DriveCommand::STOP;
-        }
-        if from.distance(&pose) < 1e-3 {
-            self.event(
-                now,
-                "back_out",
-                format!("backing out up to {BACK_OUT_M} m: too close to an obstacle to plan"),
-            );
-            self.metrics.back_outs += 1;
         }
         cmd
+    }
+
+    /// Chord length of the escape arc of `cmd`.
+    fn escape_chord(&self, cmd: DriveCommand) -> f64 {
+        let k = cmd.steer_rad.tan() / self.cfg.vehicle.wheelbase_m;
+        if k.abs() < 1e-9 {
+            ESCAPE_M
+        } else {
+            2.0 * (0.5 * k * ESCAPE_M).sin().abs() / k.abs()
+        }
+    }
+
+    fn choose_escape(&mut self, pose: Pose2) -> Option<DriveCommand> {
+        let v = self.checker.vehicle().with_margin(0.0);
+        let view =
+            CollisionChecker::new(self.checker.grid().clone(), v, self.checker.unknown()).ok()?;
+        self.escape_view = Some(view);
+        let lock = self.cfg.vehicle.max_steer_deg.to_radians();
+        let sp = ESCAPE_SPEED_MPS;
+        for (speed_mps, steer_rad) in [
+            (-sp, 0.0),
+            (-sp, lock),
+            (-sp, -lock),
+            (sp, lock),
+            (sp, -lock),
+        ] {
+            let cmd = DriveCommand {
+                steer_rad,
+                speed_mps,
+            };
+            if self.escape_holds(pose, cmd, ESCAPE_M) {
+                return Some(cmd);
+            }
+        }
+        None
+    }
+
+    /// Whether `len` metres of the escape arc of `cmd` from `pose` are free without the
+    /// margin (conservative view as of the escape's start) and end where both views are free
+    /// with it (live).
+    fn escape_holds(&self, pose: Pose2, cmd: DriveCommand, len: f64) -> bool {
+        let Some(view) = &self.escape_view else {
+            return false;
+        };
+        let k = cmd.steer_rad.tan() / self.cfg.vehicle.wheelbase_m;
+        let s = len * cmd.speed_mps.signum();
+        let at = |t: f64| arc(pose, k, s * t);
+        let end = at(1.0);
+        !view.sweep_collides(at, len, (k * len).abs())
+            && !self.tight.collides(end)
+            && !self.checker.collides(end)
     }
 
     /// Checks the plan's next stretch from `pose` (1.2 m, or the braking distance at cruise
@@ -1191,10 +1279,26 @@ impl Agent {
     }
 }
 
-/// Longest straight back-out when the rover is too close to an obstacle to plan, m.
-pub const BACK_OUT_M: f64 = 0.6;
-/// Speed of a back-out, m/s.
-pub const BACK_OUT_SPEED_MPS: f64 = 0.3;
+/// Length of the escape manoeuvre when the rover is too close to an obstacle to plan, m.
+pub const ESCAPE_M: f64 = 0.35;
+/// Speed of the escape manoeuvre, m/s.
+pub const ESCAPE_SPEED_MPS: f64 = 0.3;
+/// Escapes in a row without a plan found in between.
+pub const MAX_ESCAPES: u32 = 4;
+
+/// The pose after driving the signed arc length `s` (negative: reversing) at curvature `k`
+/// from `p` (exact bicycle-model arc of the rear axle).
+pub fn arc(p: Pose2, k: f64, s: f64) -> Pose2 {
+    let yaw = p.yaw + k * s;
+    if k.abs() < 1e-9 {
+        return Pose2::new(p.x + s * p.yaw.cos(), p.y + s * p.yaw.sin(), p.yaw);
+    }
+    Pose2::new(
+        p.x + (yaw.sin() - p.yaw.sin()) / k,
+        p.y - (yaw.cos() - p.yaw.cos()) / k,
+        yaw,
+    )
+}
 
 /// A reason with its numbers replaced by `#`, so that equal causes compare equal.
 pub fn reason_kind(r: &str) -> String {
@@ -1304,8 +1408,8 @@ speed_mps = 1.0
         let cmd = a.back_out(now, pose);
         assert!(cmd.speed_mps < 0.0 && cmd.steer_rad == 0.0, "{cmd:?}");
         assert_eq!(a.metrics.back_outs, 1);
-        // 0.6 m later it stops backing and plans again at once
-        let back = Pose2::new(pose.x - BACK_OUT_M, 0.0, 0.0);
+        // ESCAPE_M later it stops and plans again at once
+        let back = Pose2::new(pose.x - ESCAPE_M, 0.0, 0.0);
         assert_eq!(a.back_out(now, back), DriveCommand::STOP);
         assert!(a.last_retry.is_none());
         // from there a plan exists
@@ -1316,14 +1420,18 @@ speed_mps = 1.0
         a.replan(now, true, false);
         assert_eq!(a.state, AgentState::Driving, "{:?}", a.events);
 
-        // with the wall right behind as well, it does not move
+        // with a wall right behind as well, it does not move (no arc either way is free)
         let (mut a, now) = agent_before_a_wall(0.62);
-        let key = a.tree.key_map().dpoint_to_key([0.45, 0.0, 0.3]).unwrap();
-        for _ in 0..6 {
-            a.tree.update_node_hit(key, true, false);
+        let mut cols = Vec::new();
+        for y in [-0.7, -0.5, -0.3, -0.1, 0.1, 0.3, 0.5, 0.7] {
+            let key = a.tree.key_map().dpoint_to_key([0.45, y, 0.3]).unwrap();
+            for _ in 0..6 {
+                a.tree.update_node_hit(key, true, false);
+            }
+            let v = voxel_index(key);
+            cols.push((v[0], v[1]));
         }
-        let v = voxel_index(key);
-        a.rebuild_columns(&mut vec![(v[0], v[1])]);
+        a.rebuild_columns(&mut cols);
         a.replan(now, false, false);
         let pose = a.pose2().unwrap();
         assert_eq!(a.back_out(now, pose), DriveCommand::STOP);

@@ -1,8 +1,10 @@
 //! Randomised batches: worlds with obstacles across the route, injected faults, and a
 //! ground-truth check that a mission can be driven at all.
 //!
-//! A batch world is the simulator's `random:SEED` (terrain with slope, roughness and bumps;
-//! 20–80 boxes, posts, boulders and trees kept off the straight route) plus `blockers` boxes
+//! A batch world is the simulator's `random:SEED` (terrain with slope, roughness and bumps,
+//! scaled into the vehicle's terrain envelope by [`within_terrain_envelope`]; 20–80 boxes,
+//! posts, boulders and trees kept off the straight route; the first [`BATCH_WAYPOINTS`] of its
+//! waypoints) plus `blockers` boxes
 //! placed *across* legs of the route, 10 cm to 1 m tall, so that the rover meets obstacles in
 //! the way of its current plan and must react. Every world is then checked against the ground
 //! truth ([`corridor_feasible`]): the mission counts as feasible when a corridor as wide as
@@ -147,6 +149,10 @@ pub fn apply_faults(sc: &mut Scenario, faults: &Faults, seed: u64) -> Vec<Inject
     out
 }
 
+/// Waypoints of a batch mission: the first three of `random:SEED`'s five (routes of
+/// 10–60 m), so that a batch of 200 worlds fits in about an hour of this 2-core machine.
+pub const BATCH_WAYPOINTS: usize = 3;
+
 /// Largest relief amplitude of a batch world's rough ground, ±m.
 pub const MAX_ROUGHNESS_M: f64 = 0.03;
 /// Smallest radius of a batch world's bump, m.
@@ -178,6 +184,7 @@ pub fn batch_world(
     let mut sc = lidarnav_sim::builtin::random(seed);
     sc.name = format!("batch:{seed}");
     within_terrain_envelope(&mut sc.terrain);
+    sc.mission.waypoints.truncate(BATCH_WAYPOINTS);
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xB10C_4E25);
     let v = sc.rover.vehicle;
     let mut legs = Vec::new();
