@@ -16,23 +16,26 @@ use std::sync::Mutex;
 
 /// Page edge in voxels (log2).
 const PAGE_BITS: u32 = 5;
+/// Bits of a voxel's Morton code inside its page: the page of Morton code `m` is
+/// `m >> PAGE_SHIFT`.
+pub(crate) const PAGE_SHIFT: u32 = 3 * PAGE_BITS;
 /// Words (u64) of one page bitmap: 32³ bits.
-const PAGE_WORDS: usize = 1 << (3 * PAGE_BITS - 6);
+pub(crate) const PAGE_WORDS: usize = 1 << (PAGE_SHIFT - 6);
 const NO_PAGE: u32 = u32::MAX;
 /// Largest window table (pages) worth allocating; larger windows use the hashed brick set.
 pub(crate) const MAX_TABLE: u64 = 1 << 22;
 /// Page bitmaps kept by a pooled set between scans (beyond this they are freed).
 const KEEP_WORDS: usize = 64 << 20 >> 3;
 
-/// Morton spread of a 5-bit coordinate (bits at 0, 3, 6, 9, 12).
-const LUT5: [u16; 32] = {
-    let mut t = [0u16; 32];
+/// Morton spread of a `PAGE_BITS`-bit coordinate (bits at 0, 3, 6, …).
+const LUT_PAGE: [u32; 1 << PAGE_BITS] = {
+    let mut t = [0u32; 1 << PAGE_BITS];
     let mut v = 0;
-    while v < 32 {
-        let mut r = 0u16;
+    while v < 1 << PAGE_BITS {
+        let mut r = 0u32;
         let mut b = 0;
-        while b < 5 {
-            r |= (((v >> b) & 1) as u16) << (3 * b);
+        while b < PAGE_BITS {
+            r |= (((v >> b) & 1) as u32) << (3 * b);
             b += 1;
         }
         t[v] = r;
@@ -84,7 +87,7 @@ pub(crate) struct PageSet {
     last_page: u64,
     last_base: usize,
     /// The same per ray lane of [`PageSet::insert_morton`], keyed by the page's Morton
-    /// code (`m >> 15`).
+    /// code (`m >> PAGE_SHIFT`).
     lane_page: [u64; LANES],
     lane_base: [usize; LANES],
     /// Recently entered pages (page Morton code, slot), direct-mapped by the code's low
@@ -163,9 +166,9 @@ impl PageSet {
     #[inline(always)]
     fn local_bit(k: OcTreeKey) -> usize {
         let m = (1u16 << PAGE_BITS) - 1;
-        (LUT5[(k.0[0] & m) as usize]
-            | (LUT5[(k.0[1] & m) as usize] << 1)
-            | (LUT5[(k.0[2] & m) as usize] << 2)) as usize
+        (LUT_PAGE[(k.0[0] & m) as usize]
+            | (LUT_PAGE[(k.0[1] & m) as usize] << 1)
+            | (LUT_PAGE[(k.0[2] & m) as usize] << 2)) as usize
     }
 
     #[cold]
@@ -232,6 +235,20 @@ impl PageSet {
         }
         let b = (m & ((1 << (3 * PAGE_BITS)) - 1)) as usize;
         self.bits[self.lane_base[lane] + (b >> 6)] |= 1u64 << (b & 63);
+    }
+
+    /// Lane `lane`'s cached page (`m >> PAGE_SHIFT` of its Morton codes, or `NO_LAST`) and the
+    /// index of the first word of its bitmap (see `KeySink::lane_page`). Pages never move
+    /// within the bitmap while the set is filled, so the pair stays valid.
+    #[inline(always)]
+    pub(crate) fn lane_page(&self, lane: usize) -> (u64, u64) {
+        (self.lane_page[lane], self.lane_base[lane] as u64)
+    }
+
+    /// ORs `bit` into word `word` of the bitmaps (an index from [`PageSet::lane_page`]).
+    #[inline(always)]
+    pub(crate) fn or_word(&mut self, word: usize, bit: u64) {
+        self.bits[word] |= bit;
     }
 
     /// [`PageSet::enter_page`] for [`PageSet::insert_morton`].

@@ -98,6 +98,16 @@ impl KeySink for PageSet {
     fn insert_morton(&mut self, lane: usize, m: u64) {
         PageSet::insert_morton(self, lane, m);
     }
+
+    #[inline(always)]
+    fn lane_page(&self, lane: usize) -> (u64, u64) {
+        PageSet::lane_page(self, lane)
+    }
+
+    #[inline(always)]
+    fn or_word(&mut self, word: usize, bit: u64) {
+        PageSet::or_word(self, word, bit);
+    }
 }
 
 impl BrickSet {
@@ -300,6 +310,108 @@ fn truncated_end(p: [f32; 3], origin: [f32; 3], max_range: f64) -> [f32; 3] {
     ]
 }
 
+/// Rays started per batch by [`collect_chunk`].
+const BATCH: usize = 16;
+
+/// What every ray of a scan shares: the origin, its key and, per axis, `border - origin`
+/// for a backward and a forward step (OctoMap computes `keyToCoord(key_origin[i]) +
+/// (float)(step·res·0.5)` per ray; it depends only on the origin and the step's sign).
+struct OriginConsts {
+    origin: [f32; 3],
+    key: OcTreeKey,
+    /// `[axis][0]` for step −1, `[axis][1]` for step +1.
+    num: [[f64; 2]; 3],
+    res: f64,
+}
+
+impl OriginConsts {
+    fn new(km: &KeyMap, origin: [f32; 3], key: OcTreeKey) -> Self {
+        let res = km.resolution;
+        let num = [0, 1, 2].map(|i| {
+            [-1.0f64, 1.0].map(|step| {
+                let mut border = km.key_to_coord(key.0[i]);
+                border += (step * res * 0.5) as f32 as f64;
+                border - f64::from(origin[i])
+            })
+        });
+        OriginConsts {
+            origin,
+            key,
+            num,
+            res,
+        }
+    }
+}
+
+/// Rays started but not yet walked, in struct-of-arrays form for the vectorised start.
+struct StartBatch {
+    /// `end - origin` per axis (f32).
+    diff: [[f32; BATCH]; 3],
+    /// `(float) norm(end - origin)`.
+    len: [f32; BATCH],
+    key_end: [OcTreeKey; BATCH],
+    lanes: [RayLane; BATCH],
+    /// Lanes `next ..< filled` are ready.
+    filled: usize,
+    next: usize,
+}
+
+impl StartBatch {
+    fn new() -> Self {
+        StartBatch {
+            diff: [[0.0; BATCH]; 3],
+            len: [1.0; BATCH],
+            key_end: [OcTreeKey::default(); BATCH],
+            lanes: [RayLane::default(); BATCH],
+            filled: 0,
+            next: 0,
+        }
+    }
+
+    /// `RayLane::start_known`'s direction, `tMax` and `tDelta` of the `n` rays queued in
+    /// `diff`/`len`/`key_end`, for all lanes at once (the loops run over whole arrays so
+    /// that they compile to SIMD divisions; each lane's operations are the scalar ones:
+    /// `direction /= length` in f32, then per axis `tMax = (border − origin) / d` and
+    /// `tDelta = res / |d|` in f64, or both `f64::MAX` for `d == 0`).
+    #[inline(always)]
+    fn start(&mut self, c: &OriginConsts, n: usize) {
+        let mut t = [[0f64; BATCH]; 3];
+        let mut d = [[0f64; BATCH]; 3];
+        let mut s = [[0i32; BATCH]; 3];
+        for a in 0..3 {
+            let (neg, pos) = (c.num[a][0], c.num[a][1]);
+            for j in 0..BATCH {
+                let dir = f64::from(self.diff[a][j] / self.len[j]);
+                let num = if dir > 0.0 { pos } else { neg };
+                let moving = dir != 0.0;
+                t[a][j] = if moving { num / dir } else { f64::MAX };
+                d[a][j] = if moving { c.res / dir.abs() } else { f64::MAX };
+                s[a][j] = if dir > 0.0 {
+                    1
+                } else if dir < 0.0 {
+                    -1
+                } else {
+                    0
+                };
+            }
+        }
+        let k = c.key.0.map(i32::from);
+        for j in 0..n {
+            let e = self.key_end[j].0;
+            self.lanes[j] = RayLane {
+                t: [t[0][j], t[1][j], t[2][j]],
+                d: [d[0][j], d[1][j], d[2][j]],
+                k,
+                s: [s[0][j], s[1][j], s[2][j]],
+                e: e.map(i32::from),
+                len: f64::from(self.len[j]),
+            };
+        }
+        self.filled = n;
+        self.next = 0;
+    }
+}
+
 /// Collects free/occupied keys of a chunk of points.
 fn collect_chunk<S: KeySink>(
     km: &KeyMap,
@@ -309,36 +421,74 @@ fn collect_chunk<S: KeySink>(
     free: &mut S,
     occ: &mut S,
 ) -> usize {
-    let key_origin = km.point_to_key(origin);
-    let mut oob = 0usize;
-    let mut it = points.iter();
-    // hands out the next ray that has voxels after its origin voxel, marking occupied
-    // ends, counting failed rays and emitting origin voxels on the way
-    let next = |free: &mut S| -> Option<RayLane> {
-        for &p in it.by_ref() {
-            let n = norm(sub(p, origin));
-            let (end, key_end, n) = if max_range < 0.0 || n <= max_range {
-                // occupied even when the ray fails because the origin is outside (OctoMap)
-                let k = km.point_to_key(p);
-                if let Some(k) = k {
+    let Some(key_origin) = km.point_to_key(origin) else {
+        // no ray can be computed; ends inside the cube are still occupied (OctoMap)
+        for &p in points {
+            if max_range < 0.0 || norm(sub(p, origin)) <= max_range {
+                if let Some(k) = km.point_to_key(p) {
                     occ.insert(k);
                 }
-                (p, k, n)
-            } else {
-                let e = truncated_end(p, origin, max_range);
-                (e, km.point_to_key(e), norm(sub(e, origin)))
-            };
-            let (Some(ko), Some(ke)) = (key_origin, key_end) else {
-                oob += 1;
-                continue;
-            };
-            match RayLane::start_known(km, origin, ko, end, ke, n, free) {
-                Err(()) => oob += 1,
-                Ok(None) => {}
-                Ok(Some(lane)) => return Some(lane),
             }
         }
-        None
+        return points.len();
+    };
+    let c = OriginConsts::new(km, origin, key_origin);
+    let mut oob = 0usize;
+    let mut rest = points;
+    let mut batch = StartBatch::new();
+    // hands out the next ray that has voxels after its origin voxel; starts rays BATCH
+    // points at a time, marking occupied ends, counting failed rays and emitting the
+    // origin voxel on the way
+    let next = |free: &mut S| -> Option<RayLane> {
+        while batch.next == batch.filled {
+            if rest.is_empty() {
+                return None;
+            }
+            let (chunk, tail) = rest.split_at(rest.len().min(BATCH));
+            rest = tail;
+            let mut norms = [0f64; BATCH];
+            for (n, &p) in norms.iter_mut().zip(chunk) {
+                *n = norm(sub(p, c.origin));
+            }
+            let mut m = 0;
+            for (&p, &n) in chunk.iter().zip(&norms) {
+                let (end, key_end, n) = if max_range < 0.0 || n <= max_range {
+                    let k = km.point_to_key(p);
+                    if let Some(k) = k {
+                        occ.insert(k);
+                    }
+                    (p, k, n)
+                } else {
+                    let e = truncated_end(p, c.origin, max_range);
+                    (e, km.point_to_key(e), norm(sub(e, c.origin)))
+                };
+                let Some(ke) = key_end else {
+                    oob += 1;
+                    continue;
+                };
+                if ke == c.key {
+                    continue;
+                }
+                let length = n as f32;
+                if length.is_nan() || length <= 0.0 {
+                    oob += 1;
+                    continue;
+                }
+                let dv = sub(end, c.origin);
+                for a in 0..3 {
+                    batch.diff[a][m] = dv[a];
+                }
+                batch.len[m] = length;
+                batch.key_end[m] = ke;
+                m += 1;
+            }
+            if m > 0 {
+                free.insert(c.key);
+                batch.start(&c, m);
+            }
+        }
+        batch.next += 1;
+        Some(batch.lanes[batch.next - 1])
     };
     walk_rays(free, next);
     oob

@@ -52,6 +52,21 @@ pub(crate) trait KeySink {
     fn insert_morton(&mut self, _lane: usize, m: u64) {
         self.insert(OcTreeKey::from_morton(m));
     }
+
+    /// The page lane `lane` is in: `(p, b)` such that the voxel with Morton code `m`,
+    /// `m >> PAGE_SHIFT == p`, is inserted by [`KeySink::or_word`]`(b + (m >> 6 &
+    /// (PAGE_WORDS - 1)), 1 << (m & 63))` (a paged bitmap, see `PageSet`). A sink without pages returns `p = u64::MAX`,
+    /// which no 48-bit Morton code's page equals, so that every voxel goes through
+    /// [`KeySink::insert_morton`]. A pair once returned stays valid for the whole walk.
+    #[inline(always)]
+    fn lane_page(&self, _lane: usize) -> (u64, u64) {
+        (u64::MAX, 0)
+    }
+
+    /// ORs `bit` into word `word` of the bitmap of [`KeySink::lane_page`] (never called
+    /// for a sink without pages).
+    #[inline(always)]
+    fn or_word(&mut self, _word: usize, _bit: u64) {}
 }
 
 struct FnSink<F>(F);
@@ -89,12 +104,12 @@ pub(crate) fn ray_walk<S: KeySink>(
 /// can be stepped in an interleaved loop (their dependency chains then overlap).
 #[derive(Clone, Copy, Debug, Default)]
 pub(crate) struct RayLane {
-    t: [f64; 3],
-    d: [f64; 3],
-    k: [i32; 3],
-    s: [i32; 3],
-    e: [i32; 3],
-    len: f64,
+    pub(crate) t: [f64; 3],
+    pub(crate) d: [f64; 3],
+    pub(crate) k: [i32; 3],
+    pub(crate) s: [i32; 3],
+    pub(crate) e: [i32; 3],
+    pub(crate) len: f64,
 }
 
 impl RayLane {
@@ -253,6 +268,7 @@ pub(crate) fn walk_rays<S: KeySink>(sink: &mut S, next: impl FnMut(&mut S) -> Op
 pub(crate) mod quad {
     use super::pair::Lane;
     use super::{KeySink, RayLane};
+    use crate::dedup::{PAGE_SHIFT, PAGE_WORDS};
     use std::arch::x86_64::*;
 
     #[inline]
@@ -270,6 +286,12 @@ pub(crate) mod quad {
     #[target_feature(enable = "avx2")]
     fn d4(v: __m256d) -> [f64; 4] {
         u4(_mm256_castpd_si256(v)).map(f64::from_bits)
+    }
+
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn i4(v: [u64; 4]) -> __m256i {
+        _mm256_set_epi64x(v[3] as i64, v[2] as i64, v[1] as i64, v[0] as i64)
     }
 
     /// `v` with lane `mask` (all ones there, zero elsewhere) replaced by `x`.
@@ -330,6 +352,14 @@ pub(crate) mod quad {
             _mm256_castsi256_pd(_mm256_set_epi64x(0, -1, 0, 0)),
             _mm256_castsi256_pd(_mm256_set_epi64x(-1, 0, 0, 0)),
         ];
+        // each lane's page and the bitmap word base of that page (KeySink::lane_page),
+        // so that the word and bit of the four voxels are computed in the lanes and the
+        // sink only ORs them in while no lane changes page
+        let pages = [0, 1, 2, 3].map(|l| sink.lane_page(l));
+        let mut lp = i4(pages.map(|p| p.0));
+        let mut lb = i4(pages.map(|p| p.1));
+        let word_mask = _mm256_set1_epi64x(PAGE_WORDS as i64 - 1);
+        let bit_mask = _mm256_set1_epi64x(63);
         loop {
             // RayLane::step: dim = t0 < t1 ? (t0 < t2 ? 0 : 2) : (t1 < t2 ? 1 : 2)
             // (ordered compares: false on NaN, like Rust's `<`)
@@ -357,19 +387,37 @@ pub(crate) mod quad {
                 ),
                 _mm256_cmp_pd::<_CMP_GT_OQ>(t2, len),
             );
-            let stop = _mm256_movemask_pd(_mm256_or_pd(beyond, at_end)) as u32;
-            let k = u4(_mm256_xor_si256(kf, flip));
-            if stop == 0 {
-                sink.insert_morton(0, k[0]);
-                sink.insert_morton(1, k[1]);
-                sink.insert_morton(2, k[2]);
-                sink.insert_morton(3, k[3]);
+            let stopped = _mm256_or_pd(beyond, at_end);
+            let kv = _mm256_xor_si256(kf, flip);
+            let same = _mm256_cmpeq_epi64(_mm256_srli_epi64::<{ PAGE_SHIFT as i32 }>(kv), lp);
+            let word = u4(_mm256_add_epi64(
+                lb,
+                _mm256_and_si256(_mm256_srli_epi64::<6>(kv), word_mask),
+            ));
+            let bit = u4(_mm256_sllv_epi64(one, _mm256_and_si256(kv, bit_mask)));
+            let other = _mm256_or_pd(stopped, _mm256_castsi256_pd(_mm256_xor_si256(same, ones)));
+            if _mm256_movemask_pd(other) == 0 {
+                // no lane ended or changed page
+                for l in 0..4 {
+                    sink.or_word(word[l] as usize, bit[l]);
+                }
                 continue;
             }
-            // some rays ended: emit the others' voxels, refill the ended lanes
+            let stop = _mm256_movemask_pd(stopped) as u32;
+            let same = _mm256_movemask_pd(_mm256_castsi256_pd(same)) as u32;
+            let k = u4(kv);
+            // some rays ended or entered another page: emit the others' voxels (through
+            // the sink's page look-up for a new page), refill the ended lanes
             for l in 0..4 {
                 if stop >> l & 1 == 0 {
-                    sink.insert_morton(l, k[l]);
+                    if same >> l & 1 == 1 {
+                        sink.or_word(word[l] as usize, bit[l]);
+                    } else {
+                        sink.insert_morton(l, k[l]);
+                        let (p, b) = sink.lane_page(l);
+                        lp = put_i(lp, lane_mask[l], p);
+                        lb = put_i(lb, lane_mask[l], b);
+                    }
                     continue;
                 }
                 let Some(r) = next(sink) else {
