@@ -2,7 +2,7 @@
 //!
 //! A scan's rays stay inside the key box spanned by the sensor origin and the (range-
 //! truncated) endpoints, so the set of voxels they cross can be a bitmap over that box
-//! instead of a hash set. The box is cut into *pages* of 32³ voxels (4 KiB of bits, one bit
+//! instead of a hash set. The box is cut into *pages* of 64³ voxels (32 KiB of bits, one bit
 //! per voxel in Morton order, so a page is one contiguous range of Morton codes); a dense
 //! table over the box maps a page to its bitmap, allocated on first touch. Marking a voxel
 //! is then a table load and a bit-or, with no hashing and no data-dependent branch, and the
@@ -15,17 +15,19 @@ use crate::ray::LANES;
 use std::sync::Mutex;
 
 /// Page edge in voxels (log2).
-const PAGE_BITS: u32 = 5;
+const PAGE_BITS: u32 = 6;
 /// Bits of a voxel's Morton code inside its page: the page of Morton code `m` is
 /// `m >> PAGE_SHIFT`.
 pub(crate) const PAGE_SHIFT: u32 = 3 * PAGE_BITS;
-/// Words (u64) of one page bitmap: 32³ bits.
+/// Words (u64) of one page bitmap: 64³ bits.
 pub(crate) const PAGE_WORDS: usize = 1 << (PAGE_SHIFT - 6);
 const NO_PAGE: u32 = u32::MAX;
 /// Largest window table (pages) worth allocating; larger windows use the hashed brick set.
 pub(crate) const MAX_TABLE: u64 = 1 << 22;
 /// Page bitmaps kept by a pooled set between scans (beyond this they are freed).
 const KEEP_WORDS: usize = 64 << 20 >> 3;
+/// Most page bitmaps allocated at once for a window (see `PageSet::grow_bits`).
+const EAGER_WORDS: usize = KEEP_WORDS;
 
 /// Morton spread of a `PAGE_BITS`-bit coordinate (bits at 0, 3, 6, …).
 const LUT_PAGE: [u32; 1 << PAGE_BITS] = {
@@ -174,10 +176,7 @@ impl PageSet {
     #[cold]
     fn alloc(&mut self, cell: usize, k: OcTreeKey) -> u32 {
         let slot = self.used.len() as u32;
-        let need = (slot as usize + 1) * PAGE_WORDS;
-        if self.bits.len() < need {
-            self.bits.resize(need.max(self.bits.len() * 2), 0);
-        }
+        self.grow_bits(slot as usize + 1);
         let page = OcTreeKey([
             k.0[0] >> PAGE_BITS,
             k.0[1] >> PAGE_BITS,
@@ -186,6 +185,25 @@ impl PageSet {
         self.used.push((page.morton(), cell as u32));
         self.table[cell] = slot;
         slot
+    }
+
+    /// Makes room for `pages` page bitmaps. The bitmaps are a fresh zeroed allocation
+    /// (for a large one the allocator maps zero pages that the OS fills on first touch),
+    /// sized for the whole window up to [`EAGER_WORDS`] at once, and only the pages in use
+    /// are copied over: growing by `resize` would write zeros over the whole new length,
+    /// faulting in memory no ray may ever touch.
+    #[cold]
+    fn grow_bits(&mut self, pages: usize) {
+        let need = pages * PAGE_WORDS;
+        if self.bits.len() >= need {
+            return;
+        }
+        let eager = (self.win.cells() * PAGE_WORDS).min(EAGER_WORDS);
+        let len = need.max(self.bits.len() * 2).max(eager);
+        let mut bits = vec![0u64; len];
+        let used = self.used.len() * PAGE_WORDS;
+        bits[..used].copy_from_slice(&self.bits[..used]);
+        self.bits = bits;
     }
 
     #[cold]
@@ -302,10 +320,7 @@ impl PageSet {
             let mut slot = self.table[cell as usize];
             if slot == NO_PAGE {
                 slot = self.used.len() as u32;
-                let need = (slot as usize + 1) * PAGE_WORDS;
-                if self.bits.len() < need {
-                    self.bits.resize(need.max(self.bits.len() * 2), 0);
-                }
+                self.grow_bits(slot as usize + 1);
                 self.used.push((m, cell));
                 self.table[cell as usize] = slot;
             }
