@@ -322,6 +322,8 @@ struct OriginConsts {
     /// `[axis][0]` for step −1, `[axis][1]` for step +1.
     num: [[f64; 2]; 3],
     res: f64,
+    /// Morton code of `key`.
+    morton: u64,
 }
 
 impl OriginConsts {
@@ -339,6 +341,7 @@ impl OriginConsts {
             key,
             num,
             res,
+            morton: key.morton(),
         }
     }
 }
@@ -396,6 +399,10 @@ impl StartBatch {
             }
         }
         let k = c.key.0.map(i32::from);
+        let mut me = [0u64; BATCH];
+        for (m, e) in me.iter_mut().zip(&self.key_end) {
+            *m = e.morton();
+        }
         for j in 0..n {
             let e = self.key_end[j].0;
             self.lanes[j] = RayLane {
@@ -405,6 +412,8 @@ impl StartBatch {
                 s: [s[0][j], s[1][j], s[2][j]],
                 e: e.map(i32::from),
                 len: f64::from(self.len[j]),
+                mk: c.morton,
+                me: me[j],
             };
         }
         self.filled = n;
@@ -743,7 +752,8 @@ pub(crate) trait NodeStore {
     fn expand_node(&mut self, id: u32);
     fn prune_node(&mut self, id: u32) -> bool;
     fn update_from_children(&mut self, id: u32);
-    fn update_leaf_value(&mut self, id: u32, key: OcTreeKey, update: f32, just_created: bool);
+    /// Updates leaf `id`, whose key has Morton code `m`.
+    fn update_leaf_value(&mut self, id: u32, m: u64, update: f32, just_created: bool);
     fn clamps(&self) -> (f32, f32);
     /// Creates the root if missing; whether it did (only the whole-tree walk asks).
     fn ensure_root_for_walk(&mut self) -> bool;
@@ -779,8 +789,14 @@ impl NodeStore for OcTree {
         OcTree::update_from_children(self, id);
     }
     #[inline(always)]
-    fn update_leaf_value(&mut self, id: u32, key: OcTreeKey, update: f32, just_created: bool) {
-        OcTree::update_leaf_value(self, id, key, update, just_created);
+    fn update_leaf_value(&mut self, id: u32, m: u64, update: f32, just_created: bool) {
+        OcTree::update_leaf_value_with(
+            self,
+            id,
+            || OcTreeKey::from_morton(m),
+            update,
+            just_created,
+        );
     }
     #[inline(always)]
     fn clamps(&self) -> (f32, f32) {
@@ -790,6 +806,14 @@ impl NodeStore for OcTree {
     fn ensure_root_for_walk(&mut self) -> bool {
         self.ensure_root()
     }
+}
+
+/// [`OcTreeKey::child_index`] of the key with Morton code `m` below a node at tree level
+/// `level` (0 = root): key bit `15 - level` of x, y and z, which are Morton bits
+/// `3·(15 - level)` to `3·(15 - level) + 2`.
+#[inline(always)]
+fn child_index(m: u64, level: usize) -> usize {
+    (m >> (3 * (15 - level)) & 7) as usize
 }
 
 /// A root-to-leaf path cache for updates in Morton order.
@@ -834,7 +858,7 @@ impl SortedWalk {
     /// without looking (what [`SortedWalk::update`] does for a missing root).
     pub(crate) fn update_fresh<T: NodeStore>(&mut self, tree: &mut T, m: u64, upd: f32) {
         self.prev = m;
-        self.build_path(tree, OcTreeKey::from_morton(m), self.len - 1, true, upd);
+        self.build_path(tree, m, self.len - 1, true, upd);
     }
 
     /// Finalises (prune or max-of-children) the path nodes at depths `>= keep`.
@@ -857,7 +881,7 @@ impl SortedWalk {
 
     #[inline]
     pub(crate) fn update<T: NodeStore>(&mut self, tree: &mut T, m: u64, upd: f32, lazy: bool) {
-        let key = OcTreeKey::from_morton(m);
+        let key = m;
         // depth of the deepest common ancestor with the previous key
         let common = if self.len == 0 {
             0
@@ -890,7 +914,7 @@ impl SortedWalk {
         let mut d = self.len - 1;
         let mut cur = self.path[d];
         while d < TREE_DEPTH as usize {
-            match tree.child(cur, key.child_index(d as u8)) {
+            match tree.child(cur, child_index(key, d)) {
                 Some(c) => {
                     cur = c;
                     d += 1;
@@ -919,7 +943,7 @@ impl SortedWalk {
     fn build_path<T: NodeStore>(
         &mut self,
         tree: &mut T,
-        key: OcTreeKey,
+        key: u64,
         d: usize,
         created: bool,
         upd: f32,
@@ -927,7 +951,7 @@ impl SortedWalk {
         let mut just_created = created;
         let mut cur = self.path[d];
         for level in d..TREE_DEPTH as usize {
-            let pos = key.child_index(level as u8);
+            let pos = child_index(key, level);
             cur = match tree.child(cur, pos) {
                 Some(c) => {
                     just_created = false;

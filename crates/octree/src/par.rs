@@ -307,7 +307,7 @@ impl NodeStore for TaskStore<'_> {
         self.set(id, n);
     }
     #[inline]
-    fn update_leaf_value(&mut self, id: u32, key: OcTreeKey, update: f32, just_created: bool) {
+    fn update_leaf_value(&mut self, id: u32, m: u64, update: f32, just_created: bool) {
         let p = self.params;
         let mut n = self.get(id);
         let before = n.value >= p.occ_thres;
@@ -323,6 +323,7 @@ impl NodeStore for TaskStore<'_> {
             // `OcTree::record_change` against the state before the scan: every key is
             // updated at most once per scan, so no earlier record of this scan exists
             let after = v >= p.occ_thres;
+            let key = OcTreeKey::from_morton(m);
             if just_created {
                 self.ops.push((key, Some(true)));
             } else if before != after {

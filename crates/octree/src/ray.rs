@@ -110,6 +110,10 @@ pub(crate) struct RayLane {
     pub(crate) s: [i32; 3],
     pub(crate) e: [i32; 3],
     pub(crate) len: f64,
+    /// Morton codes ([`OcTreeKey::morton`]) of the start key `k` and of the end key `e`
+    /// as started (for the multi-ray walkers; not advanced by [`RayLane::step`]).
+    pub(crate) mk: u64,
+    pub(crate) me: u64,
 }
 
 impl RayLane {
@@ -202,6 +206,8 @@ impl RayLane {
                 i32::from(key_end.0[2]),
             ],
             len: f64::from(length),
+            mk: key_origin.morton(),
+            me: key_end.morton(),
         }))
     }
 
@@ -512,13 +518,12 @@ mod pair {
                     flip |= bits;
                 }
             }
-            let key = |k: [i32; 3]| OcTreeKey([k[0] as u16, k[1] as u16, k[2] as u16]).morton();
             Lane {
                 t: r.t,
                 d: r.d,
                 len: r.len,
-                kf: key(r.k) ^ flip,
-                kef: key(r.e) ^ flip,
+                kf: r.mk ^ flip,
+                kef: r.me ^ flip,
                 flip,
                 axis,
             }

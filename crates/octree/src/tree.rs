@@ -466,6 +466,19 @@ impl OcTree {
         update: f32,
         just_created: bool,
     ) {
+        self.update_leaf_value_with(id, || key, update, just_created);
+    }
+
+    /// [`OcTree::update_leaf_value`] with the key computed only when change detection
+    /// needs it.
+    #[inline(always)]
+    pub(crate) fn update_leaf_value_with(
+        &mut self,
+        id: u32,
+        key: impl FnOnce() -> OcTreeKey,
+        update: f32,
+        just_created: bool,
+    ) {
         let (cmin, cmax, thres) = (
             self.params.clamp_min,
             self.params.clamp_max,
@@ -481,7 +494,7 @@ impl OcTree {
         }
         n.value = v;
         if self.change_detection {
-            self.record_change(key, before, v >= thres, just_created);
+            self.record_change(key(), before, v >= thres, just_created);
         }
     }
 
