@@ -353,8 +353,11 @@ struct StartBatch {
     /// `(float) norm(end - origin)`.
     len: [f32; BATCH],
     key_end: [OcTreeKey; BATCH],
-    lanes: [RayLane; BATCH],
-    /// Lanes `next ..< filled` are ready.
+    /// Per axis: `tMax`, `tDelta` and the step of each ray (from [`StartBatch::start`]).
+    t: [[f64; BATCH]; 3],
+    d: [[f64; BATCH]; 3],
+    s: [[i32; BATCH]; 3],
+    /// Rays `next ..< filled` are ready.
     filled: usize,
     next: usize,
 }
@@ -365,7 +368,9 @@ impl StartBatch {
             diff: [[0.0; BATCH]; 3],
             len: [1.0; BATCH],
             key_end: [OcTreeKey::default(); BATCH],
-            lanes: [RayLane::default(); BATCH],
+            t: [[0.0; BATCH]; 3],
+            d: [[0.0; BATCH]; 3],
+            s: [[0; BATCH]; 3],
             filled: 0,
             next: 0,
         }
@@ -378,46 +383,49 @@ impl StartBatch {
     /// `tDelta = res / |d|` in f64, or both `f64::MAX` for `d == 0`).
     #[inline(always)]
     fn start(&mut self, c: &OriginConsts, n: usize) {
-        let mut t = [[0f64; BATCH]; 3];
-        let mut d = [[0f64; BATCH]; 3];
-        let mut s = [[0i32; BATCH]; 3];
+        self.start_lanes(c);
+        self.filled = n;
+        self.next = 0;
+    }
+
+    #[inline(always)]
+    fn start_lanes(&mut self, c: &OriginConsts) {
         for a in 0..3 {
             let (neg, pos) = (c.num[a][0], c.num[a][1]);
             for j in 0..BATCH {
                 let dir = f64::from(self.diff[a][j] / self.len[j]);
-                let num = if dir > 0.0 { pos } else { neg };
-                let moving = dir != 0.0;
-                t[a][j] = if moving { num / dir } else { f64::MAX };
-                d[a][j] = if moving { c.res / dir.abs() } else { f64::MAX };
-                s[a][j] = if dir > 0.0 {
-                    1
-                } else if dir < 0.0 {
-                    -1
-                } else {
-                    0
-                };
+                let (fwd, back) = (dir > 0.0, dir < 0.0);
+                // step != 0 exactly when the direction is > 0 or < 0
+                let moving = fwd | back;
+                let num = if fwd { pos } else { neg };
+                let tm = num / dir;
+                let td = c.res / dir.abs();
+                self.t[a][j] = if moving { tm } else { f64::MAX };
+                self.d[a][j] = if moving { td } else { f64::MAX };
+                self.s[a][j] = i32::from(fwd) - i32::from(back);
             }
         }
-        let k = c.key.0.map(i32::from);
-        let mut me = [0u64; BATCH];
-        for (m, e) in me.iter_mut().zip(&self.key_end) {
-            *m = e.morton();
+    }
+
+    /// The next started ray, if any.
+    #[inline(always)]
+    fn pop(&mut self, c: &OriginConsts) -> Option<RayLane> {
+        if self.next == self.filled {
+            return None;
         }
-        for j in 0..n {
-            let e = self.key_end[j].0;
-            self.lanes[j] = RayLane {
-                t: [t[0][j], t[1][j], t[2][j]],
-                d: [d[0][j], d[1][j], d[2][j]],
-                k,
-                s: [s[0][j], s[1][j], s[2][j]],
-                e: e.map(i32::from),
-                len: f64::from(self.len[j]),
-                mk: c.morton,
-                me: me[j],
-            };
-        }
-        self.filled = n;
-        self.next = 0;
+        let j = self.next;
+        self.next += 1;
+        let e = self.key_end[j];
+        Some(RayLane {
+            t: [self.t[0][j], self.t[1][j], self.t[2][j]],
+            d: [self.d[0][j], self.d[1][j], self.d[2][j]],
+            k: c.key.0.map(i32::from),
+            s: [self.s[0][j], self.s[1][j], self.s[2][j]],
+            e: e.0.map(i32::from),
+            len: f64::from(self.len[j]),
+            mk: c.morton,
+            me: e.morton(),
+        })
     }
 }
 
@@ -449,7 +457,10 @@ fn collect_chunk<S: KeySink>(
     // points at a time, marking occupied ends, counting failed rays and emitting the
     // origin voxel on the way
     let next = |free: &mut S| -> Option<RayLane> {
-        while batch.next == batch.filled {
+        loop {
+            if let Some(r) = batch.pop(&c) {
+                return Some(r);
+            }
             if rest.is_empty() {
                 return None;
             }
@@ -496,8 +507,6 @@ fn collect_chunk<S: KeySink>(
                 batch.start(&c, m);
             }
         }
-        batch.next += 1;
-        Some(batch.lanes[batch.next - 1])
     };
     walk_rays(free, next);
     oob
