@@ -397,6 +397,97 @@ impl PageSet {
         out
     }
 
+    /// Whether some key lies outside the window (kept in the exact overflow list, which
+    /// [`PageSet::drain_merged`] does not handle).
+    pub(crate) fn has_overflow(&self) -> bool {
+        !self.overflow.is_empty()
+    }
+
+    /// Numbers of keys of `self` not in `occ`, and of `occ` (same window, overflow lists
+    /// not counted).
+    pub(crate) fn count_minus(&self, occ: &PageSet) -> (usize, usize) {
+        fn page(s: &PageSet, cell: u32) -> Option<&[u64]> {
+            let slot = s.table[cell as usize];
+            (slot != NO_PAGE).then(|| &s.bits[slot as usize * PAGE_WORDS..][..PAGE_WORDS])
+        }
+        let mut free = 0;
+        for &(_, cell) in &self.used {
+            let Some(f) = page(self, cell) else {
+                continue;
+            };
+            free += match page(occ, cell) {
+                Some(o) => f
+                    .iter()
+                    .zip(o)
+                    .map(|(a, b)| (a & !b).count_ones() as usize)
+                    .sum::<usize>(),
+                None => f.iter().map(|a| a.count_ones() as usize).sum(),
+            };
+        }
+        let occupied = occ
+            .used
+            .iter()
+            .filter_map(|&(_, cell)| page(occ, cell))
+            .map(|o| o.iter().map(|a| a.count_ones() as usize).sum::<usize>())
+            .sum();
+        (free, occupied)
+    }
+
+    /// Drains `self` (free keys) and `occ` (occupied keys, same window) together: calls
+    /// `visit(m, occupied)` for every key of the union in ascending Morton order, with
+    /// `occupied` true for the keys of `occ` (occupied wins, as in `computeUpdate`). Both
+    /// sets are left empty (bitmaps zeroed, ready for reuse), like [`PageSet::drain_sorted`]
+    /// but without materialising the key lists. The overflow lists must be empty
+    /// ([`PageSet::has_overflow`]); they are left alone.
+    pub(crate) fn drain_merged(&mut self, occ: &mut PageSet, mut visit: impl FnMut(u64, bool)) {
+        debug_assert_eq!(self.win, occ.win);
+        debug_assert!(self.overflow.is_empty() && occ.overflow.is_empty());
+        for s in [&mut *self, &mut *occ] {
+            s.last_page = NO_LAST;
+            s.lane_page = [NO_LAST; LANES];
+            s.recent = [(NO_LAST, 0); RECENT];
+            s.used.sort_unstable_by_key(|u| u.0);
+        }
+        let fu = std::mem::take(&mut self.used);
+        let ou = std::mem::take(&mut occ.used);
+        let (mut i, mut j) = (0, 0);
+        while i < fu.len() || j < ou.len() {
+            let (m, cell) = if j >= ou.len() || (i < fu.len() && fu[i].0 < ou[j].0) {
+                i += 1;
+                fu[i - 1]
+            } else {
+                if i < fu.len() && fu[i].0 == ou[j].0 {
+                    i += 1;
+                }
+                j += 1;
+                ou[j - 1]
+            };
+            let cell = cell as usize;
+            let page = |s: &mut PageSet| {
+                let slot = s.table[cell];
+                s.table[cell] = NO_PAGE;
+                (slot != NO_PAGE).then(|| slot as usize * PAGE_WORDS)
+            };
+            let (fs, os) = (page(self), page(occ));
+            let base = m << PAGE_SHIFT;
+            for w in 0..PAGE_WORDS {
+                let fw = fs.map_or(0, |b| std::mem::take(&mut self.bits[b + w]));
+                let ow = os.map_or(0, |b| std::mem::take(&mut occ.bits[b + w]));
+                let mut x = fw | ow;
+                let wb = base | ((w as u64) << 6);
+                while x != 0 {
+                    let b = x.trailing_zeros();
+                    visit(wb | u64::from(b), ow >> b & 1 == 1);
+                    x &= x - 1;
+                }
+            }
+        }
+        self.used = fu;
+        self.used.clear();
+        occ.used = ou;
+        occ.used.clear();
+    }
+
     /// Sorts and deduplicates the overflow list (so that it can be used as `minus`).
     pub(crate) fn sort_overflow(&mut self) {
         self.overflow.sort_unstable();

@@ -664,6 +664,11 @@ impl OcTree {
         origin: [f32; 3],
         opts: InsertOptions,
     ) -> ScanUpdateStats {
+        if opts.threads == 1 {
+            if let Some(st) = self.insert_fused(points, origin, opts) {
+                return st;
+            }
+        }
         let keys = self.compute_update(
             points,
             origin,
@@ -677,6 +682,63 @@ impl OcTree {
             occupied: keys.occupied.len(),
             rays_out_of_bounds: keys.rays_out_of_bounds,
         }
+    }
+
+    /// The sequential insertion of [`OcTree::insert_point_cloud_with`] with a page-set
+    /// window, without materialising the sorted key lists of [`OcTree::compute_update`]:
+    /// the update walk reads the keys straight out of the two page sets (the same keys in
+    /// the same order as `apply_scan_keys` over `compute_update`'s lists). `None` (nothing
+    /// done) when the scan needs the hashed fallback.
+    fn insert_fused(
+        &mut self,
+        points: &[[f32; 3]],
+        origin: [f32; 3],
+        opts: InsertOptions,
+    ) -> Option<ScanUpdateStats> {
+        let owned;
+        let points: &[[f32; 3]] = if opts.discretize {
+            owned = self.discretize_points(points);
+            &owned
+        } else {
+            points
+        };
+        let km = *self.key_map();
+        let win = scan_window(&km, points, origin, opts.max_range)?;
+        let mut f = dedup::take(win);
+        let mut o = dedup::take(win);
+        let oob = collect_chunk(&km, points, origin, opts.max_range, &mut f, &mut o);
+        let lazy = opts.lazy;
+        let (free, occupied) = if f.has_overflow() || o.has_overflow() {
+            // keys outside the window (not expected): the exact list path
+            o.sort_overflow();
+            let keys = ScanKeys {
+                free: f.drain_sorted(Some(&o)),
+                occupied: o.drain_sorted(None),
+                rays_out_of_bounds: oob,
+            };
+            self.apply_scan_keys_with(&keys, lazy, 1);
+            (keys.free.len(), keys.occupied.len())
+        } else {
+            let (free, occupied) = f.count_minus(&o);
+            // the block reserve of `apply_scan_keys_with`
+            let extra = (free + occupied) / 8;
+            self.blocks.reserve(extra);
+            self.masks.reserve(extra);
+            let (miss, hit) = (self.params.miss, self.params.hit);
+            let mut walk = SortedWalk::new();
+            f.drain_merged(&mut o, |m, occ| {
+                walk.update(self, m, if occ { hit } else { miss }, lazy);
+            });
+            walk.finish(self, lazy);
+            (free, occupied)
+        };
+        dedup::give_back(f);
+        dedup::give_back(o);
+        Some(ScanUpdateStats {
+            free,
+            occupied,
+            rays_out_of_bounds: oob,
+        })
     }
 
     /// Applies a scan's free (miss) and occupied (hit) keys, both sorted Morton codes and
