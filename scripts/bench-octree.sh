@@ -1,14 +1,22 @@
 #!/usr/bin/env bash
 # Side-by-side insertion throughput: liboctomap 1.9.7 (scripts/octree_harness.cpp, the same
-# insertPointCloud calls as graph2tree, timed without file I/O, best of N) against
-# `lidarnav map` (best of N, --threads 1 and 2) on the same ScanGraph, at 0.2 / 0.1 / 0.05 m
-# with the reference sensor model (hit 0.63, miss 0.4, clamping 0.12-0.97, max range 60 m).
-# Both write .bt files which are compared byte for byte. Throughput is points per CPU-second
-# of the insertion (the machine may be shared); the thread gain compares wall-clock times of
-# --threads 1 and --threads 2 in the same run, and "2t cpu" is the CPU time of all threads
-# with --threads 2 over that of --threads 1 (the parallel path's overhead; a wall gain needs
-# a second core that other jobs leave free, so the load average is printed first). Then the
-# VLP-16 real-time factor.
+# insertPointCloud calls as graph2tree) against lidarnav-octree (the `insert_graph` example,
+# the harness's Rust twin: the same calls as `lidarnav map --graph`) on the same ScanGraph,
+# at 0.2 / 0.1 / 0.05 m with the reference sensor model (hit 0.63, miss 0.4, clamping
+# 0.12-0.97, max range 60 m). Both sides time the insertion alone (no file I/O) with the
+# process CPU clock (clock_gettime; the machine may be shared, so CPU time, not wall time),
+# and both write .bt files that are compared byte for byte (also those of `lidarnav map`).
+#
+# Two like-for-like comparisons, both reported:
+#   cold  = best of N separate processes, one insertion each (`-repeat 1`): first-touch
+#           page faults, cold caches and predictors, on both sides;
+#   warm  = best of N insertions in ONE process (`-repeat N`, fresh tree each time; the
+#           allocator, caches and predictors are warm after the first), on both sides.
+# Then `lidarnav map` itself (the product command, best of N processes, wall clock of the
+# insertion) with --threads 1 and 2: the thread gain compares their wall-clock times, and
+# "2t cpu" is the CPU time of all threads with -threads 2 over -threads 1 (insert_graph,
+# cold, precise clock; a wall gain needs a second core that other jobs leave free, so the
+# load average is printed first). Last, the VLP-16 real-time factor.
 # usage: scripts/bench-octree.sh [GRAPH] [REPEATS]
 set -u
 ROOT="$(cd "$(dirname "$0")/.." && pwd)"
@@ -31,28 +39,39 @@ if [ -z "$LN" ]; then
   (cd "$ROOT" && cargo build --release -q -p lidarnav) || { echo "FAIL: build"; exit 1; }
   LN="$CARGO_TARGET_DIR/release/lidarnav"
 fi
-(cd "$ROOT" && cargo build --release -q -p lidarnav-octree --example vlp16_rtf) || { echo "FAIL: build"; exit 1; }
+(cd "$ROOT" && cargo build --release -q -p lidarnav-octree --example vlp16_rtf --example insert_graph) || { echo "FAIL: build"; exit 1; }
+OURS="$CARGO_TARGET_DIR/release/examples/insert_graph"
 
-echo "load average: $(cut -d' ' -f1-3 /proc/loadavg) on $(nproc) cores"
-printf "%-5s %13s %13s %8s %13s %13s %11s %8s %s\n" res "octomap cpu/s" "ours-1t cpu/s" ratio "ours-1t wall" "ours-2t wall" "2t gain" "2t cpu" "bytes"
+echo "commit $(git -C "$ROOT" rev-parse --short HEAD 2>/dev/null || echo '?'), load average: $(cut -d' ' -f1-3 /proc/loadavg) on $(nproc) cores, best of $REPEATS"
+printf "%-5s %9s %9s %7s  %9s %9s %7s  %10s %10s %8s %7s %s\n" res "omap cold" "ours cold" ratio "omap warm" "ours warm" ratio "map-1t wall" "map-2t wall" "2t gain" "2t cpu" "bytes"
+field() { sed -n "s/.*\"$1\":\([0-9.e-]*\).*/\1/p"; }
+minof() { sort -g | head -1; }
 for res in 0.2 0.1 0.05; do
-  ref=$("$WORK/harness" -i "$WORK/in.graph" -res $res -m 60 -sensor 0.4 0.63 -clamping 0.12 0.97 -repeat "$REPEATS" -bt "$WORK/ref.bt" 2>/dev/null | tail -1)
-  pts=$(echo "$ref" | sed 's/.*"points":\([0-9]*\).*/\1/')
-  tref=$(echo "$ref" | sed 's/.*"cpu_seconds_min":\([0-9.e-]*\).*/\1/')
-  best() { # threads field
-    local b=""
-    for i in $(seq "$REPEATS"); do
-      t=$("$LN" --json map --graph "$WORK/in.graph" -o "$WORK/ours$1.bt" --res $res --max-range 60 --prob-hit 0.63 --prob-miss 0.4 --clamp 0.12 0.97 --threads "$1" | sed -n "s/.*\"$2\": \([0-9.e-]*\).*/\1/p")
-      if [ -z "$b" ] || awk "BEGIN{exit !($t < $b)}"; then b=$t; fi
-    done
-    echo "$b"
-  }
-  c1=$(best 1 cpu_seconds_insert); w1=$(best 1 seconds_insert); w2=$(best 2 seconds_insert)
-  c2=$(best 2 cpu_seconds_insert)
+  opts=(-i "$WORK/in.graph" -res $res -m 60 -sensor 0.4 0.63 -clamping 0.12 0.97)
   same="identical"
-  cmp -s "$WORK/ref.bt" "$WORK/ours1.bt" || same="DIFFER(1t)"
-  cmp -s "$WORK/ref.bt" "$WORK/ours2.bt" || same="DIFFER(2t)"
-  awk -v p="$pts" -v a="$tref" -v c="$c1" -v w="$w1" -v x="$w2" -v d="$c2" -v r="$res" -v s="$same" 'BEGIN{printf "%-5s %13.0f %13.0f %7.1fx %11.4f s %11.4f s %10.2fx %7.2fx %s\n", r, p/a, p/c, a/c, w, x, w/x, d/c, s}'
+  # cold: one insertion per process, best of N processes (each side writes its .bt once)
+  oc=$(for i in $(seq "$REPEATS"); do "$WORK/harness" "${opts[@]}" -repeat 1 -bt "$WORK/ref.bt" 2>/dev/null | tail -1 | field cpu_seconds_min; done | minof)
+  pts=$("$WORK/harness" "${opts[@]}" -repeat 1 2>/dev/null | tail -1 | field points)
+  uc=$(for i in $(seq "$REPEATS"); do "$OURS" "${opts[@]}" -repeat 1 -bt "$WORK/ours.bt" | field cpu_seconds_min; done | minof)
+  cmp -s "$WORK/ref.bt" "$WORK/ours.bt" || same="DIFFER(insert_graph)"
+  # warm: N insertions in one process, best of them
+  ow=$("$WORK/harness" "${opts[@]}" -repeat "$REPEATS" 2>/dev/null | tail -1 | field cpu_seconds_min)
+  uw=$("$OURS" "${opts[@]}" -repeat "$REPEATS" -bt "$WORK/oursw.bt" | field cpu_seconds_min)
+  cmp -s "$WORK/ref.bt" "$WORK/oursw.bt" || same="DIFFER(warm)"
+  # the map command, --threads 1 and 2 (wall clock of its insertion)
+  mapw() {
+    for i in $(seq "$REPEATS"); do
+      "$LN" --json map --graph "$WORK/in.graph" -o "$WORK/map$1.bt" --res $res --max-range 60 --prob-hit 0.63 --prob-miss 0.4 --clamp 0.12 0.97 --threads "$1" | sed -n 's/.*"seconds_insert": \([0-9.e-]*\).*/\1/p'
+    done | minof
+  }
+  w1=$(mapw 1); w2=$(mapw 2)
+  cmp -s "$WORK/ref.bt" "$WORK/map1.bt" || same="DIFFER(map 1t)"
+  cmp -s "$WORK/ref.bt" "$WORK/map2.bt" || same="DIFFER(map 2t)"
+  c2=$(for i in $(seq "$REPEATS"); do "$OURS" "${opts[@]}" -repeat 1 -threads 2 | field cpu_seconds_min; done | minof)
+  awk -v p="$pts" -v oc="$oc" -v uc="$uc" -v ow="$ow" -v uw="$uw" -v w1="$w1" -v w2="$w2" -v c2="$c2" -v r="$res" -v s="$same" \
+    'BEGIN{printf "%-5s %8.2fms %8.2fms %6.1fx  %8.2fms %8.2fms %6.1fx  %9.2fms %9.2fms %7.2fx %6.2fx %s\n", r, oc*1e3, uc*1e3, oc/uc, ow*1e3, uw*1e3, ow/uw, w1*1e3, w2*1e3, w1/w2, c2/uc, s}'
+  awk -v p="$pts" -v oc="$oc" -v uc="$uc" -v ow="$ow" -v uw="$uw" -v r="$res" \
+    'BEGIN{printf "      points/CPU-s: octomap cold %.0f, ours cold %.0f; octomap warm %.0f, ours warm %.0f\n", p/oc, p/uc, p/ow, p/uw}'
 done
 echo
 echo "VLP-16 stream (16 x 1800 beams/rev, 10 Hz, 60 m range) into a 0.1 m map, 50 revolutions = 5 s of data:"

@@ -263,10 +263,14 @@ impl PageSet {
         (self.lane_page[lane], self.lane_base[lane] as u64)
     }
 
-    /// ORs `bit` into word `word` of the bitmaps (an index from [`PageSet::lane_page`]).
+    /// ORs `bit` into word `word` of the bitmaps (an index from [`PageSet::lane_page`]; the
+    /// multi-ray walker also ORs 0 into a word of a lane's previous page, which may be any
+    /// index for a lane without one: out of range does nothing).
     #[inline(always)]
     pub(crate) fn or_word(&mut self, word: usize, bit: u64) {
-        self.bits[word] |= bit;
+        if let Some(w) = self.bits.get_mut(word) {
+            *w |= bit;
+        }
     }
 
     /// [`PageSet::enter_page`] for [`PageSet::insert_morton`].

@@ -410,20 +410,24 @@ pub(crate) mod quad {
                 continue;
             }
             let stop = _mm256_movemask_pd(stopped) as u32;
-            let same = _mm256_movemask_pd(_mm256_castsi256_pd(same)) as u32;
             let k = u4(kv);
-            // some rays ended or entered another page: emit the others' voxels (through
-            // the sink's page look-up for a new page), refill the ended lanes
+            // some rays ended or entered another page: emit the voxels of the lanes still
+            // in their page without branching on which (a zero bit for the others: an OR
+            // of 0 into a word of the lane's old page changes nothing), then the lanes
+            // that entered a page through the sink's look-up, and refill the ended lanes
+            let kept = u4(_mm256_andnot_si256(_mm256_castpd_si256(other), ones));
             for l in 0..4 {
+                sink.or_word(word[l] as usize, bit[l] & kept[l]);
+            }
+            let mut todo = _mm256_movemask_pd(other) as u32;
+            while todo != 0 {
+                let l = todo.trailing_zeros() as usize;
+                todo &= todo - 1;
                 if stop >> l & 1 == 0 {
-                    if same >> l & 1 == 1 {
-                        sink.or_word(word[l] as usize, bit[l]);
-                    } else {
-                        sink.insert_morton(l, k[l]);
-                        let (p, b) = sink.lane_page(l);
-                        lp = put_i(lp, lane_mask[l], p);
-                        lb = put_i(lb, lane_mask[l], b);
-                    }
+                    sink.insert_morton(l, k[l]);
+                    let (p, b) = sink.lane_page(l);
+                    lp = put_i(lp, lane_mask[l], p);
+                    lb = put_i(lb, lane_mask[l], b);
                     continue;
                 }
                 let Some(r) = next(sink) else {
