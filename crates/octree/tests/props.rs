@@ -1,6 +1,7 @@
 //! Property tests: ray keys against a brute-force voxel walk, pruning and expansion never
 //! change a query, the Morton-ordered batch update equals OctoMap's key-by-key updateNode,
-//! .bt/.ot round trips, and no input makes a reader panic.
+//! .bt/.ot round trips, no input makes a reader panic, and the scan insertion equals
+//! OctoMap's computeUpdate + updateNode spelled out key by key.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 use lidarnav_octree::{ray_keys, KeyMap, OcTree, OcTreeKey, OccupancyParams, ScanKeys};
 use proptest::prelude::*;
@@ -236,5 +237,116 @@ proptest! {
                 }
             }
         }
+    }
+}
+
+/// OctoMap's `computeUpdate` for one scan, written out from SEMANTICS.md §4 with the
+/// single-ray `ray_keys` (itself checked against the brute force above): the free and the
+/// occupied keys, occupied removed from free.
+fn reference_update(
+    res: f64,
+    points: &[[f32; 3]],
+    origin: [f32; 3],
+    max_range: f64,
+) -> (
+    std::collections::BTreeSet<OcTreeKey>,
+    std::collections::BTreeSet<OcTreeKey>,
+) {
+    let km = KeyMap::new(res);
+    let (mut free, mut occ) = (
+        std::collections::BTreeSet::new(),
+        std::collections::BTreeSet::new(),
+    );
+    let mut ray = Vec::new();
+    for &p in points {
+        let d = [p[0] - origin[0], p[1] - origin[1], p[2] - origin[2]];
+        let norm = f64::from(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+        let end = if max_range < 0.0 || norm <= max_range {
+            if let Some(k) = km.point_to_key(p) {
+                occ.insert(k);
+            }
+            p
+        } else {
+            let n = norm as f32;
+            let r = max_range as f32;
+            [0, 1, 2].map(|i| origin[i] + d[i] / n * r)
+        };
+        if ray_keys(&km, origin, end, &mut ray) {
+            free.extend(ray.iter().copied());
+        }
+    }
+    for k in &occ {
+        free.remove(k);
+    }
+    (free, occ)
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 40, ..ProptestConfig::default() })]
+
+    /// The scan insertion (multi-ray SIMD walk into paged bitmaps, batched ray starts, the
+    /// fused read-out of the sequential path, the list path of `compute_update` +
+    /// `apply_scan_keys`) equals OctoMap's semantics spelled out key by key: the same free
+    /// and occupied sets as `reference_update`, and the same tree as `updateNode` per key
+    /// (free first, then occupied), over two scans from different origins. The clouds are
+    /// wide enough at 0.05 m for rays to cross many 64³-voxel pages, with lattice points
+    /// (ties, axis-aligned rays) and points beyond the max range.
+    #[test]
+    fn scan_insertion_equals_key_by_key_reference(
+        res in prop::sample::select(vec![0.05f64, 0.1, 0.2]),
+        scans in prop::collection::vec(
+            (
+                prop::array::uniform3(-2.0f32..2.0),
+                prop::collection::vec(
+                    prop_oneof![
+                        prop::array::uniform3(-12.0f32..12.0),
+                        prop::array::uniform3((-40i32..40).prop_map(|i| i as f32 * 0.1)),
+                    ],
+                    1..120,
+                ),
+            ),
+            1..3,
+        ),
+        max_range in prop::sample::select(vec![-1.0f64, 6.0, 30.0]),
+        lazy in any::<bool>(),
+    ) {
+        let params = OccupancyParams::from_probabilities(0.7, 0.4, 0.12, 0.97, 0.5);
+        let mut want = OcTree::with_params(res, params).unwrap();
+        let mut fused = OcTree::with_params(res, params).unwrap();
+        let mut lists = OcTree::with_params(res, params).unwrap();
+        for (origin, points) in &scans {
+            let (free, occ) = reference_update(res, points, *origin, max_range);
+            for k in &free {
+                want.update_node_hit(*k, false, lazy);
+            }
+            for k in &occ {
+                want.update_node_hit(*k, true, lazy);
+            }
+            let st = fused.insert_point_cloud(points, *origin, max_range, lazy, false);
+            prop_assert_eq!((st.free, st.occupied), (free.len(), occ.len()));
+            let keys = lists.compute_update(points, *origin, max_range, false, 1);
+            let morton = |s: &std::collections::BTreeSet<OcTreeKey>| {
+                let mut v: Vec<u64> = s.iter().map(|k| k.morton()).collect();
+                v.sort_unstable();
+                v
+            };
+            prop_assert_eq!(&keys.free, &morton(&free));
+            prop_assert_eq!(&keys.occupied, &morton(&occ));
+            lists.apply_scan_keys(&keys, lazy);
+        }
+        if lazy {
+            for t in [&mut want, &mut fused, &mut lists] {
+                t.update_inner_occupancy();
+                t.prune();
+            }
+        }
+        let ot = |t: &OcTree| {
+            let mut v = Vec::new();
+            t.write_ot(&mut v).unwrap();
+            v
+        };
+        let w = ot(&want);
+        prop_assert!(ot(&fused) == w, "fused insertion differs");
+        prop_assert!(ot(&lists) == w, "list insertion differs");
     }
 }
