@@ -494,9 +494,8 @@ fn collect_chunk<S: KeySink>(
                     oob += 1;
                     continue;
                 }
-                let dv = sub(end, c.origin);
-                for a in 0..3 {
-                    batch.diff[a][m] = dv[a];
+                for (axis, v) in batch.diff.iter_mut().zip(sub(end, c.origin)) {
+                    axis[m] = v;
                 }
                 batch.len[m] = length;
                 batch.key_end[m] = ke;
