@@ -432,7 +432,9 @@ pub(crate) mod quad {
                 }
                 let Some(r) = next(sink) else {
                     // no rays left: finish the lanes still walking one by one
-                    let (t, kf) = ([d4(t0), d4(t1), d4(t2)], u4(kf));
+                    let (t, d, len) = ([d4(t0), d4(t1), d4(t2)], [d4(d0), d4(d1), d4(d2)], d4(len));
+                    let (kf, kef, flip) = (u4(kf), u4(kef), u4(flip));
+                    let axis = [u4(ax), u4(ay), u4(az)];
                     for j in 0..4 {
                         // lanes before `l` walk (not ended, or refilled); after it, those
                         // that did not end (their current voxel is not emitted yet)
@@ -443,15 +445,20 @@ pub(crate) mod quad {
                         if j > l {
                             sink.insert_morton(j, k[j]);
                         }
-                        let mut lane = Lane::new(&rays[j]);
-                        lane.t = [t[0][j], t[1][j], t[2][j]];
-                        lane.kf = kf[j];
-                        let mut r = lane.to_ray(&rays[j]);
+                        let lane = Lane {
+                            t: [t[0][j], t[1][j], t[2][j]],
+                            d: [d[0][j], d[1][j], d[2][j]],
+                            len: len[j],
+                            kf: kf[j],
+                            kef: kef[j],
+                            flip: flip[j],
+                            axis: [axis[0][j], axis[1][j], axis[2][j]],
+                        };
+                        let mut r = lane.to_ray_alone();
                         while r.step(sink) {}
                     }
                     return;
                 };
-                rays[l] = r;
                 let n = Lane::new(&r);
                 let lm = lane_mask[l];
                 t0 = put_f(t0, lm, n.t[0]);
@@ -530,6 +537,32 @@ mod pair {
                 kef: r.me ^ flip,
                 flip,
                 axis,
+            }
+        }
+
+        /// The ray at this lane's position, from the lane alone: steps from the axis and
+        /// flip masks, keys from the (complemented) Morton codes.
+        #[cfg(target_arch = "x86_64")]
+        pub(super) fn to_ray_alone(self) -> RayLane {
+            let key = |m: u64| OcTreeKey::from_morton(m ^ self.flip).0.map(i32::from);
+            let s = [0, 1, 2].map(|i| {
+                if self.axis[i] == 0 {
+                    0
+                } else if self.flip & (AXIS_X << i) != 0 {
+                    -1
+                } else {
+                    1
+                }
+            });
+            RayLane {
+                t: self.t,
+                d: self.d,
+                k: key(self.kf),
+                s,
+                e: key(self.kef),
+                len: self.len,
+                mk: self.kf ^ self.flip,
+                me: self.kef ^ self.flip,
             }
         }
 
