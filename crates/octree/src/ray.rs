@@ -257,6 +257,15 @@ pub(crate) const LANES: usize = 4;
 pub(crate) fn walk_rays<S: KeySink>(sink: &mut S, next: impl FnMut(&mut S) -> Option<RayLane>) {
     #[cfg(target_arch = "x86_64")]
     {
+        if std::arch::is_x86_feature_detected!("avx2")
+            && std::arch::is_x86_feature_detected!("avx512f")
+            && std::arch::is_x86_feature_detected!("avx512vl")
+        {
+            // SAFETY: `quad::walk_avx512` needs AVX2, AVX-512F and AVX-512VL, and this CPU
+            // has them (checked just above).
+            unsafe { quad::walk_avx512(sink, next) };
+            return;
+        }
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: `quad::walk` needs AVX2 and nothing else, and this CPU has it
             // (checked just above).
@@ -317,166 +326,188 @@ pub(crate) mod quad {
         ))
     }
 
-    /// See [`super::walk_rays`]. The four lanes live in registers for the whole walk; a
-    /// lane whose ray ends is refilled in place (blend), the others keep going.
-    #[target_feature(enable = "avx2")]
-    pub(crate) fn walk<S: KeySink>(sink: &mut S, mut next: impl FnMut(&mut S) -> Option<RayLane>) {
-        let mut rays = [RayLane::default(); 4];
-        for l in 0..4 {
-            match next(sink) {
-                Some(r) => rays[l] = r,
-                None => {
-                    for r in &mut rays[..l] {
-                        while r.step(sink) {}
-                    }
-                    return;
-                }
-            }
-        }
-        let lanes = rays.map(|r| Lane::new(&r));
-        let f = |g: fn(&Lane) -> f64| {
-            _mm256_set_pd(g(&lanes[3]), g(&lanes[2]), g(&lanes[1]), g(&lanes[0]))
-        };
-        let (mut t0, mut t1, mut t2) = (f(|x| x.t[0]), f(|x| x.t[1]), f(|x| x.t[2]));
-        let (mut d0, mut d1, mut d2) = (f(|x| x.d[0]), f(|x| x.d[1]), f(|x| x.d[2]));
-        let mut len = f(|x| x.len);
-        let i = |g: fn(&Lane) -> u64| {
-            _mm256_set_epi64x(
-                g(&lanes[3]) as i64,
-                g(&lanes[2]) as i64,
-                g(&lanes[1]) as i64,
-                g(&lanes[0]) as i64,
-            )
-        };
-        let (mut kf, mut kef, mut flip) = (i(|x| x.kf), i(|x| x.kef), i(|x| x.flip));
-        let (mut ax, mut ay, mut az) = (i(|x| x.axis[0]), i(|x| x.axis[1]), i(|x| x.axis[2]));
-        let ones = _mm256_set1_epi64x(-1);
-        let one = _mm256_set1_epi64x(1);
-        let lane_mask = [
-            _mm256_castsi256_pd(_mm256_set_epi64x(0, 0, 0, -1)),
-            _mm256_castsi256_pd(_mm256_set_epi64x(0, 0, -1, 0)),
-            _mm256_castsi256_pd(_mm256_set_epi64x(0, -1, 0, 0)),
-            _mm256_castsi256_pd(_mm256_set_epi64x(-1, 0, 0, 0)),
-        ];
-        // each lane's page and the bitmap word base of that page (KeySink::lane_page),
-        // so that the word and bit of the four voxels are computed in the lanes and the
-        // sink only ORs them in while no lane changes page
-        let pages = [0, 1, 2, 3].map(|l| sink.lane_page(l));
-        let mut lp = i4(pages.map(|p| p.0));
-        let mut lb = i4(pages.map(|p| p.1));
-        let word_mask = _mm256_set1_epi64x(PAGE_WORDS as i64 - 1);
-        let bit_mask = _mm256_set1_epi64x(63);
-        loop {
-            // RayLane::step: dim = t0 < t1 ? (t0 < t2 ? 0 : 2) : (t1 < t2 ? 1 : 2)
-            // (ordered compares: false on NaN, like Rust's `<`)
-            let c01 = _mm256_cmp_pd::<_CMP_LT_OQ>(t0, t1);
-            let is0 = _mm256_and_pd(c01, _mm256_cmp_pd::<_CMP_LT_OQ>(t0, t2));
-            let is1 = _mm256_andnot_pd(c01, _mm256_cmp_pd::<_CMP_LT_OQ>(t1, t2));
-            let not2 = _mm256_or_pd(is0, is1);
-            t0 = _mm256_add_pd(t0, _mm256_and_pd(is0, d0));
-            t1 = _mm256_add_pd(t1, _mm256_and_pd(is1, d1));
-            t2 = _mm256_add_pd(t2, _mm256_andnot_pd(not2, d2));
-            let m = _mm256_or_si256(
-                _mm256_or_si256(
-                    _mm256_and_si256(_mm256_castpd_si256(is0), ax),
-                    _mm256_and_si256(_mm256_castpd_si256(is1), ay),
-                ),
-                _mm256_andnot_si256(_mm256_castpd_si256(not2), az),
-            );
-            let inc = _mm256_add_epi64(_mm256_or_si256(kf, _mm256_xor_si256(m, ones)), one);
-            kf = _mm256_or_si256(_mm256_and_si256(inc, m), _mm256_andnot_si256(m, kf));
-            let at_end = _mm256_castsi256_pd(_mm256_cmpeq_epi64(kf, kef));
-            let beyond = _mm256_and_pd(
-                _mm256_and_pd(
-                    _mm256_cmp_pd::<_CMP_GT_OQ>(t0, len),
-                    _mm256_cmp_pd::<_CMP_GT_OQ>(t1, len),
-                ),
-                _mm256_cmp_pd::<_CMP_GT_OQ>(t2, len),
-            );
-            let stopped = _mm256_or_pd(beyond, at_end);
-            let kv = _mm256_xor_si256(kf, flip);
-            let same = _mm256_cmpeq_epi64(_mm256_srli_epi64::<{ PAGE_SHIFT as i32 }>(kv), lp);
-            let word = u4(_mm256_add_epi64(
-                lb,
-                _mm256_and_si256(_mm256_srli_epi64::<6>(kv), word_mask),
-            ));
-            let bit = u4(_mm256_sllv_epi64(one, _mm256_and_si256(kv, bit_mask)));
-            let other = _mm256_or_pd(stopped, _mm256_castsi256_pd(_mm256_xor_si256(same, ones)));
-            if _mm256_movemask_pd(other) == 0 {
-                // no lane ended or changed page
+    /// Defines a four-lane walker compiled for the given target features (see
+    /// [`super::walk_rays`]): the same code as [`walk`] (AVX2) and [`walk_avx512`] (AVX2 with
+    /// the AVX-512VL encodings, whose 32 vector registers keep every lane vector in a
+    /// register; the vectors stay 256 bits wide).
+    macro_rules! quad_walk {
+        ($(#[$doc:meta])* $name:ident, $features:literal) => {
+            $(#[$doc])*
+            #[target_feature(enable = $features)]
+            pub(crate) fn $name<S: KeySink>(
+                sink: &mut S,
+                mut next: impl FnMut(&mut S) -> Option<RayLane>,
+            ) {
+                let mut rays = [RayLane::default(); 4];
                 for l in 0..4 {
-                    sink.or_word(word[l] as usize, bit[l]);
+                    match next(sink) {
+                        Some(r) => rays[l] = r,
+                        None => {
+                            for r in &mut rays[..l] {
+                                while r.step(sink) {}
+                            }
+                            return;
+                        }
+                    }
                 }
-                continue;
-            }
-            let stop = _mm256_movemask_pd(stopped) as u32;
-            let k = u4(kv);
-            // some rays ended or entered another page: emit the voxels of the lanes still
-            // in their page without branching on which (a zero bit for the others: an OR
-            // of 0 into a word of the lane's old page changes nothing), then the lanes
-            // that entered a page through the sink's look-up, and refill the ended lanes
-            let kept = u4(_mm256_andnot_si256(_mm256_castpd_si256(other), ones));
-            for l in 0..4 {
-                sink.or_word(word[l] as usize, bit[l] & kept[l]);
-            }
-            let mut todo = _mm256_movemask_pd(other) as u32;
-            while todo != 0 {
-                let l = todo.trailing_zeros() as usize;
-                todo &= todo - 1;
-                if stop >> l & 1 == 0 {
-                    sink.insert_morton(l, k[l]);
-                    let (p, b) = sink.lane_page(l);
-                    lp = put_i(lp, lane_mask[l], p);
-                    lb = put_i(lb, lane_mask[l], b);
-                    continue;
-                }
-                let Some(r) = next(sink) else {
-                    // no rays left: finish the lanes still walking one by one
-                    let (t, d, len) = ([d4(t0), d4(t1), d4(t2)], [d4(d0), d4(d1), d4(d2)], d4(len));
-                    let (kf, kef, flip) = (u4(kf), u4(kef), u4(flip));
-                    let axis = [u4(ax), u4(ay), u4(az)];
-                    for j in 0..4 {
-                        // lanes before `l` walk (not ended, or refilled); after it, those
-                        // that did not end (their current voxel is not emitted yet)
-                        let walking = j < l || (j > l && stop >> j & 1 == 0);
-                        if !walking {
+                let lanes = rays.map(|r| Lane::new(&r));
+                let f = |g: fn(&Lane) -> f64| {
+                    _mm256_set_pd(g(&lanes[3]), g(&lanes[2]), g(&lanes[1]), g(&lanes[0]))
+                };
+                let (mut t0, mut t1, mut t2) = (f(|x| x.t[0]), f(|x| x.t[1]), f(|x| x.t[2]));
+                let (mut d0, mut d1, mut d2) = (f(|x| x.d[0]), f(|x| x.d[1]), f(|x| x.d[2]));
+                let mut len = f(|x| x.len);
+                let i = |g: fn(&Lane) -> u64| {
+                    _mm256_set_epi64x(
+                        g(&lanes[3]) as i64,
+                        g(&lanes[2]) as i64,
+                        g(&lanes[1]) as i64,
+                        g(&lanes[0]) as i64,
+                    )
+                };
+                let (mut kf, mut kef, mut flip) = (i(|x| x.kf), i(|x| x.kef), i(|x| x.flip));
+                let (mut ax, mut ay, mut az) = (i(|x| x.axis[0]), i(|x| x.axis[1]), i(|x| x.axis[2]));
+                let ones = _mm256_set1_epi64x(-1);
+                let one = _mm256_set1_epi64x(1);
+                let lane_mask = [
+                    _mm256_castsi256_pd(_mm256_set_epi64x(0, 0, 0, -1)),
+                    _mm256_castsi256_pd(_mm256_set_epi64x(0, 0, -1, 0)),
+                    _mm256_castsi256_pd(_mm256_set_epi64x(0, -1, 0, 0)),
+                    _mm256_castsi256_pd(_mm256_set_epi64x(-1, 0, 0, 0)),
+                ];
+                // each lane's page and the bitmap word base of that page (KeySink::lane_page),
+                // so that the word and bit of the four voxels are computed in the lanes and the
+                // sink only ORs them in while no lane changes page
+                let pages = [0, 1, 2, 3].map(|l| sink.lane_page(l));
+                let mut lp = i4(pages.map(|p| p.0));
+                let mut lb = i4(pages.map(|p| p.1));
+                let word_mask = _mm256_set1_epi64x(PAGE_WORDS as i64 - 1);
+                let bit_mask = _mm256_set1_epi64x(63);
+                loop {
+                    // RayLane::step: dim = t0 < t1 ? (t0 < t2 ? 0 : 2) : (t1 < t2 ? 1 : 2)
+                    // (ordered compares: false on NaN, like Rust's `<`)
+                    let c01 = _mm256_cmp_pd::<_CMP_LT_OQ>(t0, t1);
+                    let is0 = _mm256_and_pd(c01, _mm256_cmp_pd::<_CMP_LT_OQ>(t0, t2));
+                    let is1 = _mm256_andnot_pd(c01, _mm256_cmp_pd::<_CMP_LT_OQ>(t1, t2));
+                    let not2 = _mm256_or_pd(is0, is1);
+                    t0 = _mm256_add_pd(t0, _mm256_and_pd(is0, d0));
+                    t1 = _mm256_add_pd(t1, _mm256_and_pd(is1, d1));
+                    t2 = _mm256_add_pd(t2, _mm256_andnot_pd(not2, d2));
+                    let m = _mm256_or_si256(
+                        _mm256_or_si256(
+                            _mm256_and_si256(_mm256_castpd_si256(is0), ax),
+                            _mm256_and_si256(_mm256_castpd_si256(is1), ay),
+                        ),
+                        _mm256_andnot_si256(_mm256_castpd_si256(not2), az),
+                    );
+                    let inc = _mm256_add_epi64(_mm256_or_si256(kf, _mm256_xor_si256(m, ones)), one);
+                    kf = _mm256_or_si256(_mm256_and_si256(inc, m), _mm256_andnot_si256(m, kf));
+                    let at_end = _mm256_castsi256_pd(_mm256_cmpeq_epi64(kf, kef));
+                    let beyond = _mm256_and_pd(
+                        _mm256_and_pd(
+                            _mm256_cmp_pd::<_CMP_GT_OQ>(t0, len),
+                            _mm256_cmp_pd::<_CMP_GT_OQ>(t1, len),
+                        ),
+                        _mm256_cmp_pd::<_CMP_GT_OQ>(t2, len),
+                    );
+                    let stopped = _mm256_or_pd(beyond, at_end);
+                    let kv = _mm256_xor_si256(kf, flip);
+                    let same = _mm256_cmpeq_epi64(_mm256_srli_epi64::<{ PAGE_SHIFT as i32 }>(kv), lp);
+                    let word = u4(_mm256_add_epi64(
+                        lb,
+                        _mm256_and_si256(_mm256_srli_epi64::<6>(kv), word_mask),
+                    ));
+                    let bit = u4(_mm256_sllv_epi64(one, _mm256_and_si256(kv, bit_mask)));
+                    let other = _mm256_or_pd(stopped, _mm256_castsi256_pd(_mm256_xor_si256(same, ones)));
+                    if _mm256_movemask_pd(other) == 0 {
+                        // no lane ended or changed page
+                        for l in 0..4 {
+                            sink.or_word(word[l] as usize, bit[l]);
+                        }
+                        continue;
+                    }
+                    let stop = _mm256_movemask_pd(stopped) as u32;
+                    let k = u4(kv);
+                    // some rays ended or entered another page: emit the voxels of the lanes still
+                    // in their page without branching on which (a zero bit for the others: an OR
+                    // of 0 into a word of the lane's old page changes nothing), then the lanes
+                    // that entered a page through the sink's look-up, and refill the ended lanes
+                    let kept = u4(_mm256_andnot_si256(_mm256_castpd_si256(other), ones));
+                    for l in 0..4 {
+                        sink.or_word(word[l] as usize, bit[l] & kept[l]);
+                    }
+                    let mut todo = _mm256_movemask_pd(other) as u32;
+                    while todo != 0 {
+                        let l = todo.trailing_zeros() as usize;
+                        todo &= todo - 1;
+                        if stop >> l & 1 == 0 {
+                            sink.insert_morton(l, k[l]);
+                            let (p, b) = sink.lane_page(l);
+                            lp = put_i(lp, lane_mask[l], p);
+                            lb = put_i(lb, lane_mask[l], b);
                             continue;
                         }
-                        if j > l {
-                            sink.insert_morton(j, k[j]);
-                        }
-                        let lane = Lane {
-                            t: [t[0][j], t[1][j], t[2][j]],
-                            d: [d[0][j], d[1][j], d[2][j]],
-                            len: len[j],
-                            kf: kf[j],
-                            kef: kef[j],
-                            flip: flip[j],
-                            axis: [axis[0][j], axis[1][j], axis[2][j]],
+                        let Some(r) = next(sink) else {
+                            // no rays left: finish the lanes still walking one by one
+                            let (t, d, len) = ([d4(t0), d4(t1), d4(t2)], [d4(d0), d4(d1), d4(d2)], d4(len));
+                            let (kf, kef, flip) = (u4(kf), u4(kef), u4(flip));
+                            let axis = [u4(ax), u4(ay), u4(az)];
+                            for j in 0..4 {
+                                // lanes before `l` walk (not ended, or refilled); after it, those
+                                // that did not end (their current voxel is not emitted yet)
+                                let walking = j < l || (j > l && stop >> j & 1 == 0);
+                                if !walking {
+                                    continue;
+                                }
+                                if j > l {
+                                    sink.insert_morton(j, k[j]);
+                                }
+                                let lane = Lane {
+                                    t: [t[0][j], t[1][j], t[2][j]],
+                                    d: [d[0][j], d[1][j], d[2][j]],
+                                    len: len[j],
+                                    kf: kf[j],
+                                    kef: kef[j],
+                                    flip: flip[j],
+                                    axis: [axis[0][j], axis[1][j], axis[2][j]],
+                                };
+                                let mut r = lane.to_ray_alone();
+                                while r.step(sink) {}
+                            }
+                            return;
                         };
-                        let mut r = lane.to_ray_alone();
-                        while r.step(sink) {}
+                        let n = Lane::new(&r);
+                        let lm = lane_mask[l];
+                        t0 = put_f(t0, lm, n.t[0]);
+                        t1 = put_f(t1, lm, n.t[1]);
+                        t2 = put_f(t2, lm, n.t[2]);
+                        d0 = put_f(d0, lm, n.d[0]);
+                        d1 = put_f(d1, lm, n.d[1]);
+                        d2 = put_f(d2, lm, n.d[2]);
+                        len = put_f(len, lm, n.len);
+                        kf = put_i(kf, lm, n.kf);
+                        kef = put_i(kef, lm, n.kef);
+                        flip = put_i(flip, lm, n.flip);
+                        ax = put_i(ax, lm, n.axis[0]);
+                        ay = put_i(ay, lm, n.axis[1]);
+                        az = put_i(az, lm, n.axis[2]);
                     }
-                    return;
-                };
-                let n = Lane::new(&r);
-                let lm = lane_mask[l];
-                t0 = put_f(t0, lm, n.t[0]);
-                t1 = put_f(t1, lm, n.t[1]);
-                t2 = put_f(t2, lm, n.t[2]);
-                d0 = put_f(d0, lm, n.d[0]);
-                d1 = put_f(d1, lm, n.d[1]);
-                d2 = put_f(d2, lm, n.d[2]);
-                len = put_f(len, lm, n.len);
-                kf = put_i(kf, lm, n.kf);
-                kef = put_i(kef, lm, n.kef);
-                flip = put_i(flip, lm, n.flip);
-                ax = put_i(ax, lm, n.axis[0]);
-                ay = put_i(ay, lm, n.axis[1]);
-                az = put_i(az, lm, n.axis[2]);
+                }
             }
-        }
+        };
     }
+
+    quad_walk!(
+        /// See [`super::walk_rays`]. The four lanes live in registers for the whole walk; a
+        /// lane whose ray ends is refilled in place (blend), the others keep going.
+        walk,
+        "avx2"
+    );
+    quad_walk!(
+        /// [`walk`] with AVX-512F/VL available (more registers, no spills in the step loop).
+        walk_avx512,
+        "avx2,avx512f,avx512vl"
+    );
 }
 
 /// Two rays stepped side by side, one per half of 128-bit SIMD registers (`wide`: SSE2 on
@@ -916,10 +947,23 @@ mod tests {
         want.sort_unstable();
         // every walker: the one chosen at run time and the two-lane one it may bypass
         type Walker = fn(&mut Collect, &mut dyn FnMut(&mut Collect) -> Option<RayLane>);
-        let walkers: [(&str, Walker); 2] = [
+        #[allow(unused_mut)]
+        let mut walkers: Vec<(&str, Walker)> = vec![
             ("walk_rays", |s, n| walk_rays(s, n)),
             ("pair", |s, n| pair::walk(s, n)),
         ];
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::is_x86_feature_detected as has;
+            if has!("avx2") {
+                // SAFETY: AVX2 is there (checked just above).
+                walkers.push(("quad avx2", |s, n| unsafe { quad::walk(s, n) }));
+            }
+            if has!("avx2") && has!("avx512f") && has!("avx512vl") {
+                // SAFETY: AVX2, AVX-512F and AVX-512VL are there (checked just above).
+                walkers.push(("quad avx512", |s, n| unsafe { quad::walk_avx512(s, n) }));
+            }
+        }
         for (name, walk) in walkers {
             let mut got = Collect(Vec::new());
             let mut it = pairs.iter();
