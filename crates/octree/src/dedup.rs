@@ -2,7 +2,7 @@
 //!
 //! A scan's rays stay inside the key box spanned by the sensor origin and the (range-
 //! truncated) endpoints, so the set of voxels they cross can be a bitmap over that box
-//! instead of a hash set. The box is cut into *pages* of 32³ voxels (4 KiB of bits, one bit
+//! instead of a hash set. The box is cut into *pages* of 64³ voxels (32 KiB of bits, one bit
 //! per voxel in Morton order, so a page is one contiguous range of Morton codes); a dense
 //! table over the box maps a page to its bitmap, allocated on first touch. Marking a voxel
 //! is then a table load and a bit-or, with no hashing and no data-dependent branch, and the
@@ -15,24 +15,29 @@ use crate::ray::LANES;
 use std::sync::Mutex;
 
 /// Page edge in voxels (log2).
-const PAGE_BITS: u32 = 5;
-/// Words (u64) of one page bitmap: 32³ bits.
-const PAGE_WORDS: usize = 1 << (3 * PAGE_BITS - 6);
+const PAGE_BITS: u32 = 6;
+/// Bits of a voxel's Morton code inside its page: the page of Morton code `m` is
+/// `m >> PAGE_SHIFT`.
+pub(crate) const PAGE_SHIFT: u32 = 3 * PAGE_BITS;
+/// Words (u64) of one page bitmap: 64³ bits.
+pub(crate) const PAGE_WORDS: usize = 1 << (PAGE_SHIFT - 6);
 const NO_PAGE: u32 = u32::MAX;
 /// Largest window table (pages) worth allocating; larger windows use the hashed brick set.
 pub(crate) const MAX_TABLE: u64 = 1 << 22;
 /// Page bitmaps kept by a pooled set between scans (beyond this they are freed).
 const KEEP_WORDS: usize = 64 << 20 >> 3;
+/// Most page bitmaps allocated at once for a window (see `PageSet::grow_bits`).
+const EAGER_WORDS: usize = KEEP_WORDS;
 
-/// Morton spread of a 5-bit coordinate (bits at 0, 3, 6, 9, 12).
-const LUT5: [u16; 32] = {
-    let mut t = [0u16; 32];
+/// Morton spread of a `PAGE_BITS`-bit coordinate (bits at 0, 3, 6, …).
+const LUT_PAGE: [u32; 1 << PAGE_BITS] = {
+    let mut t = [0u32; 1 << PAGE_BITS];
     let mut v = 0;
-    while v < 32 {
-        let mut r = 0u16;
+    while v < 1 << PAGE_BITS {
+        let mut r = 0u32;
         let mut b = 0;
-        while b < 5 {
-            r |= (((v >> b) & 1) as u16) << (3 * b);
+        while b < PAGE_BITS {
+            r |= (((v >> b) & 1) as u32) << (3 * b);
             b += 1;
         }
         t[v] = r;
@@ -84,7 +89,7 @@ pub(crate) struct PageSet {
     last_page: u64,
     last_base: usize,
     /// The same per ray lane of [`PageSet::insert_morton`], keyed by the page's Morton
-    /// code (`m >> 15`).
+    /// code (`m >> PAGE_SHIFT`).
     lane_page: [u64; LANES],
     lane_base: [usize; LANES],
     /// Recently entered pages (page Morton code, slot), direct-mapped by the code's low
@@ -163,18 +168,15 @@ impl PageSet {
     #[inline(always)]
     fn local_bit(k: OcTreeKey) -> usize {
         let m = (1u16 << PAGE_BITS) - 1;
-        (LUT5[(k.0[0] & m) as usize]
-            | (LUT5[(k.0[1] & m) as usize] << 1)
-            | (LUT5[(k.0[2] & m) as usize] << 2)) as usize
+        (LUT_PAGE[(k.0[0] & m) as usize]
+            | (LUT_PAGE[(k.0[1] & m) as usize] << 1)
+            | (LUT_PAGE[(k.0[2] & m) as usize] << 2)) as usize
     }
 
     #[cold]
     fn alloc(&mut self, cell: usize, k: OcTreeKey) -> u32 {
         let slot = self.used.len() as u32;
-        let need = (slot as usize + 1) * PAGE_WORDS;
-        if self.bits.len() < need {
-            self.bits.resize(need.max(self.bits.len() * 2), 0);
-        }
+        self.grow_bits(slot as usize + 1);
         let page = OcTreeKey([
             k.0[0] >> PAGE_BITS,
             k.0[1] >> PAGE_BITS,
@@ -183,6 +185,25 @@ impl PageSet {
         self.used.push((page.morton(), cell as u32));
         self.table[cell] = slot;
         slot
+    }
+
+    /// Makes room for `pages` page bitmaps. The bitmaps are a fresh zeroed allocation
+    /// (for a large one the allocator maps zero pages that the OS fills on first touch),
+    /// sized for the whole window up to [`EAGER_WORDS`] at once, and only the pages in use
+    /// are copied over: growing by `resize` would write zeros over the whole new length,
+    /// faulting in memory no ray may ever touch.
+    #[cold]
+    fn grow_bits(&mut self, pages: usize) {
+        let need = pages * PAGE_WORDS;
+        if self.bits.len() >= need {
+            return;
+        }
+        let eager = (self.win.cells() * PAGE_WORDS).min(EAGER_WORDS);
+        let len = need.max(self.bits.len() * 2).max(eager);
+        let mut bits = vec![0u64; len];
+        let used = self.used.len() * PAGE_WORDS;
+        bits[..used].copy_from_slice(&self.bits[..used]);
+        self.bits = bits;
     }
 
     #[cold]
@@ -232,6 +253,24 @@ impl PageSet {
         }
         let b = (m & ((1 << (3 * PAGE_BITS)) - 1)) as usize;
         self.bits[self.lane_base[lane] + (b >> 6)] |= 1u64 << (b & 63);
+    }
+
+    /// Lane `lane`'s cached page (`m >> PAGE_SHIFT` of its Morton codes, or `NO_LAST`) and the
+    /// index of the first word of its bitmap (see `KeySink::lane_page`). Pages never move
+    /// within the bitmap while the set is filled, so the pair stays valid.
+    #[inline(always)]
+    pub(crate) fn lane_page(&self, lane: usize) -> (u64, u64) {
+        (self.lane_page[lane], self.lane_base[lane] as u64)
+    }
+
+    /// ORs `bit` into word `word` of the bitmaps (an index from [`PageSet::lane_page`]; the
+    /// multi-ray walker also ORs 0 into a word of a lane's previous page, which may be any
+    /// index for a lane without one: out of range does nothing).
+    #[inline(always)]
+    pub(crate) fn or_word(&mut self, word: usize, bit: u64) {
+        if let Some(w) = self.bits.get_mut(word) {
+            *w |= bit;
+        }
     }
 
     /// [`PageSet::enter_page`] for [`PageSet::insert_morton`].
@@ -285,10 +324,7 @@ impl PageSet {
             let mut slot = self.table[cell as usize];
             if slot == NO_PAGE {
                 slot = self.used.len() as u32;
-                let need = (slot as usize + 1) * PAGE_WORDS;
-                if self.bits.len() < need {
-                    self.bits.resize(need.max(self.bits.len() * 2), 0);
-                }
+                self.grow_bits(slot as usize + 1);
                 self.used.push((m, cell));
                 self.table[cell as usize] = slot;
             }
@@ -363,6 +399,97 @@ impl PageSet {
             out = merge_sorted(&out, &ov);
         }
         out
+    }
+
+    /// Whether some key lies outside the window (kept in the exact overflow list, which
+    /// [`PageSet::drain_merged`] does not handle).
+    pub(crate) fn has_overflow(&self) -> bool {
+        !self.overflow.is_empty()
+    }
+
+    /// Numbers of keys of `self` not in `occ`, and of `occ` (same window, overflow lists
+    /// not counted).
+    pub(crate) fn count_minus(&self, occ: &PageSet) -> (usize, usize) {
+        fn page(s: &PageSet, cell: u32) -> Option<&[u64]> {
+            let slot = s.table[cell as usize];
+            (slot != NO_PAGE).then(|| &s.bits[slot as usize * PAGE_WORDS..][..PAGE_WORDS])
+        }
+        let mut free = 0;
+        for &(_, cell) in &self.used {
+            let Some(f) = page(self, cell) else {
+                continue;
+            };
+            free += match page(occ, cell) {
+                Some(o) => f
+                    .iter()
+                    .zip(o)
+                    .map(|(a, b)| (a & !b).count_ones() as usize)
+                    .sum::<usize>(),
+                None => f.iter().map(|a| a.count_ones() as usize).sum(),
+            };
+        }
+        let occupied = occ
+            .used
+            .iter()
+            .filter_map(|&(_, cell)| page(occ, cell))
+            .map(|o| o.iter().map(|a| a.count_ones() as usize).sum::<usize>())
+            .sum();
+        (free, occupied)
+    }
+
+    /// Drains `self` (free keys) and `occ` (occupied keys, same window) together: calls
+    /// `visit(m, occupied)` for every key of the union in ascending Morton order, with
+    /// `occupied` true for the keys of `occ` (occupied wins, as in `computeUpdate`). Both
+    /// sets are left empty (bitmaps zeroed, ready for reuse), like [`PageSet::drain_sorted`]
+    /// but without materialising the key lists. The overflow lists must be empty
+    /// ([`PageSet::has_overflow`]); they are left alone.
+    pub(crate) fn drain_merged(&mut self, occ: &mut PageSet, mut visit: impl FnMut(u64, bool)) {
+        debug_assert_eq!(self.win, occ.win);
+        debug_assert!(self.overflow.is_empty() && occ.overflow.is_empty());
+        for s in [&mut *self, &mut *occ] {
+            s.last_page = NO_LAST;
+            s.lane_page = [NO_LAST; LANES];
+            s.recent = [(NO_LAST, 0); RECENT];
+            s.used.sort_unstable_by_key(|u| u.0);
+        }
+        let fu = std::mem::take(&mut self.used);
+        let ou = std::mem::take(&mut occ.used);
+        let (mut i, mut j) = (0, 0);
+        while i < fu.len() || j < ou.len() {
+            let (m, cell) = if j >= ou.len() || (i < fu.len() && fu[i].0 < ou[j].0) {
+                i += 1;
+                fu[i - 1]
+            } else {
+                if i < fu.len() && fu[i].0 == ou[j].0 {
+                    i += 1;
+                }
+                j += 1;
+                ou[j - 1]
+            };
+            let cell = cell as usize;
+            let page = |s: &mut PageSet| {
+                let slot = s.table[cell];
+                s.table[cell] = NO_PAGE;
+                (slot != NO_PAGE).then(|| slot as usize * PAGE_WORDS)
+            };
+            let (fs, os) = (page(self), page(occ));
+            let base = m << PAGE_SHIFT;
+            for w in 0..PAGE_WORDS {
+                let fw = fs.map_or(0, |b| std::mem::take(&mut self.bits[b + w]));
+                let ow = os.map_or(0, |b| std::mem::take(&mut occ.bits[b + w]));
+                let mut x = fw | ow;
+                let wb = base | ((w as u64) << 6);
+                while x != 0 {
+                    let b = x.trailing_zeros();
+                    visit(wb | u64::from(b), ow >> b & 1 == 1);
+                    x &= x - 1;
+                }
+            }
+        }
+        self.used = fu;
+        self.used.clear();
+        occ.used = ou;
+        occ.used.clear();
     }
 
     /// Sorts and deduplicates the overflow list (so that it can be used as `minus`).

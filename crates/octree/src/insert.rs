@@ -98,6 +98,16 @@ impl KeySink for PageSet {
     fn insert_morton(&mut self, lane: usize, m: u64) {
         PageSet::insert_morton(self, lane, m);
     }
+
+    #[inline(always)]
+    fn lane_page(&self, lane: usize) -> (u64, u64) {
+        PageSet::lane_page(self, lane)
+    }
+
+    #[inline(always)]
+    fn or_word(&mut self, word: usize, bit: u64) {
+        PageSet::or_word(self, word, bit);
+    }
 }
 
 impl BrickSet {
@@ -300,6 +310,125 @@ fn truncated_end(p: [f32; 3], origin: [f32; 3], max_range: f64) -> [f32; 3] {
     ]
 }
 
+/// Rays started per batch by [`collect_chunk`].
+const BATCH: usize = 16;
+
+/// What every ray of a scan shares: the origin, its key and, per axis, `border - origin`
+/// for a backward and a forward step (OctoMap computes `keyToCoord(key_origin[i]) +
+/// (float)(step·res·0.5)` per ray; it depends only on the origin and the step's sign).
+struct OriginConsts {
+    origin: [f32; 3],
+    key: OcTreeKey,
+    /// `[axis][0]` for step −1, `[axis][1]` for step +1.
+    num: [[f64; 2]; 3],
+    res: f64,
+    /// Morton code of `key`.
+    morton: u64,
+}
+
+impl OriginConsts {
+    fn new(km: &KeyMap, origin: [f32; 3], key: OcTreeKey) -> Self {
+        let res = km.resolution;
+        let num = [0, 1, 2].map(|i| {
+            [-1.0f64, 1.0].map(|step| {
+                let mut border = km.key_to_coord(key.0[i]);
+                border += (step * res * 0.5) as f32 as f64;
+                border - f64::from(origin[i])
+            })
+        });
+        OriginConsts {
+            origin,
+            key,
+            num,
+            res,
+            morton: key.morton(),
+        }
+    }
+}
+
+/// Rays started but not yet walked, in struct-of-arrays form for the vectorised start.
+struct StartBatch {
+    /// `end - origin` per axis (f32).
+    diff: [[f32; BATCH]; 3],
+    /// `(float) norm(end - origin)`.
+    len: [f32; BATCH],
+    key_end: [OcTreeKey; BATCH],
+    /// Per axis: `tMax`, `tDelta` and the step of each ray (from [`StartBatch::start`]).
+    t: [[f64; BATCH]; 3],
+    d: [[f64; BATCH]; 3],
+    s: [[i32; BATCH]; 3],
+    /// Rays `next ..< filled` are ready.
+    filled: usize,
+    next: usize,
+}
+
+impl StartBatch {
+    fn new() -> Self {
+        StartBatch {
+            diff: [[0.0; BATCH]; 3],
+            len: [1.0; BATCH],
+            key_end: [OcTreeKey::default(); BATCH],
+            t: [[0.0; BATCH]; 3],
+            d: [[0.0; BATCH]; 3],
+            s: [[0; BATCH]; 3],
+            filled: 0,
+            next: 0,
+        }
+    }
+
+    /// `RayLane::start_known`'s direction, `tMax` and `tDelta` of the `n` rays queued in
+    /// `diff`/`len`/`key_end`, for all lanes at once (the loops run over whole arrays so
+    /// that they compile to SIMD divisions; each lane's operations are the scalar ones:
+    /// `direction /= length` in f32, then per axis `tMax = (border − origin) / d` and
+    /// `tDelta = res / |d|` in f64, or both `f64::MAX` for `d == 0`).
+    #[inline(always)]
+    fn start(&mut self, c: &OriginConsts, n: usize) {
+        self.start_lanes(c);
+        self.filled = n;
+        self.next = 0;
+    }
+
+    #[inline(always)]
+    fn start_lanes(&mut self, c: &OriginConsts) {
+        for a in 0..3 {
+            let (neg, pos) = (c.num[a][0], c.num[a][1]);
+            for j in 0..BATCH {
+                let dir = f64::from(self.diff[a][j] / self.len[j]);
+                let (fwd, back) = (dir > 0.0, dir < 0.0);
+                // step != 0 exactly when the direction is > 0 or < 0
+                let moving = fwd | back;
+                let num = if fwd { pos } else { neg };
+                let tm = num / dir;
+                let td = c.res / dir.abs();
+                self.t[a][j] = if moving { tm } else { f64::MAX };
+                self.d[a][j] = if moving { td } else { f64::MAX };
+                self.s[a][j] = i32::from(fwd) - i32::from(back);
+            }
+        }
+    }
+
+    /// The next started ray, if any.
+    #[inline(always)]
+    fn pop(&mut self, c: &OriginConsts) -> Option<RayLane> {
+        if self.next == self.filled {
+            return None;
+        }
+        let j = self.next;
+        self.next += 1;
+        let e = self.key_end[j];
+        Some(RayLane {
+            t: [self.t[0][j], self.t[1][j], self.t[2][j]],
+            d: [self.d[0][j], self.d[1][j], self.d[2][j]],
+            k: c.key.0.map(i32::from),
+            s: [self.s[0][j], self.s[1][j], self.s[2][j]],
+            e: e.0.map(i32::from),
+            len: f64::from(self.len[j]),
+            mk: c.morton,
+            me: e.morton(),
+        })
+    }
+}
+
 /// Collects free/occupied keys of a chunk of points.
 fn collect_chunk<S: KeySink>(
     km: &KeyMap,
@@ -309,36 +438,74 @@ fn collect_chunk<S: KeySink>(
     free: &mut S,
     occ: &mut S,
 ) -> usize {
-    let key_origin = km.point_to_key(origin);
-    let mut oob = 0usize;
-    let mut it = points.iter();
-    // hands out the next ray that has voxels after its origin voxel, marking occupied
-    // ends, counting failed rays and emitting origin voxels on the way
-    let next = |free: &mut S| -> Option<RayLane> {
-        for &p in it.by_ref() {
-            let n = norm(sub(p, origin));
-            let (end, key_end, n) = if max_range < 0.0 || n <= max_range {
-                // occupied even when the ray fails because the origin is outside (OctoMap)
-                let k = km.point_to_key(p);
-                if let Some(k) = k {
+    let Some(key_origin) = km.point_to_key(origin) else {
+        // no ray can be computed; ends inside the cube are still occupied (OctoMap)
+        for &p in points {
+            if max_range < 0.0 || norm(sub(p, origin)) <= max_range {
+                if let Some(k) = km.point_to_key(p) {
                     occ.insert(k);
                 }
-                (p, k, n)
-            } else {
-                let e = truncated_end(p, origin, max_range);
-                (e, km.point_to_key(e), norm(sub(e, origin)))
-            };
-            let (Some(ko), Some(ke)) = (key_origin, key_end) else {
-                oob += 1;
-                continue;
-            };
-            match RayLane::start_known(km, origin, ko, end, ke, n, free) {
-                Err(()) => oob += 1,
-                Ok(None) => {}
-                Ok(Some(lane)) => return Some(lane),
             }
         }
-        None
+        return points.len();
+    };
+    let c = OriginConsts::new(km, origin, key_origin);
+    let mut oob = 0usize;
+    let mut rest = points;
+    let mut batch = StartBatch::new();
+    // hands out the next ray that has voxels after its origin voxel; starts rays BATCH
+    // points at a time, marking occupied ends, counting failed rays and emitting the
+    // origin voxel on the way
+    let next = |free: &mut S| -> Option<RayLane> {
+        loop {
+            if let Some(r) = batch.pop(&c) {
+                return Some(r);
+            }
+            if rest.is_empty() {
+                return None;
+            }
+            let (chunk, tail) = rest.split_at(rest.len().min(BATCH));
+            rest = tail;
+            let mut norms = [0f64; BATCH];
+            for (n, &p) in norms.iter_mut().zip(chunk) {
+                *n = norm(sub(p, c.origin));
+            }
+            let mut m = 0;
+            for (&p, &n) in chunk.iter().zip(&norms) {
+                let (end, key_end, n) = if max_range < 0.0 || n <= max_range {
+                    let k = km.point_to_key(p);
+                    if let Some(k) = k {
+                        occ.insert(k);
+                    }
+                    (p, k, n)
+                } else {
+                    let e = truncated_end(p, c.origin, max_range);
+                    (e, km.point_to_key(e), norm(sub(e, c.origin)))
+                };
+                let Some(ke) = key_end else {
+                    oob += 1;
+                    continue;
+                };
+                if ke == c.key {
+                    continue;
+                }
+                let length = n as f32;
+                if length.is_nan() || length <= 0.0 {
+                    oob += 1;
+                    continue;
+                }
+                for (axis, v) in batch.diff.iter_mut().zip(sub(end, c.origin)) {
+                    axis[m] = v;
+                }
+                batch.len[m] = length;
+                batch.key_end[m] = ke;
+                m += 1;
+            }
+            if m > 0 {
+                free.insert(c.key);
+                batch.start(&c, m);
+            }
+        }
     };
     walk_rays(free, next);
     oob
@@ -496,6 +663,11 @@ impl OcTree {
         origin: [f32; 3],
         opts: InsertOptions,
     ) -> ScanUpdateStats {
+        if opts.threads == 1 {
+            if let Some(st) = self.insert_fused(points, origin, opts) {
+                return st;
+            }
+        }
         let keys = self.compute_update(
             points,
             origin,
@@ -509,6 +681,63 @@ impl OcTree {
             occupied: keys.occupied.len(),
             rays_out_of_bounds: keys.rays_out_of_bounds,
         }
+    }
+
+    /// The sequential insertion of [`OcTree::insert_point_cloud_with`] with a page-set
+    /// window, without materialising the sorted key lists of [`OcTree::compute_update`]:
+    /// the update walk reads the keys straight out of the two page sets (the same keys in
+    /// the same order as `apply_scan_keys` over `compute_update`'s lists). `None` (nothing
+    /// done) when the scan needs the hashed fallback.
+    fn insert_fused(
+        &mut self,
+        points: &[[f32; 3]],
+        origin: [f32; 3],
+        opts: InsertOptions,
+    ) -> Option<ScanUpdateStats> {
+        let owned;
+        let points: &[[f32; 3]] = if opts.discretize {
+            owned = self.discretize_points(points);
+            &owned
+        } else {
+            points
+        };
+        let km = *self.key_map();
+        let win = scan_window(&km, points, origin, opts.max_range)?;
+        let mut f = dedup::take(win);
+        let mut o = dedup::take(win);
+        let oob = collect_chunk(&km, points, origin, opts.max_range, &mut f, &mut o);
+        let lazy = opts.lazy;
+        let (free, occupied) = if f.has_overflow() || o.has_overflow() {
+            // keys outside the window (not expected): the exact list path
+            o.sort_overflow();
+            let keys = ScanKeys {
+                free: f.drain_sorted(Some(&o)),
+                occupied: o.drain_sorted(None),
+                rays_out_of_bounds: oob,
+            };
+            self.apply_scan_keys_with(&keys, lazy, 1);
+            (keys.free.len(), keys.occupied.len())
+        } else {
+            let (free, occupied) = f.count_minus(&o);
+            // the block reserve of `apply_scan_keys_with`
+            let extra = (free + occupied) / 8;
+            self.blocks.reserve(extra);
+            self.masks.reserve(extra);
+            let (miss, hit) = (self.params.miss, self.params.hit);
+            let mut walk = SortedWalk::new();
+            f.drain_merged(&mut o, |m, occ| {
+                walk.update(self, m, if occ { hit } else { miss }, lazy);
+            });
+            walk.finish(self, lazy);
+            (free, occupied)
+        };
+        dedup::give_back(f);
+        dedup::give_back(o);
+        Some(ScanUpdateStats {
+            free,
+            occupied,
+            rays_out_of_bounds: oob,
+        })
     }
 
     /// Applies a scan's free (miss) and occupied (hit) keys, both sorted Morton codes and
@@ -593,7 +822,8 @@ pub(crate) trait NodeStore {
     fn expand_node(&mut self, id: u32);
     fn prune_node(&mut self, id: u32) -> bool;
     fn update_from_children(&mut self, id: u32);
-    fn update_leaf_value(&mut self, id: u32, key: OcTreeKey, update: f32, just_created: bool);
+    /// Updates leaf `id`, whose key has Morton code `m`.
+    fn update_leaf_value(&mut self, id: u32, m: u64, update: f32, just_created: bool);
     fn clamps(&self) -> (f32, f32);
     /// Creates the root if missing; whether it did (only the whole-tree walk asks).
     fn ensure_root_for_walk(&mut self) -> bool;
@@ -629,8 +859,14 @@ impl NodeStore for OcTree {
         OcTree::update_from_children(self, id);
     }
     #[inline(always)]
-    fn update_leaf_value(&mut self, id: u32, key: OcTreeKey, update: f32, just_created: bool) {
-        OcTree::update_leaf_value(self, id, key, update, just_created);
+    fn update_leaf_value(&mut self, id: u32, m: u64, update: f32, just_created: bool) {
+        OcTree::update_leaf_value_with(
+            self,
+            id,
+            || OcTreeKey::from_morton(m),
+            update,
+            just_created,
+        );
     }
     #[inline(always)]
     fn clamps(&self) -> (f32, f32) {
@@ -640,6 +876,14 @@ impl NodeStore for OcTree {
     fn ensure_root_for_walk(&mut self) -> bool {
         self.ensure_root()
     }
+}
+
+/// [`OcTreeKey::child_index`] of the key with Morton code `m` below a node at tree level
+/// `level` (0 = root): key bit `15 - level` of x, y and z, which are Morton bits
+/// `3·(15 - level)` to `3·(15 - level) + 2`.
+#[inline(always)]
+fn child_index(m: u64, level: usize) -> usize {
+    (m >> (3 * (15 - level)) & 7) as usize
 }
 
 /// A root-to-leaf path cache for updates in Morton order.
@@ -684,7 +928,7 @@ impl SortedWalk {
     /// without looking (what [`SortedWalk::update`] does for a missing root).
     pub(crate) fn update_fresh<T: NodeStore>(&mut self, tree: &mut T, m: u64, upd: f32) {
         self.prev = m;
-        self.build_path(tree, OcTreeKey::from_morton(m), self.len - 1, true, upd);
+        self.build_path(tree, m, self.len - 1, true, upd);
     }
 
     /// Finalises (prune or max-of-children) the path nodes at depths `>= keep`.
@@ -707,7 +951,7 @@ impl SortedWalk {
 
     #[inline]
     pub(crate) fn update<T: NodeStore>(&mut self, tree: &mut T, m: u64, upd: f32, lazy: bool) {
-        let key = OcTreeKey::from_morton(m);
+        let key = m;
         // depth of the deepest common ancestor with the previous key
         let common = if self.len == 0 {
             0
@@ -740,7 +984,7 @@ impl SortedWalk {
         let mut d = self.len - 1;
         let mut cur = self.path[d];
         while d < TREE_DEPTH as usize {
-            match tree.child(cur, key.child_index(d as u8)) {
+            match tree.child(cur, child_index(key, d)) {
                 Some(c) => {
                     cur = c;
                     d += 1;
@@ -769,7 +1013,7 @@ impl SortedWalk {
     fn build_path<T: NodeStore>(
         &mut self,
         tree: &mut T,
-        key: OcTreeKey,
+        key: u64,
         d: usize,
         created: bool,
         upd: f32,
@@ -777,7 +1021,7 @@ impl SortedWalk {
         let mut just_created = created;
         let mut cur = self.path[d];
         for level in d..TREE_DEPTH as usize {
-            let pos = key.child_index(level as u8);
+            let pos = child_index(key, level);
             cur = match tree.child(cur, pos) {
                 Some(c) => {
                     just_created = false;
