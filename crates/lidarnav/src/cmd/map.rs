@@ -69,7 +69,7 @@ struct Summary {
     occupied_updates: usize,
     rays_out_of_bounds: usize,
     seconds_insert: f64,
-    /// CPU time of all threads during insertion (Linux schedstat; None elsewhere).
+    /// CPU time of all threads during insertion (process CPU clock; None where unavailable).
     cpu_seconds_insert: Option<f64>,
     points_per_second: f64,
     res: f64,
@@ -83,16 +83,25 @@ struct Summary {
     ot: Option<String>,
 }
 
-/// CPU time used so far by all threads of this process, from Linux's per-thread schedstat
-/// (`None` where that is not available).
+/// CPU time used so far by all threads of this process (`clock_gettime` with
+/// `CLOCK_PROCESS_CPUTIME_ID`, the clock C's `std::clock()` reads, so the figure compares with
+/// the liboctomap harness; per-thread schedstat moves in scheduler ticks here, 4 ms, too
+/// coarse for a 12 ms insertion). `None` where the clock is not available.
+#[cfg(unix)]
 fn process_cpu_seconds() -> Option<f64> {
-    let mut total = 0u64;
-    for e in std::fs::read_dir("/proc/self/task").ok()? {
-        let p = e.ok()?.path().join("schedstat");
-        let s = std::fs::read_to_string(p).ok()?;
-        total += s.split_whitespace().next()?.parse::<u64>().ok()?;
-    }
-    Some(total as f64 * 1e-9)
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `ts` is a valid, writable timespec for the duration of the call, and
+    // clock_gettime writes nothing else.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut ts) };
+    (rc == 0).then(|| ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9)
+}
+
+#[cfg(not(unix))]
+fn process_cpu_seconds() -> Option<f64> {
+    None
 }
 
 fn check_prob(name: &str, p: f64) -> anyhow::Result<()> {
