@@ -311,6 +311,8 @@ pub struct Agent {
     escape_view: Option<CollisionChecker>,
     /// This stop's escape is over (done, abandoned or impossible).
     backed_out: bool,
+    /// Replans in a row that a safety check asked for without the rover driving on.
+    safety_replans: u32,
     /// Escapes left before the next plan is found ([`MAX_ESCAPES`] after each plan).
     escapes_left: u32,
     /// The oldest return (host time, s) of the map update that made the current plan
@@ -421,6 +423,7 @@ impl Agent {
             escape_view: None,
             backed_out: false,
             escapes_left: MAX_ESCAPES,
+            safety_replans: 0,
             reaction_from: None,
             tick_wall: None,
             update_first_packet: None,
@@ -586,6 +589,7 @@ impl Agent {
         self.escape_view = None;
         self.backed_out = false;
         self.escapes_left = MAX_ESCAPES;
+        self.safety_replans = 0;
         Ok(())
     }
 
@@ -1041,9 +1045,7 @@ impl Agent {
                 if self.metrics.map_updates > 0 && self.packets_since_update == 0 && due {
                     self.last_retry = Some(now);
                     self.replan(now, true, false);
-                    if self.state == AgentState::Driving {
-                        self.failed_retries = 0;
-                    } else {
+                    if self.state != AgentState::Driving {
                         self.failed_retries = self.failed_retries.saturating_add(1);
                         // still stuck after an escape: another one may be possible now
                         if self.escape.is_none() && self.escapes_left > 0 {
@@ -1110,7 +1112,7 @@ impl Agent {
                     "safety",
                     "the path just ahead is blocked; replanning".into(),
                 );
-                self.replan(now, true, true);
+                self.safety_replan(now);
             }
             return DriveCommand::STOP;
         }
@@ -1125,13 +1127,37 @@ impl Agent {
                     "safety",
                     "predicted motion collides; replanning".into(),
                 );
-                self.replan(now, true, true);
+                self.safety_replan(now);
             } else {
                 self.metrics.holds += 1;
             }
             return DriveCommand::STOP;
         }
+        // driving on: the retries of the last stop are over
+        self.safety_replans = 0;
+        self.failed_retries = 0;
         out.command
+    }
+
+    /// A quick replan because a safety check refused the plan ahead. The planner's view
+    /// (unknown is free, 12 cm more margin) can keep producing plans that the conservative
+    /// view refuses just ahead; after [`MAX_SAFETY_REPLANS`] such replans without driving on,
+    /// the rover stops and the stopped state's backed-off retries take over (each refused
+    /// replan used to cost a planning budget per control tick).
+    fn safety_replan(&mut self, now: HostTime) {
+        self.safety_replans += 1;
+        if self.safety_replans > MAX_SAFETY_REPLANS {
+            self.safety_replans = 0;
+            self.plan = None;
+            self.failed_retries = self.failed_retries.saturating_add(1);
+            self.last_retry = Some(now);
+            self.stop(
+                now,
+                "every new plan is blocked just ahead in the conservative view".into(),
+            );
+            return;
+        }
+        self.replan(now, true, true);
     }
 }
 
@@ -1252,7 +1278,23 @@ impl Agent {
             .cruise_speed_mps
             .min(self.cfg.vehicle.max_speed_mps);
         let brake = v * v / (2.0 * self.cfg.vehicle.max_accel_mps2.max(0.1));
-        let mut from = pose;
+        // along the plan itself, from the rover's projection onto its current segment: the
+        // chord from the rover to a later plan pose is not where the plan goes (after a turn
+        // it cuts the corner the plan keeps clear of, and refusing every new plan for it
+        // stalled `batch:12`); the rover's real motion is the predicted-motion check's job
+        let mut from = match (poses.get(self.seg), poses.get(self.seg + 1)) {
+            (Some(a), Some(b)) => {
+                let (dx, dy) = (b.x - a.x, b.y - a.y);
+                let l2 = dx * dx + dy * dy;
+                let t = if l2 > 0.0 {
+                    (((pose.x - a.x) * dx + (pose.y - a.y) * dy) / l2).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
+                lidarnav_collision::Segment::new(*a, *b).at(t)
+            }
+            _ => pose,
+        };
         let mut left = (brake + 0.4).max(1.2);
         for p in poses.iter().skip(self.seg + 1) {
             let d = from.distance(p);
@@ -1285,6 +1327,8 @@ pub const ESCAPE_M: f64 = 0.35;
 pub const ESCAPE_SPEED_MPS: f64 = 0.3;
 /// Escapes in a row without a plan found in between.
 pub const MAX_ESCAPES: u32 = 4;
+/// Safety-check replans in a row without driving on before the rover stops.
+pub const MAX_SAFETY_REPLANS: u32 = 3;
 
 /// The pose after driving the signed arc length `s` (negative: reversing) at curvature `k`
 /// from `p` (exact bicycle-model arc of the rear axle).
