@@ -1299,17 +1299,26 @@ impl Agent {
         for p in poses.iter().skip(self.seg + 1) {
             let d = from.distance(p);
             let to = if d > left && d > 0.0 {
-                let f = left / d;
-                Pose2::new(
-                    from.x + f * (p.x - from.x),
-                    from.y + f * (p.y - from.y),
-                    p.yaw,
-                )
+                // the part of the segment within the horizon, yaw interpolated as along the
+                // segment (the end's yaw at the cut would turn the box faster than the plan)
+                lidarnav_collision::Segment::new(from, *p).at(left / d)
             } else {
                 *p
             };
             if self.checker.motion_collides(from, to) {
-                return Some(self.tight.motion_collides(from, to));
+                let bad = self.tight.motion_collides(from, to);
+                if bad {
+                    tracing::debug!(
+                        seg = self.seg,
+                        ?from,
+                        ?to,
+                        ?pose,
+                        planner_collides = self.planner.motion_collides(from, to),
+                        plan_tight = self.plan_tight,
+                        "horizon blocked in the plain-margin view"
+                    );
+                }
+                return Some(bad);
             }
             left -= d;
             if left <= 0.0 {
