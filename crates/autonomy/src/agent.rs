@@ -247,6 +247,12 @@ pub struct AgentMetrics {
     pub back_outs: u64,
     /// Stops because the rover found itself within the plain margin of an obstacle.
     pub margin_stops: u64,
+    /// Control ticks slowed to creep speed because the follower's arc at speed would have
+    /// reached an obstacle within half a second.
+    pub creeps: u64,
+    /// Control ticks creeping into space not seen yet after a hold of
+    /// [`HOLD_CREEP_AFTER_S`].
+    pub creeps_into_unknown: u64,
     /// Reaction samples, s: from the oldest LiDAR return of the map update whose changes made
     /// the current plan collide (a segment still ahead) to the adoption of a new plan — the
     /// host time between the two plus the wall time the agent spent in the adopting tick
@@ -313,6 +319,8 @@ pub struct Agent {
     backed_out: bool,
     /// Replans in a row that a safety check asked for without the rover driving on.
     safety_replans: u32,
+    /// Since when the rover holds in front of space not seen yet.
+    hold_since: Option<HostTime>,
     /// Escapes left before the next plan is found ([`MAX_ESCAPES`] after each plan).
     escapes_left: u32,
     /// The oldest return (host time, s) of the map update that made the current plan
@@ -424,6 +432,7 @@ impl Agent {
             backed_out: false,
             escapes_left: MAX_ESCAPES,
             safety_replans: 0,
+            hold_since: None,
             reaction_from: None,
             tick_wall: None,
             update_first_packet: None,
@@ -590,6 +599,7 @@ impl Agent {
         self.backed_out = false;
         self.escapes_left = MAX_ESCAPES;
         self.safety_replans = 0;
+        self.hold_since = None;
         Ok(())
     }
 
@@ -1102,22 +1112,55 @@ impl Agent {
         }
         // the stretch just ahead must be free in the conservative view (seen floor, nothing
         // occupied): beyond it the plan may run through space not seen yet
-        if let Some(bad) = self.horizon_blocked(pose, poses) {
-            if !bad {
-                self.metrics.holds += 1;
-            }
-            if bad {
+        let mut out = out;
+        let mut held = false;
+        match self.horizon_blocked(pose, poses) {
+            None => {}
+            Some(true) => {
                 self.event(
                     now,
                     "safety",
                     "the path just ahead is blocked; replanning".into(),
                 );
                 self.safety_replan(now);
+                return DriveCommand::STOP;
             }
-            return DriveCommand::STOP;
+            Some(false) => {
+                // the plan runs over space not seen yet (free in the plain-margin view):
+                // hold, and after HOLD_CREEP_AFTER_S creep on (space in an obstacle's
+                // shadow may never be seen from here); the checks below still apply
+                self.metrics.holds += 1;
+                held = true;
+                let since = *self.hold_since.get_or_insert(now);
+                if now.secs_since(since) < HOLD_CREEP_AFTER_S {
+                    return DriveCommand::STOP;
+                }
+                out.command.speed_mps =
+                    out.command.speed_mps.min(self.cfg.follower.creep_speed_mps);
+                self.metrics.creeps_into_unknown += 1;
+            }
         }
-        // predicted pose half a second ahead must not collide
-        let ahead = predict(pose, out.command, self.cfg.vehicle.wheelbase_m, 0.5);
+        // predicted pose half a second ahead must not collide; the follower's arc can swing
+        // the box's front wider than the plan (whose segments turn the box along them), so
+        // at cruise speed that half second may reach an obstacle the plan passes: try the
+        // same arc at creep speed (a quarter of the reach) before refusing the plan
+        let wb = self.cfg.vehicle.wheelbase_m;
+        let ahead = predict(pose, out.command, wb, 0.5);
+        if self.checker.motion_collides(pose, ahead) && !self.checker.collides(pose) {
+            let creep = DriveCommand {
+                steer_rad: out.command.steer_rad,
+                speed_mps: out.command.speed_mps.min(self.cfg.follower.creep_speed_mps),
+            };
+            if creep.speed_mps < out.command.speed_mps
+                && !self
+                    .checker
+                    .motion_collides(pose, predict(pose, creep, wb, 0.5))
+            {
+                self.metrics.creeps += 1;
+                out.command = creep;
+            }
+        }
+        let ahead = predict(pose, out.command, wb, 0.5);
         if self.checker.motion_collides(pose, ahead) && !self.checker.collides(pose) {
             // into something known: replan; into space not seen yet: hold until it is seen
             // (replanning would find the same plan, which is free in the planner's view)
@@ -1130,8 +1173,30 @@ impl Agent {
                 self.safety_replan(now);
             } else {
                 self.metrics.holds += 1;
+                // space beside an obstacle that the LiDAR never sees (its shadow) would hold
+                // the rover for ever: after HOLD_CREEP_AFTER_S it creeps on where the
+                // plain-margin view (occupied only) is free, stopping at the first voxel
+                // seen occupied within the margin (the check above)
+                let since = *self.hold_since.get_or_insert(now);
+                if now.secs_since(since) >= HOLD_CREEP_AFTER_S {
+                    let creep = DriveCommand {
+                        steer_rad: out.command.steer_rad,
+                        speed_mps: out.command.speed_mps.min(self.cfg.follower.creep_speed_mps),
+                    };
+                    if !self
+                        .tight
+                        .motion_collides(pose, predict(pose, creep, wb, 0.5))
+                    {
+                        self.metrics.creeps_into_unknown += 1;
+                        return creep;
+                    }
+                }
             }
             return DriveCommand::STOP;
+        }
+        if !held {
+            // a tick without a hold: the next hold waits again
+            self.hold_since = None;
         }
         // driving on: the retries of the last stop are over
         self.safety_replans = 0;
@@ -1338,6 +1403,8 @@ pub const ESCAPE_SPEED_MPS: f64 = 0.3;
 pub const MAX_ESCAPES: u32 = 4;
 /// Safety-check replans in a row without driving on before the rover stops.
 pub const MAX_SAFETY_REPLANS: u32 = 3;
+/// How long the rover holds in front of space not seen yet before it creeps on, s.
+pub const HOLD_CREEP_AFTER_S: f64 = 2.0;
 
 /// The pose after driving the signed arc length `s` (negative: reversing) at curvature `k`
 /// from `p` (exact bicycle-model arc of the rear axle).

@@ -27,6 +27,10 @@ pub struct FollowerConfig {
     pub lookahead_min_m: f64,
     /// Look-ahead added per m/s of speed, s.
     pub lookahead_gain_s: f64,
+    /// Shortest look-ahead near obstacles (the look-ahead is at most twice the clearance,
+    /// and never below this), m.
+    #[serde(default = "default_lookahead_near_m")]
+    pub lookahead_near_m: f64,
     /// Cruise speed, m/s (capped by the vehicle's top speed).
     pub cruise_speed_mps: f64,
     /// Clearance below which the rover creeps at `creep_speed_mps`, m.
@@ -39,11 +43,16 @@ pub struct FollowerConfig {
     pub goal_tolerance_m: f64,
 }
 
+fn default_lookahead_near_m() -> f64 {
+    0.25
+}
+
 impl Default for FollowerConfig {
     fn default() -> Self {
         FollowerConfig {
             lookahead_min_m: 0.6,
             lookahead_gain_s: 0.4,
+            lookahead_near_m: default_lookahead_near_m(),
             cruise_speed_mps: 1.0,
             slow_clearance_m: 0.15,
             full_speed_clearance_m: 0.8,
@@ -134,7 +143,16 @@ impl PurePursuit {
                 remaining_m: 0.0,
             };
         }
-        let lookahead = (cfg.lookahead_min_m + cfg.lookahead_gain_s * speed_now.max(0.0)).max(0.05);
+        // near obstacles the look-ahead shrinks with the clearance (to `lookahead_near_m`):
+        // a long look-ahead starts a turn early and cuts the corner on its inside, which is
+        // where the obstacle the plan turns around stands
+        let lookahead = (cfg.lookahead_min_m + cfg.lookahead_gain_s * speed_now.max(0.0))
+            .min(if clearance_m.is_finite() {
+                (2.0 * clearance_m).max(cfg.lookahead_near_m)
+            } else {
+                f64::INFINITY
+            })
+            .max(0.05);
         let target = point_along(path, best_seg, best_t, lookahead);
         // curvature of the arc through the target, in the vehicle frame
         let (s, c) = pose.yaw.sin_cos();
