@@ -229,15 +229,7 @@ fn run_with_delay(
     let mut out = Vec::new();
     let mut tagged = Vec::new();
     for e in events {
-        match e {
-            Event::Lidar {
-                host,
-                stamp,
-                points,
-            } => g.push_lidar(*host, *stamp, points, &mut out),
-            Event::Imu(h, a) => g.push_attitude(*h, a, &mut out),
-            Event::Rtk(h, r) => g.push_rtk(*h, r, &mut out),
-        }
+        push_event(g, e, &mut out);
         let now = rel_host(e.host());
         tagged.extend(out.drain(..).map(|p| {
             let d = now - rel_time(&p);

@@ -338,18 +338,27 @@ pub fn run(
 ) -> Vec<lidarnav_core::CloudPoint> {
     let mut out = Vec::new();
     for e in events {
-        match e {
-            Event::Lidar {
-                host,
-                stamp,
-                points,
-            } => g.push_lidar(*host, *stamp, points, &mut out),
-            Event::Imu(h, a) => g.push_attitude(*h, a, &mut out),
-            Event::Rtk(h, r) => g.push_rtk(*h, r, &mut out),
-        }
+        push_event(g, e, &mut out);
     }
     g.finish(&mut out);
     out
+}
+
+/// Gives one event to a georeferencer; ready points are appended to `out`.
+pub fn push_event(
+    g: &mut lidarnav_georef::Georeferencer,
+    e: &Event,
+    out: &mut Vec<lidarnav_core::CloudPoint>,
+) {
+    match e {
+        Event::Lidar {
+            host,
+            stamp,
+            points,
+        } => g.push_lidar(*host, *stamp, points, out),
+        Event::Imu(h, a) => g.push_attitude(*h, a, out),
+        Event::Rtk(h, r) => g.push_rtk(*h, r, out),
+    }
 }
 
 /// Relative scenario time of an output point (GPS time base).
