@@ -499,6 +499,111 @@ impl PageSet {
     }
 }
 
+/// The pages of several workers' free sets `free` and occupied sets `occ` (all over the
+/// same window, without overflow keys, see [`PageSet::has_overflow`]), merged in parallel:
+/// per page of the union, in ascending page order, the OR of the workers' bitmaps, left
+/// in the first set holding the page (the others' are OR-ed in and zeroed), with masks
+/// and counts for the split of the parallel update. Every set is left empty (tables and
+/// page lists cleared) except for the returned bitmaps, which the caller must zero (the
+/// update's cursors do it while reading them) before the sets go back to the pool.
+pub(crate) fn merge_pages<'a>(
+    free: &'a mut [PageSet],
+    occ: &'a mut [PageSet],
+) -> Vec<crate::par::PageInfo<'a>> {
+    use rayon::prelude::*;
+    let mut pages: Vec<(u64, u32)> = free
+        .iter()
+        .chain(occ.iter())
+        .flat_map(|s| s.used.iter().copied())
+        .collect();
+    pages.sort_unstable_by_key(|p| p.0);
+    pages.dedup_by_key(|p| p.0);
+    // per set: its table and its page bitmaps by slot
+    type Slots<'b> = (&'b mut Vec<u32>, Vec<Option<&'b mut [u64]>>);
+    fn slots(s: &mut PageSet) -> Slots<'_> {
+        s.last_page = NO_LAST;
+        s.lane_page = [NO_LAST; LANES];
+        s.recent = [(NO_LAST, 0); RECENT];
+        let n = s.used.len();
+        s.used.clear();
+        let PageSet { table, bits, .. } = s;
+        let b = bits[..n * PAGE_WORDS]
+            .chunks_mut(PAGE_WORDS)
+            .map(Some)
+            .collect();
+        (table, b)
+    }
+    fn take_page<'b>(sets: &mut [Slots<'b>], cell: usize) -> Vec<&'b mut [u64]> {
+        let mut out = Vec::new();
+        for (table, b) in sets.iter_mut() {
+            let slot = table[cell];
+            if slot != NO_PAGE {
+                table[cell] = NO_PAGE;
+                if let Some(p) = b.get_mut(slot as usize).and_then(Option::take) {
+                    out.push(p);
+                }
+            }
+        }
+        out
+    }
+    let mut fs: Vec<Slots<'a>> = free.iter_mut().map(slots).collect();
+    let mut os: Vec<Slots<'a>> = occ.iter_mut().map(slots).collect();
+    type Src<'b> = (u64, Vec<&'b mut [u64]>, Vec<&'b mut [u64]>);
+    let srcs: Vec<Src<'a>> = pages
+        .iter()
+        .map(|&(m, cell)| {
+            (
+                m,
+                take_page(&mut fs, cell as usize),
+                take_page(&mut os, cell as usize),
+            )
+        })
+        .collect();
+    fn or_into<'b>(parts: Vec<&'b mut [u64]>) -> Option<&'b mut [u64]> {
+        let mut it = parts.into_iter();
+        let first = it.next()?;
+        for p in it {
+            for (a, b) in first.iter_mut().zip(p.iter_mut()) {
+                *a |= std::mem::take(b);
+            }
+        }
+        Some(first)
+    }
+    srcs.into_par_iter()
+        .with_max_len(4)
+        .map(|(page, f, o)| {
+            let f = or_into(f);
+            let o = or_into(o);
+            let (mut free_mask, mut occ_mask, mut keys, mut occ_keys) =
+                (0u64, 0u64, 0usize, 0usize);
+            // 64 runs of 64 words: one depth-12 subtree each
+            const RUN: usize = PAGE_WORDS / 64;
+            for run in 0..64 {
+                let (mut fr, mut or) = (0u64, 0u64);
+                for w in run * RUN..(run + 1) * RUN {
+                    let fw = f.as_deref().map_or(0, |b| b[w]);
+                    let ow = o.as_deref().map_or(0, |b| b[w]);
+                    fr |= fw & !ow;
+                    or |= ow;
+                    keys += (fw | ow).count_ones() as usize;
+                    occ_keys += ow.count_ones() as usize;
+                }
+                free_mask |= u64::from(fr != 0) << run;
+                occ_mask |= u64::from(or != 0) << run;
+            }
+            crate::par::PageInfo {
+                page,
+                free: f,
+                occ: o,
+                free_mask,
+                occ_mask,
+                keys,
+                occ_keys,
+            }
+        })
+        .collect()
+}
+
 /// Union of two sorted, deduplicated lists.
 fn merge_sorted(a: &[u64], b: &[u64]) -> Vec<u64> {
     let mut out = Vec::with_capacity(a.len() + b.len());

@@ -9,6 +9,7 @@
 //! the golden tests check byte for byte.
 use crate::dedup::{self, PageSet, Window};
 use crate::key::{KeyMap, OcTreeKey, TREE_DEPTH};
+use crate::par::{self, KeyCursor};
 use crate::ray::{norm, normalized, sub, walk_rays, KeySink, RayLane};
 use crate::tree::{OcTree, ROOT};
 use rayon::prelude::*;
@@ -308,6 +309,31 @@ fn truncated_end(p: [f32; 3], origin: [f32; 3], max_range: f64) -> [f32; 3] {
         origin[1] + d[1] * r,
         origin[2] + d[2] * r,
     ]
+}
+
+/// When [`OcTree::insert_point_cloud_with`] with several threads goes parallel.
+#[derive(Clone, Copy)]
+struct ParTuning {
+    /// Fewer points are inserted sequentially.
+    min_points: usize,
+    /// Smallest chunk of points one worker casts.
+    min_chunk: usize,
+    /// Fewer keys are updated sequentially (from the merged pages).
+    min_keys: usize,
+    /// Subtrees to split the update into (`None`: 16 per thread).
+    target: Option<usize>,
+    /// Blocks for the workers (`None`: the guess of `par.rs`).
+    reserve: Option<usize>,
+}
+
+impl ParTuning {
+    const DEFAULT: ParTuning = ParTuning {
+        min_points: 4097,
+        min_chunk: 2048,
+        min_keys: crate::par::MIN_PARALLEL_KEYS,
+        target: None,
+        reserve: None,
+    };
 }
 
 /// Rays started per batch by [`collect_chunk`].
@@ -667,6 +693,8 @@ impl OcTree {
             if let Some(st) = self.insert_fused(points, origin, opts) {
                 return st;
             }
+        } else if let Some(st) = self.insert_parallel(points, origin, opts, ParTuning::DEFAULT) {
+            return st;
         }
         let keys = self.compute_update(
             points,
@@ -703,6 +731,18 @@ impl OcTree {
         };
         let km = *self.key_map();
         let win = scan_window(&km, points, origin, opts.max_range)?;
+        Some(self.fused_sequential(points, origin, opts, win))
+    }
+
+    /// [`OcTree::insert_fused`] of (discretized) `points` in the page window `win`.
+    fn fused_sequential(
+        &mut self,
+        points: &[[f32; 3]],
+        origin: [f32; 3],
+        opts: InsertOptions,
+        win: Window,
+    ) -> ScanUpdateStats {
+        let km = *self.key_map();
         let mut f = dedup::take(win);
         let mut o = dedup::take(win);
         let oob = collect_chunk(&km, points, origin, opts.max_range, &mut f, &mut o);
@@ -733,11 +773,142 @@ impl OcTree {
         };
         dedup::give_back(f);
         dedup::give_back(o);
+        ScanUpdateStats {
+            free,
+            occupied,
+            rays_out_of_bounds: oob,
+        }
+    }
+
+    /// The insertion of [`OcTree::insert_point_cloud_with`] with several threads and a
+    /// page-set window: the rays are cast in parallel into per-worker page sets, whose
+    /// pages are OR-ed together in parallel (`dedup::merge_pages`), and the tree is
+    /// updated straight from the merged pages, split into subtrees updated in parallel
+    /// (`par.rs`; whole pages or runs of a page's words), without sorted key lists. The
+    /// keys and their order are those of `apply_scan_keys_with` over `compute_update`'s
+    /// lists. `None` (nothing done) when the scan needs the hashed fallback.
+    fn insert_parallel(
+        &mut self,
+        points: &[[f32; 3]],
+        origin: [f32; 3],
+        opts: InsertOptions,
+        tune: ParTuning,
+    ) -> Option<ScanUpdateStats> {
+        let owned;
+        let points: &[[f32; 3]] = if opts.discretize {
+            owned = self.discretize_points(points);
+            &owned
+        } else {
+            points
+        };
+        let km = *self.key_map();
+        let win = scan_window(&km, points, origin, opts.max_range)?;
+        if points.len() < tune.min_points {
+            return Some(self.fused_sequential(points, origin, opts, win));
+        }
+        let chunk = points
+            .len()
+            .div_ceil(rayon::current_num_threads().max(1) * 4)
+            .max(tune.min_chunk);
+        let parts: Vec<(PageSet, PageSet, usize)> = points
+            .par_chunks(chunk)
+            .fold(
+                || (dedup::take(win), dedup::take(win), 0usize),
+                |(mut f, mut o, n), c| {
+                    let m = collect_chunk(&km, c, origin, opts.max_range, &mut f, &mut o);
+                    (f, o, n + m)
+                },
+            )
+            .collect();
+        let oob = parts.iter().map(|p| p.2).sum();
+        let (mut fs, mut os): (Vec<PageSet>, Vec<PageSet>) =
+            parts.into_iter().map(|p| (p.0, p.1)).unzip();
+        let lazy = opts.lazy;
+        let (free, occupied) = if fs.iter().chain(&os).any(PageSet::has_overflow) {
+            // keys outside the window (not expected): the exact list path
+            let ((f, f_rest), (o, o_rest)) = (fs.split_first_mut()?, os.split_first_mut()?);
+            for (f2, o2) in f_rest.iter_mut().zip(o_rest) {
+                f.absorb(f2);
+                o.absorb(o2);
+            }
+            o.sort_overflow();
+            let keys = ScanKeys {
+                free: f.drain_sorted(Some(o)),
+                occupied: o.drain_sorted(None),
+                rays_out_of_bounds: oob,
+            };
+            self.apply_scan_keys_with(&keys, lazy, opts.threads);
+            (keys.free.len(), keys.occupied.len())
+        } else {
+            let pages = dedup::merge_pages(&mut fs, &mut os);
+            let keys: usize = pages.iter().map(|p| p.keys).sum();
+            let occupied: usize = pages.iter().map(|p| p.occ_keys).sum();
+            if rayon::current_num_threads() > 1 && keys >= tune.min_keys {
+                let target = tune
+                    .target
+                    .unwrap_or(16 * rayon::current_num_threads().max(1));
+                let (depth, groups) = par::page_groups(pages, target);
+                self.apply_groups(depth, groups, keys, lazy, tune.reserve);
+            } else {
+                // the block reserve of `apply_scan_keys_with`
+                self.blocks.reserve(keys / 8);
+                self.masks.reserve(keys / 8);
+                let segs = pages
+                    .into_iter()
+                    .map(|p| par::Seg {
+                        base: p.page << dedup::PAGE_SHIFT,
+                        free: p.free,
+                        occ: p.occ,
+                    })
+                    .collect();
+                let mut cur = par::PageCursor::new(segs);
+                let (miss, hit) = (self.params.miss, self.params.hit);
+                let mut walk = SortedWalk::new();
+                while cur.more() {
+                    let (m, occ) = cur.pop();
+                    walk.update(self, m, if occ { hit } else { miss }, lazy);
+                }
+                walk.finish(self, lazy);
+            }
+            (keys - occupied, occupied)
+        };
+        for s in fs.into_iter().chain(os) {
+            dedup::give_back(s);
+        }
         Some(ScanUpdateStats {
             free,
             occupied,
             rays_out_of_bounds: oob,
         })
+    }
+
+    /// [`OcTree::insert_point_cloud_with`] through the parallel insertion from page sets
+    /// whatever the size of the cloud or of the scan: rays cast in chunks of at least
+    /// `min_chunk` points, the update split into at least `target_groups` subtrees where
+    /// the keys allow (`None`: 16 per thread), `reserve_blocks` blocks for the workers
+    /// (`None`: the usual guess), after which they stop and are finished sequentially; for
+    /// tests of every split and of the fallback.
+    #[doc(hidden)]
+    pub fn insert_point_cloud_parallel(
+        &mut self,
+        points: &[[f32; 3]],
+        origin: [f32; 3],
+        opts: InsertOptions,
+        min_chunk: usize,
+        target_groups: Option<usize>,
+        reserve_blocks: Option<usize>,
+    ) -> ScanUpdateStats {
+        let tune = ParTuning {
+            min_points: 0,
+            min_chunk: min_chunk.max(1),
+            min_keys: 0,
+            target: target_groups,
+            reserve: reserve_blocks,
+        };
+        match self.insert_parallel(points, origin, opts, tune) {
+            Some(st) => st,
+            None => self.insert_point_cloud_with(points, origin, opts),
+        }
     }
 
     /// Applies a scan's free (miss) and occupied (hit) keys, both sorted Morton codes and

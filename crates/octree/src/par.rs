@@ -35,6 +35,7 @@
 //! itself (the walk state is plain data). Fresh blocks nobody claimed are cut off the
 //! pool again, claimed but unused ones and freed ones go to the free list, so the pool
 //! holds at most a chunk per group more than the sequential update leaves.
+use crate::dedup::{PAGE_SHIFT, PAGE_WORDS};
 use crate::insert::{NodeStore, SortedWalk};
 use crate::key::{OcTreeKey, TREE_DEPTH};
 use crate::tree::{Block, Node, OcTree, OccupancyParams, EMPTY_BLOCK, EMPTY_NODE, NONE, ROOT};
@@ -49,45 +50,313 @@ const CHUNK: usize = 128;
 /// Fewer keys than this are updated sequentially (the split would not pay).
 pub(crate) const MIN_PARALLEL_KEYS: usize = 1 << 14;
 
+/// The keys of one update in Morton order, consumed one at a time: a group's sorted
+/// lists ([`ListCursor`]) or its page bitmaps ([`PageCursor`]). Plain data, so a worker
+/// that stops can be resumed on another thread.
+pub(crate) trait KeyCursor: Send {
+    /// Whether a key is left (may skip empty words, consumes nothing).
+    fn more(&mut self) -> bool;
+    /// The next key (Morton code, occupied); only after [`KeyCursor::more`] said `true`.
+    fn pop(&mut self) -> (u64, bool);
+}
+
+/// Sorted, disjoint free and occupied Morton codes, merged in order.
+pub(crate) struct ListCursor<'a> {
+    f: &'a [u64],
+    o: &'a [u64],
+    i: usize,
+    j: usize,
+}
+
+impl KeyCursor for ListCursor<'_> {
+    #[inline(always)]
+    fn more(&mut self) -> bool {
+        self.i < self.f.len() || self.j < self.o.len()
+    }
+    #[inline(always)]
+    fn pop(&mut self) -> (u64, bool) {
+        let (i, j) = (self.i, self.j);
+        if j >= self.o.len() || (i < self.f.len() && self.f[i] < self.o[j]) {
+            self.i += 1;
+            (self.f[i], false)
+        } else {
+            self.j += 1;
+            (self.o[j], true)
+        }
+    }
+}
+
+/// A run of words of one page's free and occupied bitmaps (the same word range of both;
+/// `None`: that set has no bitmap for the page). Bits are in Morton order: bit `b` of word
+/// `w` is the key `base | w << 6 | b`.
+pub(crate) struct Seg<'a> {
+    pub(crate) base: u64,
+    pub(crate) free: Option<&'a mut [u64]>,
+    pub(crate) occ: Option<&'a mut [u64]>,
+}
+
+impl Seg<'_> {
+    fn len(&self) -> usize {
+        match (&self.free, &self.occ) {
+            (Some(f), _) => f.len(),
+            (None, Some(o)) => o.len(),
+            (None, None) => 0,
+        }
+    }
+}
+
+/// The union of free and occupied bits of some segments, in Morton order, a key occupied
+/// when its bit is in the occupied bitmap (occupied wins, as in `computeUpdate`). Words
+/// are zeroed as they are read, so the page sets are left ready for reuse.
+pub(crate) struct PageCursor<'a> {
+    segs: Vec<Seg<'a>>,
+    s: usize,
+    w: usize,
+    /// Bits of the current word not yet handed out, its occupied bits, its first key.
+    x: u64,
+    ow: u64,
+    wb: u64,
+}
+
+impl<'a> PageCursor<'a> {
+    pub(crate) fn new(segs: Vec<Seg<'a>>) -> Self {
+        PageCursor {
+            segs,
+            s: 0,
+            w: 0,
+            x: 0,
+            ow: 0,
+            wb: 0,
+        }
+    }
+}
+
+impl KeyCursor for PageCursor<'_> {
+    #[inline(always)]
+    fn more(&mut self) -> bool {
+        while self.x == 0 {
+            let Some(seg) = self.segs.get_mut(self.s) else {
+                return false;
+            };
+            let w = self.w;
+            if w >= seg.len() {
+                self.s += 1;
+                self.w = 0;
+                continue;
+            }
+            self.w += 1;
+            let fw = seg
+                .free
+                .as_deref_mut()
+                .map_or(0, |b| std::mem::take(&mut b[w]));
+            let ow = seg
+                .occ
+                .as_deref_mut()
+                .map_or(0, |b| std::mem::take(&mut b[w]));
+            self.x = fw | ow;
+            self.ow = ow;
+            self.wb = seg.base | (w as u64) << 6;
+        }
+        true
+    }
+    #[inline(always)]
+    fn pop(&mut self) -> (u64, bool) {
+        let b = self.x.trailing_zeros();
+        self.x &= self.x.wrapping_sub(1);
+        (self.wb | u64::from(b), self.ow >> b & 1 == 1)
+    }
+}
+
 /// One group: the keys of one depth-`D` subtree.
-struct Group {
+pub(crate) struct Group<C> {
     /// Morton prefix of the subtree (`m >> 3·(16 − D)`).
-    prefix: u64,
-    free: std::ops::Range<usize>,
-    occ: std::ops::Range<usize>,
+    pub(crate) prefix: u64,
+    /// Whether it holds free (miss) keys, occupied (hit) keys.
+    pub(crate) has_free: bool,
+    pub(crate) has_occ: bool,
+    /// Number of keys (for the order of the work items).
+    pub(crate) weight: usize,
+    pub(crate) keys: C,
 }
 
 /// Cuts `f` and `o` (sorted) into the non-empty subtrees at the shallowest depth that
 /// gives at least `target` groups (or [`MAX_SPLIT`]).
-fn split_groups(f: &[u64], o: &[u64], target: usize) -> (usize, Vec<Group>) {
-    let mut groups = vec![Group {
-        prefix: 0,
-        free: 0..f.len(),
-        occ: 0..o.len(),
-    }];
+fn split_groups<'a>(
+    f: &'a [u64],
+    o: &'a [u64],
+    target: usize,
+) -> (usize, Vec<Group<ListCursor<'a>>>) {
+    let mut groups = vec![(0u64, 0..f.len(), 0..o.len())];
     let mut depth = 0;
     while depth < MAX_SPLIT && groups.len() < target {
         depth += 1;
         let shift = 3 * (TREE_DEPTH as usize - depth);
         let mut next = Vec::with_capacity(groups.len() * 8);
-        for g in &groups {
-            let (mut fl, mut ol) = (g.free.start, g.occ.start);
+        for (prefix, gf, go) in &groups {
+            let (mut fl, mut ol) = (gf.start, go.start);
             for c in 0..8u64 {
-                let p = g.prefix * 8 + c;
-                let fh = fl + f[fl..g.free.end].partition_point(|&m| m >> shift <= p);
-                let oh = ol + o[ol..g.occ.end].partition_point(|&m| m >> shift <= p);
+                let p = prefix * 8 + c;
+                let fh = fl + f[fl..gf.end].partition_point(|&m| m >> shift <= p);
+                let oh = ol + o[ol..go.end].partition_point(|&m| m >> shift <= p);
                 if fh > fl || oh > ol {
-                    next.push(Group {
-                        prefix: p,
-                        free: fl..fh,
-                        occ: ol..oh,
-                    });
+                    next.push((p, fl..fh, ol..oh));
                 }
                 fl = fh;
                 ol = oh;
             }
         }
         groups = next;
+    }
+    let groups = groups
+        .into_iter()
+        .map(|(prefix, gf, go)| Group {
+            prefix,
+            has_free: !gf.is_empty(),
+            has_occ: !go.is_empty(),
+            weight: gf.len() + go.len(),
+            keys: ListCursor {
+                f: &f[gf],
+                o: &o[go],
+                i: 0,
+                j: 0,
+            },
+        })
+        .collect();
+    (depth, groups)
+}
+
+/// One page of a scan's merged page sets (see `dedup::merge_pages`), with what the split
+/// needs to know about it.
+pub(crate) struct PageInfo<'a> {
+    /// Page Morton code (`m >> PAGE_SHIFT` of its keys: the page is one depth-10 subtree).
+    pub(crate) page: u64,
+    pub(crate) free: Option<&'a mut [u64]>,
+    pub(crate) occ: Option<&'a mut [u64]>,
+    /// Bit `b`: words `64b ..< 64b + 64` (one depth-12 subtree) hold a free key that is
+    /// not occupied / an occupied key.
+    pub(crate) free_mask: u64,
+    pub(crate) occ_mask: u64,
+    /// Keys (free or occupied) in the page, and occupied ones.
+    pub(crate) keys: usize,
+    pub(crate) occ_keys: usize,
+}
+
+/// Depth of a page (the depth of the subtree its 64³ voxels form).
+const PAGE_DEPTH: usize = TREE_DEPTH as usize - PAGE_SHIFT as usize / 3;
+
+/// Cuts a scan's pages (sorted by page code) into the non-empty subtrees at the shallowest
+/// depth (at most [`MAX_SPLIT`]) that gives at least `target` groups: whole pages for a
+/// depth up to that of a page, else runs of 512 (depth 11) or 64 (depth 12) words of a page.
+pub(crate) fn page_groups<'a>(
+    pages: Vec<PageInfo<'a>>,
+    target: usize,
+) -> (usize, Vec<Group<PageCursor<'a>>>) {
+    // bits of a page's masks per subtree at depth `d >= PAGE_DEPTH`, and subtrees per page
+    let sub = |d: usize| {
+        (
+            64u32 >> (3 * (d - PAGE_DEPTH)),
+            1usize << (3 * (d - PAGE_DEPTH)),
+        )
+    };
+    let part = |mask: u64, bits: u32, k: usize| -> u64 {
+        if bits == 64 {
+            mask
+        } else {
+            mask >> (k as u32 * bits) & ((1u64 << bits) - 1)
+        }
+    };
+    let count = |d: usize| -> usize {
+        if d < PAGE_DEPTH {
+            let shift = 3 * (PAGE_DEPTH - d);
+            let mut n = 0;
+            let mut last = None;
+            for p in &pages {
+                if last != Some(p.page >> shift) {
+                    n += 1;
+                    last = Some(p.page >> shift);
+                }
+            }
+            n
+        } else {
+            let (bits, per) = sub(d);
+            pages
+                .iter()
+                .map(|p| {
+                    let u = p.free_mask | p.occ_mask;
+                    (0..per).filter(|&k| part(u, bits, k) != 0).count()
+                })
+                .sum()
+        }
+    };
+    let mut depth = 0;
+    while depth < MAX_SPLIT && count(depth) < target {
+        depth += 1;
+    }
+    let mut groups: Vec<Group<PageCursor<'a>>> = Vec::new();
+    if depth <= PAGE_DEPTH {
+        let shift = 3 * (PAGE_DEPTH - depth);
+        let mut cur: Option<(u64, bool, bool, usize, Vec<Seg<'a>>)> = None;
+        for p in pages {
+            let prefix = p.page >> shift;
+            if cur.as_ref().is_some_and(|c| c.0 != prefix) {
+                if let Some((prefix, has_free, has_occ, weight, segs)) = cur.take() {
+                    groups.push(Group {
+                        prefix,
+                        has_free,
+                        has_occ,
+                        weight,
+                        keys: PageCursor::new(segs),
+                    });
+                }
+            }
+            let c = cur.get_or_insert_with(|| (prefix, false, false, 0, Vec::new()));
+            c.1 |= p.free_mask != 0;
+            c.2 |= p.occ_mask != 0;
+            c.3 += p.keys;
+            c.4.push(Seg {
+                base: p.page << PAGE_SHIFT,
+                free: p.free,
+                occ: p.occ,
+            });
+        }
+        if let Some((prefix, has_free, has_occ, weight, segs)) = cur {
+            groups.push(Group {
+                prefix,
+                has_free,
+                has_occ,
+                weight,
+                keys: PageCursor::new(segs),
+            });
+        }
+    } else {
+        let (bits, per) = sub(depth);
+        let words = PAGE_WORDS / per;
+        for p in pages {
+            let mut fs = p.free.map(|s| s.chunks_mut(words));
+            let mut os = p.occ.map(|s| s.chunks_mut(words));
+            let u = p.free_mask | p.occ_mask;
+            for k in 0..per {
+                let f = fs.as_mut().and_then(Iterator::next);
+                let o = os.as_mut().and_then(Iterator::next);
+                let um = part(u, bits, k);
+                if um == 0 {
+                    // no key in these words: they are zero already
+                    continue;
+                }
+                groups.push(Group {
+                    prefix: (p.page << (3 * (depth - PAGE_DEPTH))) | k as u64,
+                    has_free: part(p.free_mask, bits, k) != 0,
+                    has_occ: part(p.occ_mask, bits, k) != 0,
+                    // a share of the page's keys by non-empty 64-word runs
+                    weight: p.keys * um.count_ones() as usize / u.count_ones().max(1) as usize,
+                    keys: PageCursor::new(vec![Seg {
+                        base: (p.page << PAGE_SHIFT) | ((k * words) as u64) << 6,
+                        free: f,
+                        occ: o,
+                    }]),
+                });
+            }
+        }
     }
     (depth, groups)
 }
@@ -347,13 +616,13 @@ impl NodeStore for TaskStore<'_> {
 }
 
 /// What a worker hands back.
-struct TaskResult {
+struct TaskResult<C> {
     touched: bool,
     avail: Vec<u32>,
     size_delta: isize,
     ops: Vec<ChangeOp>,
     /// Where it stopped when the reserve ran out (finished sequentially).
-    rest: Option<Resume>,
+    rest: Option<Resume<C>>,
 }
 
 /// Blocks for the workers: `free` (taken from the free list), then fresh blocks from
@@ -377,39 +646,31 @@ impl Reserve<'_> {
 }
 
 /// A group's walk and how far it got.
-struct Resume {
+struct Resume<C> {
     walk: SortedWalk,
-    /// Next free and occupied key of the group.
-    i: usize,
-    j: usize,
+    /// The group's keys not applied yet.
+    keys: C,
     /// The group's depth-`D` node was just created and no key has been applied yet.
     fresh: bool,
 }
 
-impl Resume {
+impl<C: KeyCursor> Resume<C> {
     /// Applies the group's keys from where it stopped, in Morton order, while `ready`
     /// says the store can take another update; finishes the walk and returns `true` when
     /// all keys are done, else returns `false` (state kept for another call).
     fn run<T: NodeStore>(
         &mut self,
         st: &mut T,
-        f: &[u64],
-        o: &[u64],
         (miss, hit): (f32, f32),
         lazy: bool,
         mut ready: impl FnMut(&mut T) -> bool,
     ) -> bool {
-        while self.i < f.len() || self.j < o.len() {
+        while self.keys.more() {
             if !ready(st) {
                 return false;
             }
-            let (m, upd) = if self.j >= o.len() || (self.i < f.len() && f[self.i] < o[self.j]) {
-                self.i += 1;
-                (f[self.i - 1], miss)
-            } else {
-                self.j += 1;
-                (o[self.j - 1], hit)
-            };
+            let (m, occ) = self.keys.pop();
+            let upd = if occ { hit } else { miss };
             if self.fresh {
                 self.fresh = false;
                 self.walk.update_fresh(st, m, upd);
@@ -445,10 +706,26 @@ impl OcTree {
             // nothing to update (the split below would still create the root)
             return;
         }
+        let (depth, groups) = split_groups(f, o, target);
+        self.apply_groups(depth, groups, f.len() + o.len(), lazy, reserve_blocks);
+    }
+
+    /// The parallel update of `groups`, the non-empty depth-`depth` subtrees of a scan
+    /// in Morton order with `keys` keys in all (steps 1–3 of the module documentation).
+    pub(crate) fn apply_groups<C: KeyCursor>(
+        &mut self,
+        depth: usize,
+        groups: Vec<Group<C>>,
+        keys: usize,
+        lazy: bool,
+        reserve_blocks: Option<usize>,
+    ) {
+        if groups.is_empty() {
+            return;
+        }
         let (miss, hit) = (self.params.miss, self.params.hit);
         let (cmin, cmax) = (self.params.clamp_min, self.params.clamp_max);
         let blocked = |upd: f32, v: f32| (upd >= 0.0 && v >= cmax) || (upd <= 0.0 && v <= cmin);
-        let (depth, groups) = split_groups(f, o, target);
 
         // step 1: the paths above the split depth, in Morton order
         let mut starts = Vec::with_capacity(groups.len());
@@ -488,8 +765,8 @@ impl OcTree {
                 Start::At(cur, true)
             } else {
                 let v = self.node(cur).value;
-                let all_blocked = (g.free.is_empty() || blocked(miss, v))
-                    && (g.occ.is_empty() || blocked(hit, v));
+                let all_blocked =
+                    (!g.has_free || blocked(miss, v)) && (!g.has_occ || blocked(hit, v));
                 if all_blocked {
                     Start::Skip
                 } else {
@@ -512,7 +789,6 @@ impl OcTree {
         // are cut off again afterwards. The amount is a guess (a worker that runs out stops
         // and is finished sequentially below): twice what the last parallel scan claimed,
         // at most one block per 5 keys (a scan into empty space needs about one per 8).
-        let keys = f.len() + o.len();
         let guess = match self.par_block_hint {
             0 => keys / 5,
             h => (2 * h).min(keys / 5),
@@ -530,10 +806,19 @@ impl OcTree {
             next: AtomicUsize::new(0),
         };
 
+        let shift = 3 * (TREE_DEPTH as usize - depth);
+        let prefixes: Vec<u64> = groups.iter().map(|g| g.prefix).collect();
         let mut jobs = Vec::with_capacity(groups.len());
-        for (gi, (g, s)) in groups.iter().zip(&starts).enumerate() {
-            if let Start::At(node, fresh) = *s {
-                jobs.push((gi, g, node, fresh));
+        for (gi, (g, s)) in groups.into_iter().zip(&starts).enumerate() {
+            match *s {
+                Start::At(node, fresh) => jobs.push((gi, g.weight, g.keys, node, fresh)),
+                Start::Skip => {
+                    // consumed all the same (a page cursor zeroes its bitmaps)
+                    let mut k = g.keys;
+                    while k.more() {
+                        k.pop();
+                    }
+                }
             }
         }
 
@@ -548,17 +833,11 @@ impl OcTree {
         let need = TREE_DEPTH as usize - depth;
         // largest groups first, one group per work item: the thread that ends first takes
         // the remaining small ones (longest-processing-time-first)
-        jobs.sort_by_key(|j| std::cmp::Reverse(j.1.free.len() + j.1.occ.len()));
-        let mut results: Vec<(usize, TaskResult)> = jobs
+        jobs.sort_by_key(|j| std::cmp::Reverse(j.1));
+        let mut results: Vec<(usize, TaskResult<C>)> = jobs
             .into_par_iter()
             .with_max_len(1)
-            .map(|(gi, g, node, fresh)| {
-                let (gf, go) = (&f[g.free.clone()], &o[g.occ.clone()]);
-                let first = match (gf.first(), go.first()) {
-                    (Some(&a), Some(&b)) => a.min(b),
-                    (Some(&a), None) | (None, Some(&a)) => a,
-                    (None, None) => g.prefix,
-                };
+            .map(|(gi, _, keys, node, fresh)| {
                 let mut st = TaskStore {
                     pool: &pool,
                     reserve: &reserve,
@@ -569,13 +848,12 @@ impl OcTree {
                     ops: Vec::new(),
                 };
                 let mut rest = Resume {
-                    walk: SortedWalk::at_subtree(node, depth, first),
-                    i: 0,
-                    j: 0,
+                    walk: SortedWalk::at_subtree(node, depth, prefixes[gi] << shift),
+                    keys,
                     fresh,
                 };
                 // an update allocates at most one block per level below the split
-                let done = rest.run(&mut st, gf, go, (miss, hit), lazy, |st| st.refill(need));
+                let done = rest.run(&mut st, (miss, hit), lazy, |st| st.refill(need));
                 let r = TaskResult {
                     touched: rest.walk.touched,
                     avail: st.avail,
@@ -598,7 +876,7 @@ impl OcTree {
         self.blocks.truncate(kept);
         self.masks.truncate(kept);
         self.par_block_hint = claimed.max(1);
-        let mut touched = vec![false; groups.len()];
+        let mut touched = vec![false; prefixes.len()];
         let mut stopped = Vec::new();
         for (gi, r) in results {
             touched[gi] = r.touched;
@@ -619,9 +897,7 @@ impl OcTree {
             }
         }
         for (gi, mut rest) in stopped {
-            let g = &groups[gi];
-            let (gf, go) = (&f[g.free.clone()], &o[g.occ.clone()]);
-            rest.run(self, gf, go, (miss, hit), lazy, |_| true);
+            rest.run(self, (miss, hit), lazy, |_| true);
             touched[gi] = rest.walk.touched;
         }
         if lazy {
@@ -630,10 +906,10 @@ impl OcTree {
         for d in (0..depth).rev() {
             let shift = 3 * (depth - d);
             let mut i = 0;
-            while i < groups.len() {
-                let p = groups[i].prefix >> shift;
+            while i < prefixes.len() {
+                let p = prefixes[i] >> shift;
                 let mut node = None;
-                while i < groups.len() && groups[i].prefix >> shift == p {
+                while i < prefixes.len() && prefixes[i] >> shift == p {
                     if touched[i] {
                         node = Some(ancestors[i][d]);
                     }

@@ -106,6 +106,64 @@ fn parallel_update_equals_sequential_on_real_maps() {
     }
 }
 
+/// The parallel insertion from page sets forced into its corner cases on a real map with
+/// change tracking (geb079.bt + scan_dat, 30 m range) and on an empty one at 0.05 m: every
+/// split depth from whole pages to 64-word runs (targets 1 … 2²⁰), ray casting in many
+/// small chunks (several page sets per page to merge), reserves of 0 and 50 blocks (the
+/// workers stop and are finished sequentially); each equals the sequential insertion.
+#[test]
+fn parallel_insertion_from_pages_equals_sequential() {
+    let g = lidarnav_octree::ScanGraph::parse(&common::read("scan_dat.graph.gz")).unwrap();
+    let (pts, origin) = g.nodes[0].to_world();
+    let base = OcTree::read_bt(&common::read("geb079.bt")[..]).unwrap();
+    let opts = InsertOptions {
+        max_range: 30.0,
+        lazy: false,
+        discretize: false,
+        threads: 2,
+    };
+    let mut seq = base.clone();
+    seq.enable_change_detection(true);
+    let want = seq.insert_point_cloud_with(&pts, origin, InsertOptions { threads: 1, ..opts });
+    let params = OccupancyParams::from_probabilities(0.63, 0.4, 0.12, 0.97, 0.5);
+    let mut fine = OcTree::with_params(0.05, params).unwrap();
+    let fine_opts = InsertOptions {
+        max_range: 60.0,
+        ..opts
+    };
+    fine.insert_point_cloud_with(
+        &pts,
+        origin,
+        InsertOptions {
+            threads: 1,
+            ..fine_opts
+        },
+    );
+    for (threads, chunk, target, reserve) in [
+        (2, 2048, None, None),
+        (2, 500, Some(1), None),
+        (4, 300, Some(8), Some(0)),
+        (2, 4096, Some(64), Some(50)),
+        (3, 1000, Some(1000), None),
+        (2, 2048, Some(1 << 20), Some(0)),
+    ] {
+        let what =
+            format!("threads {threads}, chunk {chunk}, target {target:?}, reserve {reserve:?}");
+        let mut par = base.clone();
+        par.enable_change_detection(true);
+        let got = pool(threads).install(|| {
+            par.insert_point_cloud_parallel(&pts, origin, opts, chunk, target, reserve)
+        });
+        assert_eq!(got, want, "{what}: stats");
+        assert_same(&seq, &par, &format!("geb079 + scan_dat, {what}"));
+        let mut f = OcTree::with_params(0.05, params).unwrap();
+        pool(threads).install(|| {
+            f.insert_point_cloud_parallel(&pts, origin, fine_opts, chunk, target, reserve)
+        });
+        assert_same(&fine, &f, &format!("scan_dat at 0.05 m, {what}"));
+    }
+}
+
 fn scan_keys(keys: &[([u16; 3], bool)], skip: usize) -> ScanKeys {
     let mut free = std::collections::BTreeSet::new();
     let mut occ = std::collections::BTreeSet::new();

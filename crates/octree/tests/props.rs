@@ -3,7 +3,9 @@
 //! .bt/.ot round trips, no input makes a reader panic, and the scan insertion equals
 //! OctoMap's computeUpdate + updateNode spelled out key by key.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
-use lidarnav_octree::{ray_keys, KeyMap, OcTree, OcTreeKey, OccupancyParams, ScanKeys};
+use lidarnav_octree::{
+    ray_keys, InsertOptions, KeyMap, OcTree, OcTreeKey, OccupancyParams, ScanKeys,
+};
 use proptest::prelude::*;
 
 /// Brute force: every voxel (in the keys' bounding box) the segment passes through with a
@@ -309,11 +311,20 @@ proptest! {
         ),
         max_range in prop::sample::select(vec![-1.0f64, 6.0, 30.0]),
         lazy in any::<bool>(),
+        chunk in prop::sample::select(vec![1usize, 7, 64]),
+        target in prop::sample::select(vec![None, Some(1usize), Some(8), Some(64), Some(1 << 20)]),
+        reserve in prop::sample::select(vec![None, Some(0usize), Some(30)]),
     ) {
         let params = OccupancyParams::from_probabilities(0.7, 0.4, 0.12, 0.97, 0.5);
         let mut want = OcTree::with_params(res, params).unwrap();
         let mut fused = OcTree::with_params(res, params).unwrap();
         let mut lists = OcTree::with_params(res, params).unwrap();
+        // the parallel insertion from page sets, forced on whatever the size, with rays
+        // cast in chunks of `chunk` points (several page sets to merge) and the update
+        // split into `target` subtrees (whole pages, or runs of a page's words)
+        let mut par = OcTree::with_params(res, params).unwrap();
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+        let par_opts = InsertOptions { max_range, lazy, discretize: false, threads: 2 };
         for (origin, points) in &scans {
             let (free, occ) = reference_update(res, points, *origin, max_range);
             for k in &free {
@@ -323,6 +334,10 @@ proptest! {
                 want.update_node_hit(*k, true, lazy);
             }
             let st = fused.insert_point_cloud(points, *origin, max_range, lazy, false);
+            prop_assert_eq!((st.free, st.occupied), (free.len(), occ.len()));
+            let st = pool.install(|| {
+                par.insert_point_cloud_parallel(points, *origin, par_opts, chunk, target, reserve)
+            });
             prop_assert_eq!((st.free, st.occupied), (free.len(), occ.len()));
             let keys = lists.compute_update(points, *origin, max_range, false, 1);
             let morton = |s: &std::collections::BTreeSet<OcTreeKey>| {
@@ -335,7 +350,7 @@ proptest! {
             lists.apply_scan_keys(&keys, lazy);
         }
         if lazy {
-            for t in [&mut want, &mut fused, &mut lists] {
+            for t in [&mut want, &mut fused, &mut lists, &mut par] {
                 t.update_inner_occupancy();
                 t.prune();
             }
@@ -348,5 +363,6 @@ proptest! {
         let w = ot(&want);
         prop_assert!(ot(&fused) == w, "fused insertion differs");
         prop_assert!(ot(&lists) == w, "list insertion differs");
+        prop_assert!(ot(&par) == w, "parallel insertion from page sets differs");
     }
 }
