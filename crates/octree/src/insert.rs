@@ -806,20 +806,25 @@ impl OcTree {
         if points.len() < tune.min_points {
             return Some(self.fused_sequential(points, origin, opts, win));
         }
+        // one pair of page sets per thread (fewer sets to merge and to fault in than one
+        // per rayon job), chunks of the cloud handed out through a counter so that a thread
+        // that starts late or runs slowly simply takes fewer
         let chunk = points
             .len()
-            .div_ceil(rayon::current_num_threads().max(1) * 4)
+            .div_ceil(rayon::current_num_threads().max(1) * 8)
             .max(tune.min_chunk);
-        let parts: Vec<(PageSet, PageSet, usize)> = points
-            .par_chunks(chunk)
-            .fold(
-                || (dedup::take(win), dedup::take(win), 0usize),
-                |(mut f, mut o, n), c| {
-                    let m = collect_chunk(&km, c, origin, opts.max_range, &mut f, &mut o);
-                    (f, o, n + m)
-                },
-            )
-            .collect();
+        let next = std::sync::atomic::AtomicUsize::new(0);
+        let parts: Vec<(PageSet, PageSet, usize)> = rayon::broadcast(|_| {
+            let (mut f, mut o, mut n) = (dedup::take(win), dedup::take(win), 0usize);
+            loop {
+                let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                let Some(c) = points.chunks(chunk).nth(i) else {
+                    break;
+                };
+                n += collect_chunk(&km, c, origin, opts.max_range, &mut f, &mut o);
+            }
+            (f, o, n)
+        });
         let oob = parts.iter().map(|p| p.2).sum();
         let (mut fs, mut os): (Vec<PageSet>, Vec<PageSet>) =
             parts.into_iter().map(|p| (p.0, p.1)).unzip();
@@ -843,7 +848,8 @@ impl OcTree {
             let pages = dedup::merge_pages(&mut fs, &mut os);
             let keys: usize = pages.iter().map(|p| p.keys).sum();
             let occupied: usize = pages.iter().map(|p| p.occ_keys).sum();
-            if rayon::current_num_threads() > 1 && keys >= tune.min_keys {
+            // (`min_keys == 0`: forced, for tests, even on one thread)
+            if (rayon::current_num_threads() > 1 || tune.min_keys == 0) && keys >= tune.min_keys {
                 let target = tune
                     .target
                     .unwrap_or(16 * rayon::current_num_threads().max(1));
@@ -1103,7 +1109,7 @@ impl SortedWalk {
     }
 
     /// Finalises (prune or max-of-children) the path nodes at depths `>= keep`.
-    #[inline]
+    #[inline(always)]
     fn unwind<T: NodeStore>(&mut self, tree: &mut T, keep: usize, lazy: bool) {
         while self.len > keep {
             self.len -= 1;
@@ -1120,7 +1126,7 @@ impl SortedWalk {
         }
     }
 
-    #[inline]
+    #[inline(always)]
     pub(crate) fn update<T: NodeStore>(&mut self, tree: &mut T, m: u64, upd: f32, lazy: bool) {
         let key = m;
         // depth of the deepest common ancestor with the previous key
@@ -1180,7 +1186,7 @@ impl SortedWalk {
 
     /// From path depth `d` (whose node exists), creates/expands down to depth 16 and
     /// updates the leaf; marks the path dirty.
-    #[inline]
+    #[inline(always)]
     fn build_path<T: NodeStore>(
         &mut self,
         tree: &mut T,

@@ -377,9 +377,11 @@ struct Pool {
     len: usize,
 }
 
-// SAFETY: a `Pool` lives only during step 2 of `apply_parallel_target`, which holds the
-// `OcTree` mutably and does not touch its `blocks`/`masks` vectors meanwhile, so the
-// buffers neither move nor get resized. Each worker reads and writes only (a) the one
+// SAFETY: a `Pool` lives only during step 2 of `apply_groups`, which holds the `OcTree`
+// mutably and does not touch its `blocks`/`masks` vectors meanwhile, so the buffers
+// neither move nor get resized. `len` covers the reserve's fresh blocks, which lie in the
+// blocks vector's spare capacity, uninitialised: a worker writes such a block whole
+// (`alloc_block`) before anything reads it. Each worker reads and writes only (a) the one
 // `Node` element of its depth-`D` node (a distinct element of a block shared with its
 // siblings: accessed through element pointers, never through a reference to the whole
 // block), (b) the blocks reachable from that node (each block has exactly one parent
@@ -411,7 +413,8 @@ impl TaskStore<'_> {
     fn node_ptr(&self, id: u32) -> *mut Node {
         let b = (id >> 3) as usize;
         assert!(b < self.pool.len, "node {id} outside the pool");
-        // SAFETY: `b < len`, so the block lies in the vector's buffer; `Block` is
+        // SAFETY: `b < len`, so the block lies in the vector's buffer (its length or its
+        // reserved capacity, see `Pool`); `Block` is
         // `repr(C)` with `nodes: [Node; 8]` as its only field, so its address is that of
         // node 0 and `+ (id & 7)` stays inside the block.
         unsafe {
@@ -424,8 +427,9 @@ impl TaskStore<'_> {
     }
     #[inline(always)]
     fn get(&self, id: u32) -> Node {
-        // SAFETY: in bounds (`node_ptr`), aligned, initialised; only this worker accesses
-        // this node during step 2 (see `Pool`).
+        // SAFETY: in bounds (`node_ptr`), aligned, initialised (a fresh block is written
+        // whole before it is linked or read); only this worker accesses this node during
+        // step 2 (see `Pool`).
         unsafe { self.node_ptr(id).read() }
     }
     #[inline(always)]
@@ -466,16 +470,19 @@ impl TaskStore<'_> {
         true
     }
 
-    #[inline]
+    #[inline(always)]
     fn alloc_block(&mut self, b: Block, mask: u8) -> u32 {
         // `refill` ran before every update, and an update allocates at most one block per
         // level below the split depth: an internal invariant, not an input-driven failure
         let Some(i) = self.avail.pop() else {
             panic!("parallel octree update: a worker ran out of blocks it had claimed")
         };
-        for (s, n) in b.nodes.iter().enumerate() {
-            self.set(i * 8 + s as u32, *n);
-        }
+        let p = self.node_ptr(i * 8).cast::<Block>();
+        // SAFETY: `node_ptr` checked that block `i` lies in the buffer, and node 0 of a
+        // block is the block's address (`repr(C)`); block `i` belongs to this worker
+        // (claimed from the reserve or freed by it, see `Pool`), so it is written whole
+        // here before anything reads it
+        unsafe { p.write(b) };
         self.set_mask(i, mask);
         i
     }
@@ -499,7 +506,7 @@ impl NodeStore for TaskStore<'_> {
     fn value(&self, id: u32) -> f32 {
         self.get(id).value
     }
-    #[inline]
+    #[inline(always)]
     fn create_child(&mut self, id: u32, pos: usize) -> u32 {
         let mut n = self.get(id);
         if n.children == NONE {
@@ -513,7 +520,7 @@ impl NodeStore for TaskStore<'_> {
         self.size_delta += 1;
         c * 8 + pos as u32
     }
-    #[inline]
+    #[inline(always)]
     fn expand_node(&mut self, id: u32) {
         let mut n = self.get(id);
         let c = self.alloc_block(
@@ -529,7 +536,7 @@ impl NodeStore for TaskStore<'_> {
         self.set(id, n);
         self.size_delta += 8;
     }
-    #[inline]
+    #[inline(always)]
     fn prune_node(&mut self, id: u32) -> bool {
         let n = self.get(id);
         let c = n.children;
@@ -555,7 +562,7 @@ impl NodeStore for TaskStore<'_> {
         self.size_delta -= 8;
         true
     }
-    #[inline]
+    #[inline(always)]
     fn update_from_children(&mut self, id: u32) {
         let mut n = self.get(id);
         let c = n.children;
@@ -575,7 +582,7 @@ impl NodeStore for TaskStore<'_> {
         n.value = m;
         self.set(id, n);
     }
-    #[inline]
+    #[inline(always)]
     fn update_leaf_value(&mut self, id: u32, m: u64, update: f32, just_created: bool) {
         let p = self.params;
         let mut n = self.get(id);
@@ -797,7 +804,12 @@ impl OcTree {
         let free_part = std::mem::take(&mut self.free_blocks);
         let fresh = want.saturating_sub(free_part.len());
         let first_fresh = self.blocks.len();
-        self.blocks.resize(first_fresh + fresh, EMPTY_BLOCK);
+        // the fresh blocks stay in the vector's spare capacity, uninitialised: a worker
+        // writes a block whole when it takes it (`TaskStore::alloc_block`), and those
+        // claimed but not used are initialised before the length is set (step 3); zero-
+        // filling them here (`resize`) wrote and faulted in one block per 5 keys
+        // sequentially (10 MB at 0.1 m, 50 MB at 0.05 m), most of it cut off again
+        self.blocks.reserve(fresh);
         self.masks.resize(first_fresh + fresh, 0);
         let reserve = Reserve {
             free: &free_part,
@@ -826,7 +838,9 @@ impl OcTree {
         let pool = Pool {
             blocks: self.blocks.as_mut_ptr(),
             masks: self.masks.as_mut_ptr(),
-            len: self.blocks.len().min(self.masks.len()),
+            len: (first_fresh + fresh)
+                .min(self.blocks.capacity())
+                .min(self.masks.len()),
         };
         let changed = self.change_detection.then_some(&self.changed);
         let params = self.params;
@@ -873,7 +887,23 @@ impl OcTree {
         self.free_blocks
             .extend_from_slice(&free_part[claimed.min(free_len)..]);
         let kept = first_fresh + claimed.saturating_sub(free_len);
-        self.blocks.truncate(kept);
+        // every claimed fresh block (ids `first_fresh ..< kept`) was either written whole
+        // when a worker took it or is still in that worker's `avail`: initialise those
+        for (_, r) in &results {
+            for &b in &r.avail {
+                let b = b as usize;
+                if b >= first_fresh && b < kept {
+                    // SAFETY: `b < kept <= first_fresh + fresh <= capacity`, so the
+                    // pointer is inside the vector's buffer, which has not moved since
+                    // `reserve` (no push in between); writing a whole `Block` needs no
+                    // initialised memory
+                    unsafe { self.blocks.as_mut_ptr().add(b).write(EMPTY_BLOCK) };
+                }
+            }
+        }
+        // SAFETY: `kept <= capacity`, and every element below it is initialised: those
+        // below `first_fresh` were, the claimed fresh ones were just argued above
+        unsafe { self.blocks.set_len(kept) };
         self.masks.truncate(kept);
         self.par_block_hint = claimed.max(1);
         let mut touched = vec![false; prefixes.len()];
