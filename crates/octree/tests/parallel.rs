@@ -320,3 +320,71 @@ fn empty_scan_changes_nothing() {
         assert!(t.root_info().is_none());
     }
 }
+
+/// Groups that stop at a pruned leaf above the split depth (every key at the clamp) are
+/// skipped; their page bits must still be cleared, or the pooled page sets would hand
+/// stale keys to the next scan. A 32³ cube pruned to one leaf at depth 11, then scans
+/// from inside it whose rays (truncated at 1 m, so no occupied ends) stay in it, split at
+/// depth 12, then ordinary scans elsewhere: all equal the sequential insertion.
+#[test]
+fn skipped_groups_leave_the_page_sets_clean() {
+    let params = OccupancyParams::from_probabilities(0.7, 0.4, 0.3, 0.8, 0.5);
+    let mut cube = Vec::new();
+    for x in 32768..32800u16 {
+        for y in 32768..32800u16 {
+            for z in 32768..32800u16 {
+                cube.push(OcTreeKey([x, y, z]).morton());
+            }
+        }
+    }
+    cube.sort_unstable();
+    let free = ScanKeys {
+        free: cube,
+        occupied: vec![],
+        rays_out_of_bounds: 0,
+    };
+    let mut a = OcTree::with_params(0.1, params).unwrap();
+    for _ in 0..6 {
+        a.apply_scan_keys(&free, false);
+    }
+    assert_eq!(a.size(), 12, "the cube is one pruned leaf at depth 11");
+    let mut b = a.clone();
+    // rays from the cube's centre, 5 m long, truncated at 1 m
+    let sphere = |c: [f32; 3], r: f32, n: usize| -> Vec<[f32; 3]> {
+        (0..n)
+            .map(|i| {
+                let t = i as f32 * 2.399_963;
+                let z = 1.0 - 2.0 * (i as f32 + 0.5) / n as f32;
+                let s = (1.0 - z * z).sqrt();
+                [c[0] + r * s * t.cos(), c[1] + r * s * t.sin(), c[2] + r * z]
+            })
+            .collect()
+    };
+    let p = pool(2);
+    let inside = [1.55f32, 1.57, 1.53];
+    let far = [9.0f32, -4.0, 1.0];
+    for (i, (origin, points, max_range)) in [
+        (inside, sphere(inside, 5.0, 3000), 1.0),
+        (far, sphere(far, 3.0, 2000), 60.0),
+        (inside, sphere(inside, 5.0, 500), 1.0),
+        (far, sphere(far, 7.0, 2000), 60.0),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let opts = InsertOptions {
+            max_range,
+            lazy: false,
+            discretize: false,
+            threads: 2,
+        };
+        let want = a.insert_point_cloud_with(&points, origin, InsertOptions { threads: 1, ..opts });
+        let got = p.install(|| {
+            b.insert_point_cloud_parallel(&points, origin, opts, 64, Some(1 << 20), None)
+        });
+        assert_eq!(got, want, "scan {i}: stats");
+        assert_same(&a, &b, &format!("scan {i}"));
+    }
+    // the rays from inside changed nothing: they all stopped at the pruned cube
+    assert!(a.search(OcTreeKey([32770, 32770, 32770])).is_some());
+}
