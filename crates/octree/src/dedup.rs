@@ -559,7 +559,7 @@ pub(crate) fn merge_pages<'a>(
             )
         })
         .collect();
-    fn or_into<'b>(parts: Vec<&'b mut [u64]>) -> Option<&'b mut [u64]> {
+    fn or_into(parts: Vec<&mut [u64]>) -> Option<&mut [u64]> {
         let mut it = parts.into_iter();
         let first = it.next()?;
         for p in it {
