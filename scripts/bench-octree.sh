@@ -16,7 +16,9 @@
 # insertion) with --threads 1 and 2: the thread gain compares their wall-clock times, and
 # "2t cpu" is the CPU time of all threads with -threads 2 over -threads 1 (insert_graph,
 # cold, precise clock; a wall gain needs a second core that other jobs leave free, so the
-# load average is printed first). Last, the VLP-16 real-time factor.
+# load average is printed first). "warm-1t/2t" and "warm gain": insert_graph's wall clock,
+# best of N insertions in one process, -threads 1 and 2 (its 2-thread .bt compared too).
+# Last, the VLP-16 real-time factor.
 # usage: scripts/bench-octree.sh [GRAPH] [REPEATS]
 set -u
 ROOT="$(cd "$(dirname "$0")/.." && pwd)"
@@ -43,7 +45,7 @@ fi
 OURS="$CARGO_TARGET_DIR/release/examples/insert_graph"
 
 echo "commit $(git -C "$ROOT" rev-parse --short HEAD 2>/dev/null || echo '?'), load average: $(cut -d' ' -f1-3 /proc/loadavg) on $(nproc) cores, best of $REPEATS"
-printf "%-5s %9s %9s %7s  %9s %9s %7s  %10s %10s %8s %7s %s\n" res "omap cold" "ours cold" ratio "omap warm" "ours warm" ratio "map-1t wall" "map-2t wall" "2t gain" "2t cpu" "bytes"
+printf "%-5s %9s %9s %7s  %9s %9s %7s  %10s %10s %8s %7s  %9s %9s %8s %s\n" res "omap cold" "ours cold" ratio "omap warm" "ours warm" ratio "map-1t wall" "map-2t wall" "2t gain" "2t cpu" "warm-1t" "warm-2t" "warm gain" "bytes"
 field() { sed -n "s/.*\"$1\":\([0-9.e-]*\).*/\1/p"; }
 minof() { sort -g | head -1; }
 for res in 0.2 0.1 0.05; do
@@ -68,8 +70,12 @@ for res in 0.2 0.1 0.05; do
   cmp -s "$WORK/ref.bt" "$WORK/map1.bt" || same="DIFFER(map 1t)"
   cmp -s "$WORK/ref.bt" "$WORK/map2.bt" || same="DIFFER(map 2t)"
   c2=$(for i in $(seq "$REPEATS"); do "$OURS" "${opts[@]}" -repeat 1 -threads 2 | field cpu_seconds_min; done | minof)
-  awk -v p="$pts" -v oc="$oc" -v uc="$uc" -v ow="$ow" -v uw="$uw" -v w1="$w1" -v w2="$w2" -v c2="$c2" -v r="$res" -v s="$same" \
-    'BEGIN{printf "%-5s %8.2fms %8.2fms %6.1fx  %8.2fms %8.2fms %6.1fx  %9.2fms %9.2fms %7.2fx %6.2fx %s\n", r, oc*1e3, uc*1e3, oc/uc, ow*1e3, uw*1e3, ow/uw, w1*1e3, w2*1e3, w1/w2, c2/uc, s}'
+  # warm thread gain: wall clock, best of N insertions in one process, 1 and 2 threads
+  g1=$("$OURS" "${opts[@]}" -repeat "$REPEATS" -threads 1 | field seconds_min)
+  g2=$("$OURS" "${opts[@]}" -repeat "$REPEATS" -threads 2 -bt "$WORK/ours2w.bt" | field seconds_min)
+  cmp -s "$WORK/ref.bt" "$WORK/ours2w.bt" || same="DIFFER(warm 2t)"
+  awk -v p="$pts" -v oc="$oc" -v uc="$uc" -v ow="$ow" -v uw="$uw" -v w1="$w1" -v w2="$w2" -v c2="$c2" -v g1="$g1" -v g2="$g2" -v r="$res" -v s="$same" \
+    'BEGIN{printf "%-5s %8.2fms %8.2fms %6.1fx  %8.2fms %8.2fms %6.1fx  %9.2fms %9.2fms %7.2fx %6.2fx  %7.2fms %7.2fms %8.2fx %s\n", r, oc*1e3, uc*1e3, oc/uc, ow*1e3, uw*1e3, ow/uw, w1*1e3, w2*1e3, w1/w2, c2/uc, g1*1e3, g2*1e3, g1/g2, s}'
   awk -v p="$pts" -v oc="$oc" -v uc="$uc" -v ow="$ow" -v uw="$uw" -v r="$res" \
     'BEGIN{printf "      points/CPU-s: octomap cold %.0f, ours cold %.0f; octomap warm %.0f, ours warm %.0f\n", p/oc, p/uc, p/ow, p/uw}'
 done
