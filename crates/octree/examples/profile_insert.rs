@@ -2,7 +2,10 @@
 //! update), best of N (the CPU clock may tick coarsely; the wall minimum is finer).
 //! `cargo run --release -p lidarnav-octree --example profile_insert -- GRAPH RES [N] [THREADS]`
 //! (with THREADS > 1 both phases run on a rayon pool of that size and the CPU figures are
-//! the sum over all threads of the process).
+//! the sum over all threads of the process). The phases are those of the key-list path
+//! (`compute_update`, then `apply_scan_keys_with`); `insert_point_cloud_with`, which
+//! `lidarnav map` calls, updates the tree straight from the page sets instead, with one
+//! thread or several: time it with the `insert_graph` example.
 use lidarnav_octree::{OcTree, OccupancyParams, ScanGraph};
 
 /// CPU time of this thread in seconds (Linux `/proc/thread-self/schedstat`), so that the
