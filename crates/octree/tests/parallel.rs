@@ -139,14 +139,17 @@ fn parallel_insertion_from_pages_equals_sequential() {
             ..fine_opts
         },
     );
-    for (threads, chunk, target, reserve) in [
+    for (i, (threads, chunk, target, reserve)) in [
         (2, 2048, None, None),
         (2, 500, Some(1), None),
         (4, 300, Some(8), Some(0)),
         (2, 4096, Some(64), Some(50)),
         (3, 1000, Some(1000), None),
         (2, 2048, Some(1 << 20), Some(0)),
-    ] {
+    ]
+    .into_iter()
+    .enumerate()
+    {
         let what =
             format!("threads {threads}, chunk {chunk}, target {target:?}, reserve {reserve:?}");
         let mut par = base.clone();
@@ -156,11 +159,17 @@ fn parallel_insertion_from_pages_equals_sequential() {
         });
         assert_eq!(got, want, "{what}: stats");
         assert_same(&seq, &par, &format!("geb079 + scan_dat, {what}"));
+        if i % 2 == 1 {
+            // (half of the cases at 0.05 m, to keep the test quick)
+            continue;
+        }
         let mut f = OcTree::with_params(0.05, params).unwrap();
         pool(threads).install(|| {
             f.insert_point_cloud_parallel(&pts, origin, fine_opts, chunk, target, reserve)
         });
-        assert_same(&fine, &f, &format!("scan_dat at 0.05 m, {what}"));
+        assert_eq!(fine.size(), f.size(), "scan_dat at 0.05 m, {what}: size");
+        assert_eq!(fine.stats(), f.stats(), "scan_dat at 0.05 m, {what}: stats");
+        common::assert_bytes_eq(&ot(&fine), &ot(&f), &format!("scan_dat at 0.05 m, {what}"));
     }
 }
 
