@@ -107,7 +107,8 @@ fn parallel_update_equals_sequential_on_real_maps() {
 }
 
 /// The parallel insertion from page sets forced into its corner cases on a real map with
-/// change tracking (geb079.bt + scan_dat, 30 m range) and on an empty one at 0.05 m: every
+/// change tracking (geb079.bt + scan_dat, 30 m range) and on an empty one at 0.05 m (half of
+/// the cases, by counts and `.ot` bytes): every
 /// split depth from whole pages to 64-word runs (targets 1 … 2²⁰), ray casting in many
 /// small chunks (several page sets per page to merge), reserves of 0 and 50 blocks (the
 /// workers stop and are finished sequentially); each equals the sequential insertion.
