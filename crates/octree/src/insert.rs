@@ -722,16 +722,25 @@ impl OcTree {
         origin: [f32; 3],
         opts: InsertOptions,
     ) -> Option<ScanUpdateStats> {
-        let owned;
-        let points: &[[f32; 3]] = if opts.discretize {
-            owned = self.discretize_points(points);
-            &owned
+        let (points, win) = self.scan_input(points, origin, opts)?;
+        Some(self.fused_sequential(&points, origin, opts, win))
+    }
+
+    /// The points a scan inserts (discretized when asked) and their page window; `None` when
+    /// the scan needs the hashed fallback.
+    fn scan_input<'p>(
+        &self,
+        points: &'p [[f32; 3]],
+        origin: [f32; 3],
+        opts: InsertOptions,
+    ) -> Option<(std::borrow::Cow<'p, [[f32; 3]]>, Window)> {
+        let points = if opts.discretize {
+            std::borrow::Cow::Owned(self.discretize_points(points))
         } else {
-            points
+            std::borrow::Cow::Borrowed(points)
         };
-        let km = *self.key_map();
-        let win = scan_window(&km, points, origin, opts.max_range)?;
-        Some(self.fused_sequential(points, origin, opts, win))
+        let win = scan_window(self.key_map(), &points, origin, opts.max_range)?;
+        Some((points, win))
     }
 
     /// [`OcTree::insert_fused`] of (discretized) `points` in the page window `win`.
@@ -794,15 +803,9 @@ impl OcTree {
         opts: InsertOptions,
         tune: ParTuning,
     ) -> Option<ScanUpdateStats> {
-        let owned;
-        let points: &[[f32; 3]] = if opts.discretize {
-            owned = self.discretize_points(points);
-            &owned
-        } else {
-            points
-        };
+        let (points, win) = self.scan_input(points, origin, opts)?;
+        let points: &[[f32; 3]] = &points;
         let km = *self.key_map();
-        let win = scan_window(&km, points, origin, opts.max_range)?;
         if points.len() < tune.min_points {
             return Some(self.fused_sequential(points, origin, opts, win));
         }

@@ -295,18 +295,20 @@ pub(crate) fn page_groups<'a>(
     let mut groups: Vec<Group<PageCursor<'a>>> = Vec::new();
     if depth <= PAGE_DEPTH {
         let shift = 3 * (PAGE_DEPTH - depth);
-        let mut cur: Option<(u64, bool, bool, usize, Vec<Seg<'a>>)> = None;
+        type Open<'a> = (u64, bool, bool, usize, Vec<Seg<'a>>);
+        let close = |(prefix, has_free, has_occ, weight, segs): Open<'a>| Group {
+            prefix,
+            has_free,
+            has_occ,
+            weight,
+            keys: PageCursor::new(segs),
+        };
+        let mut cur: Option<Open<'a>> = None;
         for p in pages {
             let prefix = p.page >> shift;
             if cur.as_ref().is_some_and(|c| c.0 != prefix) {
-                if let Some((prefix, has_free, has_occ, weight, segs)) = cur.take() {
-                    groups.push(Group {
-                        prefix,
-                        has_free,
-                        has_occ,
-                        weight,
-                        keys: PageCursor::new(segs),
-                    });
+                if let Some(c) = cur.take() {
+                    groups.push(close(c));
                 }
             }
             let c = cur.get_or_insert_with(|| (prefix, false, false, 0, Vec::new()));
@@ -319,14 +321,8 @@ pub(crate) fn page_groups<'a>(
                 occ: p.occ,
             });
         }
-        if let Some((prefix, has_free, has_occ, weight, segs)) = cur {
-            groups.push(Group {
-                prefix,
-                has_free,
-                has_occ,
-                weight,
-                keys: PageCursor::new(segs),
-            });
+        if let Some(c) = cur {
+            groups.push(close(c));
         }
     } else {
         let (bits, per) = sub(depth);
