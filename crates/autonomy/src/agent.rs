@@ -1145,23 +1145,24 @@ impl Agent {
         // at cruise speed that half second may reach an obstacle the plan passes: try the
         // same arc at creep speed (a quarter of the reach) before refusing the plan
         let wb = self.cfg.vehicle.wheelbase_m;
-        let ahead = predict(pose, out.command, wb, 0.5);
-        if self.checker.motion_collides(pose, ahead) && !self.checker.collides(pose) {
+        let mut ahead = predict(pose, out.command, wb, 0.5);
+        let mut blocked = self.checker.motion_collides(pose, ahead) && !self.checker.collides(pose);
+        if blocked {
             let creep = DriveCommand {
                 steer_rad: out.command.steer_rad,
                 speed_mps: out.command.speed_mps.min(self.cfg.follower.creep_speed_mps),
             };
+            let creep_ahead = predict(pose, creep, wb, 0.5);
             if creep.speed_mps < out.command.speed_mps
-                && !self
-                    .checker
-                    .motion_collides(pose, predict(pose, creep, wb, 0.5))
+                && !self.checker.motion_collides(pose, creep_ahead)
             {
                 self.metrics.creeps += 1;
                 out.command = creep;
+                ahead = creep_ahead;
+                blocked = false;
             }
         }
-        let ahead = predict(pose, out.command, wb, 0.5);
-        if self.checker.motion_collides(pose, ahead) && !self.checker.collides(pose) {
+        if blocked {
             // into something known: replan; into space not seen yet: hold until it is seen
             // (replanning would find the same plan, which is free in the planner's view)
             if self.tight.motion_collides(pose, ahead) {
