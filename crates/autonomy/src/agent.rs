@@ -26,7 +26,7 @@ use lidarnav_core::{CloudPoint, DVec3, HostTime, Mounts, Pose2, Pose3, VehiclePa
 use lidarnav_filters::{ChainConfig, FilterChain};
 use lidarnav_georef::{Settings, WireGeoreferencer};
 use lidarnav_octree::{OcTree, OcTreeKey, OccupancyParams, ScanKeys, TREE_MAX_VAL};
-use lidarnav_planning::{plan_rrt, Bounds, Goal, Plan, RrtConfig, Validity};
+use lidarnav_planning::{plan_rrt, Bounds, Goal, Plan, PlanError, RrtConfig, Validity};
 use serde::{Deserialize, Serialize};
 use std::collections::HashSet;
 use std::time::Instant;
@@ -84,6 +84,11 @@ pub struct LoopPlannerConfig {
     /// must be answered within a revolution (100 ms at 10 Hz), so the replan is shorter than
     /// the plan made while the rover stands (at start, at each waypoint).
     pub replan_time_limit_s: f64,
+    /// A replan while driving that has found no path by `replan_time_limit_s` keeps
+    /// searching up to this, s, and stops at its first path (a failed replan stops the rover
+    /// and costs a full plan later, so a little more search is the faster answer).
+    #[serde(default = "default_replan_search_limit_s")]
+    pub replan_search_limit_s: f64,
     /// Iteration budget of one (re)plan (whichever of the two ends first).
     pub max_iterations: usize,
     /// Radius of the goal disk around a waypoint, m.
@@ -103,7 +108,8 @@ impl Default for LoopPlannerConfig {
     fn default() -> Self {
         LoopPlannerConfig {
             time_limit_s: 0.25,
-            replan_time_limit_s: 0.04,
+            replan_time_limit_s: 0.03,
+            replan_search_limit_s: default_replan_search_limit_s(),
             max_iterations: 6000,
             goal_radius_m: 0.35,
             retry_s: 0.3,
@@ -111,6 +117,10 @@ impl Default for LoopPlannerConfig {
             seed: 1,
         }
     }
+}
+
+fn default_replan_search_limit_s() -> f64 {
+    0.06
 }
 
 fn default_retry_max_s() -> f64 {
@@ -911,6 +921,10 @@ impl Agent {
             } else {
                 p.time_limit_s
             }),
+            time_limit_unsolved: quick.then(|| {
+                p.replan_search_limit_s
+                    .max(p.replan_time_limit_s.min(p.time_limit_s))
+            }),
             max_iterations: Some(self.cfg.planner.max_iterations),
             seed: self
                 .cfg
@@ -939,8 +953,12 @@ impl Agent {
         let t0 = Instant::now();
         let mut tight = false;
         let mut res = plan_rrt(&self.planner, start, goal, &cfg);
-        if matches!(res, Err(lidarnav_planning::PlanError::StartInCollision(_))) {
-            // too close for the plan margin already: plan with the plain margin
+        if matches!(
+            res,
+            Err(PlanError::StartInCollision(_) | PlanError::GoalInCollision(_))
+        ) {
+            // the rover, or every pose at the waypoint, is too close to an obstacle for the
+            // plan margin: plan with the plain margin (both checks cost next to nothing)
             tight = true;
             res = plan_rrt(&self.tight, start, goal, &cfg);
         }
@@ -968,11 +986,35 @@ impl Agent {
                 self.escape_view = None;
                 self.backed_out = false;
                 self.escapes_left = MAX_ESCAPES;
+                let mut slow = None;
                 if let Some((t_ret, t_map)) = self.reaction_from.take() {
                     let wall = self.tick_wall.map_or(0.0, |w| w.elapsed().as_secs_f64());
                     let t = now.as_secs_f64();
                     self.metrics.reaction.push(t - t_ret + wall);
+                    if t - t_ret + wall > REACTION_TARGET_S {
+                        // say what made it slow: the events since the map update
+                        let steps: Vec<String> = self
+                            .events
+                            .iter()
+                            .filter(|e| e.t >= t_map - 1e-6)
+                            .map(|e| match e.kind {
+                                "stop" | "safety" => {
+                                    format!("{} ({})", e.kind, reason_kind(&e.detail))
+                                }
+                                k => k.to_string(),
+                            })
+                            .collect();
+                        slow = Some(format!(
+                            "{:.0} ms from the first return, {:.0} ms after the map update: {}",
+                            (t - t_ret + wall) * 1e3,
+                            (t - t_map + wall) * 1e3,
+                            steps.join(" → ")
+                        ));
+                    }
                     self.metrics.reaction_after_map.push(t - t_map + wall);
+                }
+                if let Some(detail) = slow {
+                    self.event(now, "slow_reaction", detail);
                 }
                 self.seg = 0;
                 if self.state != AgentState::Driving {
@@ -1396,6 +1438,9 @@ impl Agent {
     }
 }
 
+/// The reaction target, s: a plan that avoids a newly mapped obstacle within one revolution
+/// of the LiDAR at 10 Hz. Longer reactions are logged as `slow_reaction` events.
+pub const REACTION_TARGET_S: f64 = 0.1;
 /// Length of the escape manoeuvre when the rover is too close to an obstacle to plan, m.
 pub const ESCAPE_M: f64 = 0.35;
 /// Speed of the escape manoeuvre, m/s.

@@ -4,7 +4,7 @@
 //! collision/plan → follow → simulator. The agent sees only the bytes; the runner keeps the
 //! ground truth (true poses, true obstacles, per-return labels) to judge the run: collisions
 //! are decided by the world, never by the map.
-use crate::agent::{Agent, AgentConfig, AgentError, AgentState, Event};
+use crate::agent::{Agent, AgentConfig, AgentError, AgentState, Event, REACTION_TARGET_S};
 use crate::follow::DriveCommand;
 use crate::metrics::{Latency, LatencySummary};
 use crate::mission::{Mission, MissionError};
@@ -83,6 +83,9 @@ pub struct RunMetrics {
     pub reaction_ms: LatencySummary,
     /// The part of each reaction after the map update (see `AgentMetrics::reaction_after_map`).
     pub reaction_after_map_ms: LatencySummary,
+    /// Reaction samples over [`REACTION_TARGET_S`] (each also logged as a `slow_reaction`
+    /// event with what happened in between).
+    pub reactions_over_target: usize,
     /// 1 when the run ended while an invalidated plan still waited for a new one.
     pub reactions_pending: usize,
     pub map_updates: u64,
@@ -409,6 +412,7 @@ pub fn run_agent(
         revalidation_ms: m.revalidation.summary(),
         reaction_ms: m.reaction.summary(),
         reaction_after_map_ms: m.reaction_after_map.summary(),
+        reactions_over_target: m.reaction.count_over(REACTION_TARGET_S),
         reactions_pending: usize::from(agent.reaction_pending()),
         map_updates: m.map_updates,
         points_in: m.points_in,

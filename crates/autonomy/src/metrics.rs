@@ -48,6 +48,10 @@ impl Latency {
         let rank = ((q.clamp(0.0, 1.0) * s.len() as f64).ceil() as usize).clamp(1, s.len());
         Some(s[rank - 1])
     }
+    /// Samples longer than `secs`.
+    pub fn count_over(&self, secs: f64) -> usize {
+        self.samples.iter().filter(|&&s| s > secs).count()
+    }
     pub fn summary(&self) -> LatencySummary {
         let ms = |v: Option<f64>| v.unwrap_or(0.0) * 1e3;
         let mean = if self.samples.is_empty() {

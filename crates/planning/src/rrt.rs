@@ -50,6 +50,13 @@ pub enum Neighbours {
 pub struct RrtConfig {
     /// Wall-clock limit, seconds (includes shortcutting). `None`: iteration limit only.
     pub time_limit: Option<f64>,
+    /// Wall-clock limit while no solution exists yet, seconds (≥ `time_limit`): a run that has
+    /// found nothing by `time_limit` goes on searching up to this limit and stops at its first
+    /// solution (after shortcutting it within the rest of this limit). `None`: `time_limit`
+    /// for both (OMPL's "exact solution or timeout" condition is the same idea). For a replan
+    /// that must answer fast: a short `time_limit` for refinement, a longer one for finding.
+    #[serde(default)]
+    pub time_limit_unsolved: Option<f64>,
     /// Iteration limit. With no time limit the run is deterministic for a seed.
     pub max_iterations: Option<usize>,
     pub seed: u64,
@@ -74,6 +81,7 @@ impl Default for RrtConfig {
     fn default() -> Self {
         RrtConfig {
             time_limit: Some(0.5),
+            time_limit_unsolved: None,
             max_iterations: None,
             seed: 0,
             goal_bias: 0.05,
@@ -98,6 +106,9 @@ pub struct RrtStats {
     pub motion_checks: u64,
     /// Seconds from the start of the run to the first solution.
     pub time_first_solution: Option<f64>,
+    /// Iterations run when the first solution was found.
+    #[serde(default)]
+    pub iterations_first_solution: Option<usize>,
     pub time_total: f64,
     /// Cost of the first solution and of the tree's best before shortcutting.
     pub first_cost: Option<f64>,
@@ -266,9 +277,9 @@ pub fn plan_rrt(
     let gamma = cfg.rewire_factor * 2.0 * ((1.0 + 1.0 / d) * (bounds.area() / PI)).powf(1.0 / d);
     let k_rrg = cfg.rewire_factor * E * (1.0 + 1.0 / d);
     // leave time for shortcutting
-    let loop_limit = cfg
-        .time_limit
-        .map(|t| if cfg.shortcut { t * 0.9 } else { t });
+    let loop_share = |t: f64| if cfg.shortcut { t * 0.9 } else { t };
+    let loop_limit = cfg.time_limit.map(loop_share);
+    let loop_limit_unsolved = cfg.time_limit_unsolved.map(loop_share).or(loop_limit);
 
     let mut nodes = vec![Node {
         pose: start,
@@ -289,9 +300,18 @@ pub fn plan_rrt(
                 break;
             }
         }
-        if let Some(t) = loop_limit {
-            // the clock is read every few iterations only
-            if iter.is_multiple_of(16) && t0.elapsed().as_secs_f64() >= t {
+        let limit = if best.is_some() {
+            loop_limit
+        } else {
+            loop_limit_unsolved
+        };
+        if let Some(t) = limit {
+            // the clock is read every few iterations only (and at once after the first
+            // solution of a run that has used up its refinement time)
+            if (iter.is_multiple_of(16)
+                || (best.is_some() && stats.iterations_first_solution == Some(iter)))
+                && t0.elapsed().as_secs_f64() >= t
+            {
                 break;
             }
         }
@@ -420,6 +440,7 @@ pub fn plan_rrt(
             );
             if best.is_none() {
                 stats.time_first_solution = Some(t0.elapsed().as_secs_f64());
+                stats.iterations_first_solution = Some(iter);
                 stats.first_cost = Some(bc);
             }
             best = Some((bid, bc));
@@ -442,10 +463,21 @@ pub fn plan_rrt(
         cur = nodes[cur].parent;
     }
     chain.reverse();
+    // shortcutting may use what is left of the limit the run ended under
+    let limit = match (cfg.time_limit, cfg.time_limit_unsolved) {
+        (Some(t), Some(u))
+            if stats
+                .time_first_solution
+                .is_some_and(|f| f >= loop_share(t)) =>
+        {
+            Some(u.max(t))
+        }
+        (t, _) => t,
+    };
     let (mut path, vertices) = match cfg.connection {
         Connection::Straight => {
             let p = if cfg.shortcut {
-                shortcut(&mut edges, chain, &goal, &mut rng, t0, cfg.time_limit)
+                shortcut(&mut edges, chain, &goal, &mut rng, t0, limit)
             } else {
                 chain
             };
@@ -484,6 +516,16 @@ fn validate(cfg: &RrtConfig, start: &Pose2, goal: &Goal) -> Result<(), PlanError
     if let Some(t) = cfg.time_limit {
         if !(t.is_finite() && t > 0.0) {
             return bad(format!("time limit {t} s"));
+        }
+    }
+    if let Some(u) = cfg.time_limit_unsolved {
+        match cfg.time_limit {
+            Some(t) if u.is_finite() && u >= t => {}
+            _ => {
+                return bad(format!(
+                    "time limit while unsolved {u} s needs a time limit no longer than it"
+                ))
+            }
         }
     }
     if !(0.0..1.0).contains(&cfg.goal_bias) {

@@ -130,6 +130,42 @@ fn time_limit_is_respected() {
 }
 
 #[test]
+fn unsolved_time_limit_searches_on_and_stops_at_the_first_solution() {
+    let c = park();
+    let p = &pairs()[0];
+    // a refinement limit that ends before the first iteration: alone, it finds nothing
+    let short = RrtConfig {
+        time_limit: Some(1e-9),
+        max_iterations: Some(100_000),
+        bounds: Some(B),
+        ..RrtConfig::default()
+    };
+    assert!(matches!(
+        plan_rrt(&c, p.start, p.goal, &short),
+        Err(PlanError::NoPath { .. })
+    ));
+    // with a long limit while unsolved it searches on, and stops at its first solution
+    let cfg = RrtConfig {
+        time_limit_unsolved: Some(60.0),
+        ..short.clone()
+    };
+    let out = plan_rrt(&c, p.start, p.goal, &cfg).unwrap();
+    assert_valid(&c, &out.path, p.start, &p.goal);
+    let first = out.stats.iterations_first_solution.unwrap();
+    assert_eq!(out.stats.iterations, first);
+    // an unsolved limit shorter than the time limit is a configuration error
+    let bad = RrtConfig {
+        time_limit: Some(0.5),
+        time_limit_unsolved: Some(0.1),
+        ..short
+    };
+    assert!(matches!(
+        plan_rrt(&c, p.start, p.goal, &bad),
+        Err(PlanError::BadConfig(_))
+    ));
+}
+
+#[test]
 fn clear_errors_for_blocked_start_goal_and_no_path() {
     let c = park();
     // inside the trash bin at (3.1, 2.1)

@@ -69,6 +69,8 @@ struct RunLine {
     stop_reasons: Vec<String>,
     reaction_ms: LatencySummary,
     reaction_after_map_ms: LatencySummary,
+    /// Reaction samples over the 100 ms target.
+    reactions_over_target: usize,
     /// 1 when the run ended while an invalidated plan still waited for a new one.
     reactions_pending: usize,
     map_update_ms: LatencySummary,
@@ -105,6 +107,10 @@ pub struct BatchSummary {
     pub reaction_ms: LatencySummary,
     /// The part of the reaction after the map update (see `AgentMetrics::reaction_after_map`).
     pub reaction_after_map_ms: LatencySummary,
+    /// Reaction samples over the one-revolution target of 100 ms
+    /// (`autonomy::REACTION_TARGET_S`), and the seeds they came from.
+    pub reactions_over_target: usize,
+    pub seeds_with_slow_reactions: Vec<u64>,
     /// Runs that ended while an invalidated plan still waited for a new one (no sample).
     pub reactions_pending: usize,
     pub map_update_ms: LatencySummary,
@@ -296,6 +302,12 @@ pub fn run(ctx: &Ctx, a: &BatchArgs) -> anyhow::Result<BatchSummary> {
         stop_reasons,
         reaction_ms: acc.reaction.summary(),
         reaction_after_map_ms: acc.after_map.summary(),
+        reactions_over_target: ok.iter().map(|l| l.reactions_over_target).sum(),
+        seeds_with_slow_reactions: ok
+            .iter()
+            .filter(|l| l.reactions_over_target > 0)
+            .map(|l| l.seed)
+            .collect(),
         reactions_pending: ok.iter().map(|l| l.reactions_pending).sum(),
         map_update_ms: acc.map_update.summary(),
         planning_ms: acc.planning.summary(),
@@ -311,7 +323,7 @@ pub fn run(ctx: &Ctx, a: &BatchArgs) -> anyhow::Result<BatchSummary> {
     ctx.summary(s, || {
         format!(
             "batch {} (faults: {}): {} runs, {} feasible by the ground truth; {} of those succeeded ({:.1} %); \
-             {} collisions (ground truth){}; {} stops; reaction p50 {:.1} ms / p99 {:.1} ms / max {:.1} ms over {} plan invalidations; \
+             {} collisions (ground truth){}; {} stops; reaction p50 {:.1} ms / p99 {:.1} ms / max {:.1} ms over {} plan invalidations ({} over 100 ms); \
              map update p99 {:.1} ms, planning p99 {:.1} ms; {:.0} s simulated, {} CPU s per simulated s; {:.0} s wall.\n\
              outputs in {}: runs.jsonl, summary.json{}",
             s.seeds,
@@ -331,6 +343,7 @@ pub fn run(ctx: &Ctx, a: &BatchArgs) -> anyhow::Result<BatchSummary> {
             s.reaction_ms.p99_ms,
             s.reaction_ms.max_ms,
             s.reaction_ms.count,
+            s.reactions_over_target,
             s.map_update_ms.p99_ms,
             s.planning_ms.p99_ms,
             s.sim_time_s,
@@ -406,6 +419,7 @@ fn one_run(a: &BatchArgs, seed: u64, faults: &Faults) -> anyhow::Result<RunOut> 
         stop_reasons,
         reaction_ms: m.reaction_ms,
         reaction_after_map_ms: m.reaction_after_map_ms,
+        reactions_over_target: m.reactions_over_target,
         reactions_pending: m.reactions_pending,
         map_update_ms: m.map_update_ms,
         planning_ms: m.planning_ms,
@@ -445,6 +459,7 @@ fn error_line(seed: u64, e: &anyhow::Error) -> RunLine {
         stop_reasons: Vec::new(),
         reaction_ms: empty,
         reaction_after_map_ms: empty,
+        reactions_over_target: 0,
         reactions_pending: 0,
         map_update_ms: empty,
         planning_ms: empty,
