@@ -1515,6 +1515,14 @@ mod tests {
     /// An agent on flat seen ground with a wall across x ∈ [1.0, 1.2] (|y| ≤ 1), free space
     /// everywhere else below 1 m, and the rover's rear axle at (`x`, 0) facing the wall.
     fn agent_before_a_wall(x: f64) -> (Agent, HostTime) {
+        agent_in(x, [3.0, 0.0], |px, py| {
+            (1.0..1.2).contains(&px) && py.abs() <= 1.0
+        })
+    }
+
+    /// An agent at `(x, 0)` facing +x, bound for `wp`, in a 8 × 6 m map of seen floor whose
+    /// columns where `wall(x, y)` holds are occupied up to 0.5 m.
+    fn agent_in(x: f64, wp: [f64; 2], wall: impl Fn(f64, f64) -> bool) -> (Agent, HostTime) {
         let sc = lidarnav_sim::Scenario::from_toml(
             r#"
 name = "wall"
@@ -1531,7 +1539,7 @@ speed_mps = 1.0
         )
         .unwrap();
         let cfg = crate::experiment::agent_config_for(&sc);
-        let mut a = Agent::new(cfg, Mission::new(vec![[3.0, 0.0]], 0.3).unwrap()).unwrap();
+        let mut a = Agent::new(cfg, Mission::new(vec![wp], 0.3).unwrap()).unwrap();
         let res = a.cfg.map.resolution_m;
         let mut cols = Vec::new();
         let n = |v: f64| (v / res).round() as i32;
@@ -1541,7 +1549,7 @@ speed_mps = 1.0
                 cols.extend(a.ground_map.add(px, py, 0.0));
                 for k in 0..5 {
                     let pz = (f64::from(k) + 0.5) * res;
-                    let wall = (1.0..1.2).contains(&px) && py.abs() <= 1.0;
+                    let wall = wall(px, py);
                     let key = a.tree.key_map().dpoint_to_key([px, py, pz]).unwrap();
                     for _ in 0..4 {
                         a.tree.update_node_hit(key, wall, false);
@@ -1607,6 +1615,36 @@ speed_mps = 1.0
         a.state = AgentState::Stopped("no fresh pose estimate".into());
         let pose = a.pose2().unwrap();
         assert_eq!(a.back_out(now, pose), DriveCommand::STOP);
+    }
+
+    #[test]
+    fn plans_in_the_plain_margin_to_a_waypoint_too_narrow_for_the_plan_margin() {
+        // a corridor 0.6 m wide (y from -0.2 to 0.4 between walls of 0.2 m voxels): the 0.4 m
+        // wide box with its 5 cm safety margin fits, with the 12 cm plan margin on top
+        // (0.64 m) it does not — at any yaw
+        let near = |v: f64, c: f64| (v - c).abs() < 0.01;
+        let (mut a, now) = agent_in(0.0, [2.8, 0.1], |px, py| {
+            (1.5..3.9).contains(&px) && (near(py, -0.3) || near(py, 0.5))
+        });
+        assert!(a.planner.collides(Pose2::new(2.8, 0.1, 0.0)));
+        assert!(!a.tight.collides(Pose2::new(2.8, 0.1, 0.0)));
+        a.replan(now, false, false);
+        assert_eq!(a.state, AgentState::Driving, "{:?}", a.events);
+        assert!(a.plan_tight);
+        let plan = a.plan.as_ref().unwrap();
+        for w in plan.poses().windows(2) {
+            assert!(!a.tight.motion_collides(w[0], w[1]), "{w:?}");
+        }
+        // 0.4 m wide (the box with its margin would touch both walls): refused, the rover stops
+        let (mut a, now) = agent_in(0.0, [2.8, 0.1], |px, py| {
+            (1.5..3.9).contains(&px) && (near(py, -0.1) || near(py, 0.5))
+        });
+        a.replan(now, false, false);
+        assert!(
+            matches!(&a.state, AgentState::Stopped(r) if r.contains("of the goal")),
+            "{:?}",
+            a.state
+        );
     }
 
     #[test]

@@ -69,8 +69,9 @@ struct RunLine {
     stop_reasons: Vec<String>,
     reaction_ms: LatencySummary,
     reaction_after_map_ms: LatencySummary,
-    /// Reaction samples over the 100 ms target.
+    /// Reaction samples over the 100 ms target, and what happened in each.
     reactions_over_target: usize,
+    slow_reactions: Vec<String>,
     /// 1 when the run ended while an invalidated plan still waited for a new one.
     reactions_pending: usize,
     map_update_ms: LatencySummary,
@@ -420,6 +421,12 @@ fn one_run(a: &BatchArgs, seed: u64, faults: &Faults) -> anyhow::Result<RunOut> 
         reaction_ms: m.reaction_ms,
         reaction_after_map_ms: m.reaction_after_map_ms,
         reactions_over_target: m.reactions_over_target,
+        slow_reactions: m
+            .events
+            .iter()
+            .filter(|e| e.kind == "slow_reaction")
+            .map(|e| e.detail.clone())
+            .collect(),
         reactions_pending: m.reactions_pending,
         map_update_ms: m.map_update_ms,
         planning_ms: m.planning_ms,
@@ -460,6 +467,7 @@ fn error_line(seed: u64, e: &anyhow::Error) -> RunLine {
         reaction_ms: empty,
         reaction_after_map_ms: empty,
         reactions_over_target: 0,
+        slow_reactions: Vec::new(),
         reactions_pending: 0,
         map_update_ms: empty,
         planning_ms: empty,
