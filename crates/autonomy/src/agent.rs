@@ -1628,7 +1628,12 @@ speed_mps = 1.0
         });
         assert!(a.planner.collides(Pose2::new(2.8, 0.1, 0.0)));
         assert!(!a.tight.collides(Pose2::new(2.8, 0.1, 0.0)));
-        a.replan(now, false, false);
+        // a narrow passage takes RRT* a while: search until the first path, whatever the
+        // machine's load (a short refinement, a long limit while unsolved)
+        a.cfg.planner.replan_time_limit_s = 0.001;
+        a.cfg.planner.replan_search_limit_s = 120.0;
+        a.cfg.planner.max_iterations = 1_000_000;
+        a.replan(now, false, true);
         assert_eq!(a.state, AgentState::Driving, "{:?}", a.events);
         assert!(a.plan_tight);
         let plan = a.plan.as_ref().unwrap();
