@@ -259,6 +259,9 @@ pub fn run(ctx: &Ctx, a: &BatchArgs) -> anyhow::Result<BatchSummary> {
         (Some(a), Some(b)) => Some(b - a),
         _ => None,
     };
+    let seeds_where = |f: fn(&RunLine) -> bool| -> Vec<u64> {
+        ok.iter().filter(|l| f(l)).map(|l| l.seed).collect()
+    };
     let summary = BatchSummary {
         seeds: a.seeds.clone(),
         faults,
@@ -284,16 +287,8 @@ pub fn run(ctx: &Ctx, a: &BatchArgs) -> anyhow::Result<BatchSummary> {
             0.0
         },
         collisions: ok.iter().map(|l| l.collisions).sum(),
-        runs_with_collisions: ok
-            .iter()
-            .filter(|l| l.collisions > 0)
-            .map(|l| l.seed)
-            .collect(),
-        failed_feasible: ok
-            .iter()
-            .filter(|l| l.feasible && !l.success)
-            .map(|l| l.seed)
-            .collect(),
+        runs_with_collisions: seeds_where(|l| l.collisions > 0),
+        failed_feasible: seeds_where(|l| l.feasible && !l.success),
         min_clearance_m: ok
             .iter()
             .map(|l| l.min_clearance_m)
@@ -304,11 +299,7 @@ pub fn run(ctx: &Ctx, a: &BatchArgs) -> anyhow::Result<BatchSummary> {
         reaction_ms: acc.reaction.summary(),
         reaction_after_map_ms: acc.after_map.summary(),
         reactions_over_target: ok.iter().map(|l| l.reactions_over_target).sum(),
-        seeds_with_slow_reactions: ok
-            .iter()
-            .filter(|l| l.reactions_over_target > 0)
-            .map(|l| l.seed)
-            .collect(),
+        seeds_with_slow_reactions: seeds_where(|l| l.reactions_over_target > 0),
         reactions_pending: ok.iter().map(|l| l.reactions_pending).sum(),
         map_update_ms: acc.map_update.summary(),
         planning_ms: acc.planning.summary(),
