@@ -1653,6 +1653,42 @@ speed_mps = 1.0
     }
 
     #[test]
+    fn a_reaction_over_the_target_is_counted_and_explained() {
+        let (mut a, now) = agent_before_a_wall(-1.0);
+        a.replan(now, false, false);
+        assert_eq!(a.state, AgentState::Driving);
+        // an invalidation whose map update held returns 0.4 s old, answered at once: slow
+        let t = now.as_secs_f64();
+        a.event(now, "plan_invalid", "segment 0 now collides".into());
+        a.reaction_from = Some((t - 0.4, t));
+        a.replan(now, true, true);
+        assert_eq!(a.metrics.reaction.count_over(REACTION_TARGET_S), 1);
+        let slow: Vec<_> = a
+            .events
+            .iter()
+            .filter(|e| e.kind == "slow_reaction")
+            .collect();
+        assert_eq!(slow.len(), 1, "{:?}", a.events);
+        assert!(
+            slow[0].detail.starts_with("400 ms from the first return")
+                && slow[0].detail.contains("plan_invalid → replanned"),
+            "{}",
+            slow[0].detail
+        );
+        // one within the target is counted as a sample only
+        a.reaction_from = Some((t - 0.03, t));
+        a.replan(now, true, true);
+        assert_eq!(a.metrics.reaction.len(), 2);
+        assert_eq!(
+            a.events
+                .iter()
+                .filter(|e| e.kind == "slow_reaction")
+                .count(),
+            1
+        );
+    }
+
+    #[test]
     fn reasons_group_by_kind() {
         assert_eq!(
             reason_kind("no path found after 6000 iterations in 0.104 s (58 tree nodes)"),
