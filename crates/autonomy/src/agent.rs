@@ -1155,6 +1155,11 @@ impl Agent {
         // the stretch just ahead must be free in the conservative view (seen floor, nothing
         // occupied): beyond it the plan may run through space not seen yet
         let mut out = out;
+        // the follower's command at creep speed, for the creep rules below
+        let creep = DriveCommand {
+            steer_rad: out.command.steer_rad,
+            speed_mps: out.command.speed_mps.min(self.cfg.follower.creep_speed_mps),
+        };
         let mut held = false;
         match self.horizon_blocked(pose, poses) {
             None => {}
@@ -1177,8 +1182,7 @@ impl Agent {
                 if now.secs_since(since) < HOLD_CREEP_AFTER_S {
                     return DriveCommand::STOP;
                 }
-                out.command.speed_mps =
-                    out.command.speed_mps.min(self.cfg.follower.creep_speed_mps);
+                out.command = creep;
                 self.metrics.creeps_into_unknown += 1;
             }
         }
@@ -1189,20 +1193,15 @@ impl Agent {
         let wb = self.cfg.vehicle.wheelbase_m;
         let mut ahead = predict(pose, out.command, wb, 0.5);
         let mut blocked = self.checker.motion_collides(pose, ahead) && !self.checker.collides(pose);
-        if blocked {
-            let creep = DriveCommand {
-                steer_rad: out.command.steer_rad,
-                speed_mps: out.command.speed_mps.min(self.cfg.follower.creep_speed_mps),
-            };
-            let creep_ahead = predict(pose, creep, wb, 0.5);
-            if creep.speed_mps < out.command.speed_mps
-                && !self.checker.motion_collides(pose, creep_ahead)
-            {
-                self.metrics.creeps += 1;
-                out.command = creep;
-                ahead = creep_ahead;
-                blocked = false;
-            }
+        let creep_ahead = predict(pose, creep, wb, 0.5);
+        if blocked
+            && creep.speed_mps < out.command.speed_mps
+            && !self.checker.motion_collides(pose, creep_ahead)
+        {
+            self.metrics.creeps += 1;
+            out.command = creep;
+            ahead = creep_ahead;
+            blocked = false;
         }
         if blocked {
             // into something known: replan; into space not seen yet: hold until it is seen
@@ -1221,18 +1220,11 @@ impl Agent {
                 // plain-margin view (occupied only) is free, stopping at the first voxel
                 // seen occupied within the margin (the check above)
                 let since = *self.hold_since.get_or_insert(now);
-                if now.secs_since(since) >= HOLD_CREEP_AFTER_S {
-                    let creep = DriveCommand {
-                        steer_rad: out.command.steer_rad,
-                        speed_mps: out.command.speed_mps.min(self.cfg.follower.creep_speed_mps),
-                    };
-                    if !self
-                        .tight
-                        .motion_collides(pose, predict(pose, creep, wb, 0.5))
-                    {
-                        self.metrics.creeps_into_unknown += 1;
-                        return creep;
-                    }
+                if now.secs_since(since) >= HOLD_CREEP_AFTER_S
+                    && !self.tight.motion_collides(pose, creep_ahead)
+                {
+                    self.metrics.creeps_into_unknown += 1;
+                    return creep;
                 }
             }
             return DriveCommand::STOP;
