@@ -470,7 +470,7 @@ pub fn plan_rrt(
                 .time_first_solution
                 .is_some_and(|f| f >= loop_share(t)) =>
         {
-            Some(u.max(t))
+            Some(u)
         }
         (t, _) => t,
     };
