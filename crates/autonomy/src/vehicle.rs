@@ -1,5 +1,6 @@
 //! The vehicle interface: what the autonomy loop needs from a rover, simulated now, the
 //! ArduPilot autopilot over MAVLink later.
+use crate::agent::StopReason;
 use crate::follow::DriveCommand;
 
 /// Errors a vehicle can report.
@@ -16,8 +17,8 @@ pub trait Vehicle {
     /// Sends a drive command; it holds until the next one.
     fn command(&mut self, cmd: DriveCommand) -> Result<(), VehicleError>;
     /// Brings the rover to a stop and holds it there.
-    fn stop(&mut self, reason: &str) -> Result<(), VehicleError> {
-        tracing::warn!(reason, "stopping the vehicle");
+    fn stop(&mut self, reason: &StopReason) -> Result<(), VehicleError> {
+        tracing::warn!(%reason, kind = reason.kind(), "stopping the vehicle");
         self.command(DriveCommand::STOP)
     }
 }

@@ -60,7 +60,7 @@ impl Bounds {
 }
 
 /// Why no path was returned.
-#[derive(Debug, thiserror::Error, PartialEq)]
+#[derive(Clone, Debug, thiserror::Error, PartialEq)]
 pub enum PlanError {
     #[error("the start pose ({x:.3}, {y:.3}, yaw {yaw:.3}) is inside an obstacle", x = .0.x, y = .0.y, yaw = .0.yaw)]
     StartInCollision(Pose2),

@@ -16,7 +16,7 @@ pub fn revolution() -> (Vec<[f32; 3]>, [f32; 3]) {
 }
 
 /// The rover default (crop 0.5–40 m, 5 cm voxels, SOR k = 50 / 0.55, local ground) and the
-/// autonomy loop's chain (`lidarnav_autonomy::experiment::loop_filters`: crop 0.5–30 m, 10 cm
+/// autonomy loop's chain (`lidarnav_autonomy::loop_filters`: crop 0.5–30 m, 10 cm
 /// voxels, SOR k = 10 / 1.0, local ground), centred on `origin`, single-threaded.
 pub fn chains(origin: [f32; 3]) -> [(&'static str, ChainConfig); 2] {
     let mut loop_cfg = ChainConfig::default();

@@ -1,14 +1,12 @@
 //! `lidarnav experiment batch`: randomised worlds and missions, optionally with faults.
 use crate::ui::Ctx;
 use anyhow::Context;
-use lidarnav_autonomy::agent::reason_kind;
-use lidarnav_autonomy::batch::{
-    apply_faults, batch_world, corridor_feasible, route_length_m, time_limit_s, Faults,
-    InjectedFault,
+use lidarnav_autonomy::{EventKind, Latency, LatencySummary};
+use lidarnav_experiment::batch::{
+    apply_faults, batch_world, corridor_feasible, reason_pattern, route_length_m, time_limit_s,
+    Faults, InjectedFault,
 };
-use lidarnav_autonomy::{
-    agent_config_for, figure, run_on_the_fly, Latency, LatencySummary, RunOptions,
-};
+use lidarnav_experiment::{agent_config_for, figure, run_on_the_fly, RunOptions};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::io::Write;
@@ -251,7 +249,7 @@ pub fn run(ctx: &Ctx, a: &BatchArgs) -> anyhow::Result<BatchSummary> {
     let mut stop_reasons = BTreeMap::new();
     for l in &ok {
         for r in &l.stop_reasons {
-            *stop_reasons.entry(reason_kind(r)).or_insert(0) += 1;
+            *stop_reasons.entry(reason_pattern(r)).or_insert(0) += 1;
         }
     }
     let sim_time_s: f64 = ok.iter().map(|l| l.sim_time_s).sum();
@@ -270,8 +268,8 @@ pub fn run(ctx: &Ctx, a: &BatchArgs) -> anyhow::Result<BatchSummary> {
             || {
                 format!(
                     "per mission: {} s + {} x straight route / speed",
-                    lidarnav_autonomy::batch::TIME_BASE_S,
-                    lidarnav_autonomy::batch::TIME_FACTOR
+                    lidarnav_experiment::batch::TIME_BASE_S,
+                    lidarnav_experiment::batch::TIME_FACTOR
                 )
             },
             |t| format!("{t} s"),
@@ -383,7 +381,7 @@ fn one_run(a: &BatchArgs, seed: u64, faults: &Faults) -> anyhow::Result<RunOut> 
     let mut stop_reasons: Vec<String> = m
         .events
         .iter()
-        .filter(|e| e.kind == "stop")
+        .filter(|e| e.kind == EventKind::Stop)
         .map(|e| e.detail.clone())
         .collect();
     stop_reasons.dedup();
@@ -415,7 +413,7 @@ fn one_run(a: &BatchArgs, seed: u64, faults: &Faults) -> anyhow::Result<RunOut> 
         slow_reactions: m
             .events
             .iter()
-            .filter(|e| e.kind == "slow_reaction")
+            .filter(|e| e.kind == EventKind::SlowReaction)
             .map(|e| e.detail.clone())
             .collect(),
         reactions_pending: m.reactions_pending,

@@ -1,12 +1,13 @@
 //! `lidarnav experiment`: the experiments of the original work, in simulation.
 use crate::ui::Ctx;
 use anyhow::Context;
-use lidarnav_autonomy::{
-    agent_config_for, figure, record_survey_part, run_agent, survey_stations, Agent,
-    ExperimentError, Mission, RunOptions, RunResult, TickView,
-};
+use lidarnav_autonomy::{Agent, Mission};
 use lidarnav_cloudio::{create_writer, CloudWriter, Fields, WriteOptions};
 use lidarnav_core::{CloudPoint, DQuat, DVec3, Pose3};
+use lidarnav_experiment::{
+    agent_config_for, figure, record_survey_part, run_agent, survey_stations, ExperimentError,
+    RunOptions, RunResult, TickView,
+};
 use lidarnav_record::McapReader;
 use lidarnav_record::{RecordWriter, Stream};
 use lidarnav_sim::{Channel, Payload, SensorOutput};

@@ -2,10 +2,10 @@
 //! on true obstacles and for false ones (the simulator's ground truth decides).
 //! `obstacle_points batch:SEED|FILE.toml SECONDS`
 #![allow(clippy::unwrap_used, clippy::expect_used)]
-use lidarnav_autonomy::batch::batch_world;
-use lidarnav_autonomy::truth::TrueBox;
-use lidarnav_autonomy::{agent_config_for, run_on_the_fly, RunOptions};
 use lidarnav_core::DVec3;
+use lidarnav_experiment::batch::batch_world;
+use lidarnav_experiment::truth::TrueBox;
+use lidarnav_experiment::{agent_config_for, run_on_the_fly, RunOptions};
 use lidarnav_sim::terrain::Terrain;
 use lidarnav_sim::{Scenario, World};
 use std::collections::{BTreeMap, HashMap};
@@ -62,7 +62,7 @@ fn main() {
             (f64::from(y) / res).floor() as i32,
         )
     };
-    let mut obs = |v: &lidarnav_autonomy::TickView| {
+    let mut obs = |v: &lidarnav_experiment::TickView| {
         if v.new_points.is_empty() {
             return Ok(());
         }

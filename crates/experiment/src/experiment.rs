@@ -4,12 +4,11 @@
 //! collision/plan → follow → simulator. The agent sees only the bytes; the runner keeps the
 //! ground truth (true poses, true obstacles, per-return labels) to judge the run: collisions
 //! are decided by the world, never by the map.
-use crate::agent::{Agent, AgentConfig, AgentError, AgentState, Event, REACTION_TARGET_S};
-use crate::follow::DriveCommand;
-use crate::metrics::{Latency, LatencySummary};
-use crate::mission::{Mission, MissionError};
 use crate::truth::TrueBox;
-use crate::vehicle::{Vehicle, VehicleError};
+use lidarnav_autonomy::{
+    loop_settings, Agent, AgentConfig, AgentError, AgentState, DriveCommand, Event, Latency,
+    LatencySummary, Mission, MissionError, StopReason, Vehicle, VehicleError, REACTION_TARGET_S,
+};
 use lidarnav_core::{CloudPoint, Pose2};
 use lidarnav_sim::{Channel, Payload, Scenario, SensorOutput, Sim, SimOptions};
 use lidarnav_topview::{Canvas, Color, TopviewError};
@@ -114,62 +113,32 @@ pub struct RunResult {
     pub reaction: Latency,
 }
 
-/// The agent's configuration for a scenario: the scenario's rover (mounts, vehicle), the
-/// base station where the scenario puts it, the scenario's area (plus a metre) for planning,
-/// the rover's calibrated IMU heading misalignment, and lidarnav's defaults for everything else.
+/// The agent's configuration for a scenario, a thin mapping onto [`AgentConfig::new`]: the
+/// scenario's rover (mounts, vehicle), the base station where the scenario puts it (whose
+/// position in the scenario's frame becomes the frame offset), the rover's calibrated IMU
+/// heading misalignment, the scenario's area (plus a metre) for planning, the mission's speed
+/// as the cruise speed, and the loop's defaults for everything else.
 pub fn agent_config_for(sc: &Scenario) -> AgentConfig {
     let frame = lidarnav_core::EnuFrame::new(sc.origin);
-    let base = frame.to_llh(sc.base_station_enu);
-    let mut settings = lidarnav_georef::Settings {
-        mounts: sc.rover.mounts,
-        base: lidarnav_georef::BaseConfig {
-            origin: lidarnav_georef::OriginMode::Base,
-            llh: Some(base),
-        },
-        ..Default::default()
+    let base = lidarnav_georef::BaseConfig {
+        origin: lidarnav_georef::OriginMode::Base,
+        llh: Some(frame.to_llh(sc.base_station_enu)),
     };
-    // The rover configuration carries the IMU-to-RTK heading misalignment calibrated on an
-    // earlier straight drive (`lidarnav cloud --estimate-misalignment`); the estimator keeps
-    // running as a check. A rover cannot map before it knows its heading.
-    settings.georef.misalignment.heading_deg = Some(sc.sensors.imu_heading_misalignment_deg);
-    // the loop places its newest returns on extrapolated RTK positions instead of waiting up
-    // to one RTK period plus the receiver latency for the next fix (see GeorefConfig)
-    settings.georef.max_rtk_extrapolation_ms = 200.0;
-    AgentConfig {
-        settings,
-        vehicle: sc.rover.vehicle,
-        map: crate::agent::MapConfig::default(),
-        filters: loop_filters(),
-        follower: crate::follow::FollowerConfig {
-            cruise_speed_mps: sc.mission.speed_mps,
-            ..Default::default()
-        },
-        planner: crate::agent::LoopPlannerConfig::default(),
-        safety: crate::agent::SafetyConfig::default(),
-        update_every_packets: 10,
-        area: lidarnav_planning::Bounds {
-            xmin: sc.area.min[0] - 1.0,
-            xmax: sc.area.max[0] + 1.0,
-            ymin: sc.area.min[1] - 1.0,
-            ymax: sc.area.max[1] + 1.0,
-        },
-        frame_offset: sc.base_station_enu,
-    }
-}
-
-/// The filter chain of the loop: the rover's default order (crop → voxel → outliers → ground)
-/// at settings that fit a quarter revolution in a few milliseconds: 0.5–30 m crop, 10 cm voxels
-/// (half the map's resolution), outlier removal with k = 10 and 1.0 σ, the local ground model.
-/// The thesis values (5 cm, k = 50, 0.55 σ) stay the defaults of `lidarnav filter`.
-pub fn loop_filters() -> lidarnav_filters::ChainConfig {
-    let mut c = lidarnav_filters::ChainConfig::default();
-    if let Some(crop) = c.crop.as_mut() {
-        crop.min_range = 0.5;
-        crop.max_range = 30.0;
-    }
-    c.voxel = Some(lidarnav_filters::VoxelParams::cubic(0.1));
-    c.outliers = Some(lidarnav_filters::SorParams::new(10, 1.0));
-    c
+    let settings = loop_settings(
+        sc.rover.mounts,
+        base,
+        sc.sensors.imu_heading_misalignment_deg,
+    );
+    let area = lidarnav_planning::Bounds {
+        xmin: sc.area.min[0] - 1.0,
+        xmax: sc.area.max[0] + 1.0,
+        ymin: sc.area.min[1] - 1.0,
+        ymax: sc.area.max[1] + 1.0,
+    };
+    let mut cfg = AgentConfig::new(settings, sc.rover.vehicle, area);
+    cfg.follower.cruise_speed_mps = sc.mission.speed_mps;
+    cfg.frame_offset = sc.base_station_enu;
+    cfg
 }
 
 /// The simulated rover behind the [`Vehicle`] interface (the MAVLink autopilot will be the
@@ -290,7 +259,7 @@ pub fn run_agent(
         let c = agent.tick(now);
         if let Err(e) = vehicle.command(c) {
             tracing::error!(error = %e, "the vehicle refused a command; stopping");
-            let _ = vehicle.stop(&e.to_string());
+            let _ = vehicle.stop(&StopReason::Vehicle(e.to_string()));
         }
         cmd = vehicle.held();
         let new_pts = agent.take_points();

@@ -1,10 +1,10 @@
 //! Diagnostic: runs a batch world for a while and classifies the collision grid's occupied
 //! voxels against the simulator's ground truth (terrain height, object shapes).
 #![allow(clippy::unwrap_used, clippy::expect_used)]
-use lidarnav_autonomy::batch::batch_world;
-use lidarnav_autonomy::truth::TrueBox;
-use lidarnav_autonomy::{agent_config_for, run_on_the_fly, RunOptions};
 use lidarnav_core::DVec3;
+use lidarnav_experiment::batch::batch_world;
+use lidarnav_experiment::truth::TrueBox;
+use lidarnav_experiment::{agent_config_for, run_on_the_fly, RunOptions};
 use lidarnav_sim::terrain::Terrain;
 use lidarnav_sim::World;
 use std::collections::BTreeMap;
@@ -107,7 +107,7 @@ fn main() {
         r.metrics
             .events
             .iter()
-            .filter(|e| e.kind == "stop")
+            .filter(|e| e.kind == lidarnav_autonomy::EventKind::Stop)
             .take(3)
             .collect::<Vec<_>>()
     );

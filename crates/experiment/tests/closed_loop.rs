@@ -2,8 +2,9 @@
 //! its waypoint around a box it only discovers with its LiDAR, without touching anything (the
 //! simulator's ground truth decides), and the metrics must say so.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
-use lidarnav_autonomy::RunResult;
-use lidarnav_autonomy::{agent_config_for, run_on_the_fly, AgentState, RunOptions};
+use lidarnav_autonomy::{AgentState, EventKind};
+use lidarnav_experiment::RunResult;
+use lidarnav_experiment::{agent_config_for, run_on_the_fly, RunOptions};
 use lidarnav_sim::Scenario;
 
 /// Runs the on-the-fly experiment on `sc` without recording anything.
@@ -103,7 +104,7 @@ fn rover_drives_around_an_obstacle_it_discovers() {
     assert!(m.map_updates > 100);
     assert!(n_out > 1000 && n_pts > 100_000);
     // and the figure renders
-    let png = lidarnav_autonomy::figure(&r).unwrap();
+    let png = lidarnav_experiment::figure(&r).unwrap();
     assert_eq!(&png[1..4], b"PNG");
 }
 
@@ -191,7 +192,7 @@ fn rover_stays_safe_under_faults() {
     let pose_stops = m
         .events
         .iter()
-        .filter(|e| e.kind == "stop" && e.detail.contains("pose"))
+        .filter(|e| e.kind == EventKind::Stop && e.detail.contains("pose"))
         .count();
     assert!(
         pose_stops >= 2,
@@ -221,8 +222,8 @@ fn rover_stays_safe_under_faults() {
 /// Occupied voxels of the conservative grid (layers of the vehicle box) in a run's map,
 /// split by the ground truth into (on or next to a true object, false).
 fn occupied_by_truth(r: &RunResult) -> (usize, usize) {
-    use lidarnav_autonomy::truth::TrueBox;
     use lidarnav_core::DVec3;
+    use lidarnav_experiment::truth::TrueBox;
     let world = lidarnav_sim::World::new(&r.scenario);
     let prims: Vec<_> = (1..=world.object_count() as u16)
         .flat_map(|id| world.object_prims(id).to_vec())
@@ -259,7 +260,7 @@ fn occupied_by_truth(r: &RunResult) -> (usize, usize) {
 /// truth (the simulator's shapes) tells the voxels apart.
 #[test]
 fn rough_ground_crests_are_not_obstacles() {
-    let (sc, _) = lidarnav_autonomy::batch::batch_world(2, 2).unwrap();
+    let (sc, _) = lidarnav_experiment::batch::batch_world(2, 2).unwrap();
     let run = |band: f64| {
         let mut cfg = agent_config_for(&sc);
         cfg.safety.ground_band_m = band;

@@ -378,6 +378,31 @@ pub fn corridor_feasible(sc: &Scenario, v: &VehicleParams) -> Result<(), Infeasi
     Ok(())
 }
 
+/// A stop reason's words with their numbers replaced by `#`, so that equal causes with other
+/// numbers (poses, iterations, waypoints) count as one: the keys of `summary.json`'s
+/// `stop_reasons` (the runs' `stop_reasons` are the reasons' words, [`StopReason`]'s
+/// `Display`; its `kind()` is the coarser, stable name).
+///
+/// [`StopReason`]: lidarnav_autonomy::StopReason
+pub fn reason_pattern(r: &str) -> String {
+    let mut out = String::with_capacity(r.len());
+    let mut in_num = false;
+    let mut chars = r.chars().peekable();
+    while let Some(ch) = chars.next() {
+        let sign = ch == '-' && chars.peek().is_some_and(|c| c.is_ascii_digit());
+        if ch.is_ascii_digit() || sign || (in_num && ch == '.') {
+            if !in_num {
+                out.push('#');
+            }
+            in_num = true;
+        } else {
+            in_num = false;
+            out.push(ch);
+        }
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     #![allow(clippy::unwrap_used)]
@@ -463,5 +488,18 @@ mod tests {
             .filter(|o| o.name.starts_with("blocker"))
             .count();
         assert_eq!(n, placed);
+    }
+
+    #[test]
+    fn reasons_group_by_pattern() {
+        assert_eq!(
+            reason_pattern("no path found after 6000 iterations in 0.104 s (58 tree nodes)"),
+            "no path found after # iterations in # s (# tree nodes)"
+        );
+        assert_eq!(
+            reason_pattern("the start (4.410, 11.171) is outside"),
+            reason_pattern("the start (4.413, -11.175) is outside")
+        );
+        assert_ne!(reason_pattern("waypoint 1"), reason_pattern("pose 1"));
     }
 }

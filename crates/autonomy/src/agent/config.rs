@@ -1,0 +1,237 @@
+//! The agent's configuration: plain values a rover builds from its configuration file
+//! (mounts, vehicle, georeferencing, filters, map, planner, safety), with the loop's defaults.
+use crate::follow::FollowerConfig;
+use lidarnav_core::{Mounts, VehicleParams};
+use lidarnav_filters::ChainConfig;
+use lidarnav_georef::{BaseConfig, Settings};
+use lidarnav_planning::Bounds;
+use serde::{Deserialize, Serialize};
+
+/// Errors that keep an agent from starting.
+#[derive(Debug, thiserror::Error)]
+pub enum AgentError {
+    #[error("georeferencing setup: {0}")]
+    Georef(#[from] lidarnav_georef::GeorefError),
+    #[error("filter chain setup: {0}")]
+    Filters(#[from] lidarnav_filters::FilterError),
+    #[error("map setup: {0}")]
+    Map(#[from] lidarnav_octree::OctreeError),
+    #[error("collision grid setup: {0}")]
+    Grid(#[from] lidarnav_collision::GridError),
+    #[error("vehicle box: {0}")]
+    Vehicle(#[from] lidarnav_collision::VehicleError),
+    #[error("invalid agent setting: {0}")]
+    Config(String),
+}
+
+/// The occupancy map's parameters (OctoMap's, with the field test's values as defaults).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MapConfig {
+    pub resolution_m: f64,
+    pub prob_hit: f64,
+    pub prob_miss: f64,
+    pub clamp_min: f64,
+    pub clamp_max: f64,
+    pub max_range_m: f64,
+}
+
+impl Default for MapConfig {
+    fn default() -> Self {
+        MapConfig {
+            resolution_m: 0.2,
+            prob_hit: 0.63,
+            prob_miss: 0.4,
+            clamp_min: 0.12,
+            clamp_max: 0.97,
+            max_range_m: 60.0,
+        }
+    }
+}
+
+/// Planner settings of the loop.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LoopPlannerConfig {
+    /// Wall-clock budget of one (re)plan, s. The loop must react within one revolution, so
+    /// this is shorter than the 0.5 s of an offline `lidarnav plan`.
+    pub time_limit_s: f64,
+    /// Wall-clock budget of a replan while the rover drives, s: a new obstacle in the way
+    /// must be answered within a revolution (100 ms at 10 Hz), so the replan is shorter than
+    /// the plan made while the rover stands (at start, at each waypoint).
+    pub replan_time_limit_s: f64,
+    /// A replan while driving that has found no path by `replan_time_limit_s` keeps
+    /// searching up to this, s, and stops at its first path (a failed replan stops the rover
+    /// and costs a full plan later, so a little more search is the faster answer).
+    #[serde(default = "default_replan_search_limit_s")]
+    pub replan_search_limit_s: f64,
+    /// Iteration budget of one (re)plan (whichever of the two ends first).
+    pub max_iterations: usize,
+    /// Radius of the goal disk around a waypoint, m.
+    pub goal_radius_m: f64,
+    /// While stopped without a path, the agent replans at most this often, s; the interval
+    /// doubles with every failed retry up to `retry_max_s` (a failing RRT* spends its whole
+    /// budget, and a rover that stands waiting for a path must not burn the CPU the loop
+    /// needs) and falls back to `retry_s` when a plan is found.
+    pub retry_s: f64,
+    /// The longest interval between retries while stopped, s.
+    #[serde(default = "default_retry_max_s")]
+    pub retry_max_s: f64,
+    pub seed: u64,
+}
+
+impl Default for LoopPlannerConfig {
+    fn default() -> Self {
+        LoopPlannerConfig {
+            time_limit_s: 0.25,
+            replan_time_limit_s: 0.03,
+            replan_search_limit_s: default_replan_search_limit_s(),
+            max_iterations: 6000,
+            goal_radius_m: 0.35,
+            retry_s: 0.3,
+            retry_max_s: default_retry_max_s(),
+            seed: 1,
+        }
+    }
+}
+
+fn default_replan_search_limit_s() -> f64 {
+    0.06
+}
+
+fn default_retry_max_s() -> f64 {
+    2.0
+}
+
+/// Safety settings.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SafetyConfig {
+    /// Added to every side of the vehicle box for every check, m.
+    pub margin_m: f64,
+    /// Further clearance the planner keeps from known obstacles, m: a voxel found later a
+    /// little closer than the plan assumed then does not put the rover inside an obstacle.
+    /// Where the rover already is closer (start inside the inflated box), the plan is made
+    /// with `margin_m` alone.
+    pub plan_margin_m: f64,
+    /// Unknown space counts as occupied (the safe choice) — else as free (FCL's choice).
+    pub unknown_is_occupied: bool,
+    /// The LiDAR cannot see the ground right around the rover; the map cells within this
+    /// radius of the start that are still unknown after the first revolution are taken as
+    /// free (the operator places the rover in a clear spot), m.
+    pub clear_start_radius_m: f64,
+    /// Height of the bottom of the checked box above the ground, m (below it: ground noise).
+    pub ground_clearance_m: f64,
+    /// An obstacle point of the filter chain lower than this above the local ground of the
+    /// ground map (its column's mean ground height, or its neighbours' within 0.4 m) is
+    /// ground, m; 0 disables. On rough terrain the chain's per-bin ground planes cannot
+    /// follow every crest, and its crest points would otherwise become occupied voxels in
+    /// the ground layer that box the rover in. The band stays below the 7 cm of the square's
+    /// low brick, so that brick's top is still an obstacle.
+    pub ground_band_m: f64,
+    /// … and lower than this above the lowest ground observation in its column and the
+    /// eight around it (±0.3 m), m. The column mean alone is not enough: where the filter
+    /// chain takes the top of a low box as ground, the mean rises onto the box and its top
+    /// would be demoted too; the lowest ground beside the box stays at the box's foot, so
+    /// anything at least this tall above it remains an obstacle (batch obstacles are
+    /// ≥ 10 cm).
+    pub ground_band_low_m: f64,
+    /// A pose estimate older than this stops the rover, s.
+    pub max_pose_age_s: f64,
+    /// Seconds of the initialisation phase: every sensor must deliver before the rover moves.
+    pub init_s: f64,
+}
+
+impl Default for SafetyConfig {
+    fn default() -> Self {
+        SafetyConfig {
+            margin_m: 0.05,
+            plan_margin_m: 0.12,
+            unknown_is_occupied: true,
+            clear_start_radius_m: 2.2,
+            ground_clearance_m: 0.06,
+            ground_band_m: 0.05,
+            ground_band_low_m: 0.08,
+            max_pose_age_s: 0.3,
+            init_s: 1.5,
+        }
+    }
+}
+
+/// Everything the agent needs.
+#[derive(Clone, Debug)]
+pub struct AgentConfig {
+    pub settings: Settings,
+    pub vehicle: VehicleParams,
+    pub map: MapConfig,
+    pub filters: ChainConfig,
+    pub follower: FollowerConfig,
+    pub planner: LoopPlannerConfig,
+    pub safety: SafetyConfig,
+    /// Map update cadence, LiDAR data packets.
+    pub update_every_packets: usize,
+    /// The planning area (x-y, map frame).
+    pub area: Bounds,
+    /// Translation from the georeferencing frame to the map frame (e.g. the base station's
+    /// position in a scenario's frame), m.
+    pub frame_offset: [f64; 3],
+}
+
+impl AgentConfig {
+    /// The loop's configuration from plain values — the georeferencing settings (see
+    /// [`loop_settings`]), the vehicle and the planning area — with lidarnav's loop defaults
+    /// for the rest: the default map, follower, planner and safety settings, the loop's filter
+    /// chain ([`loop_filters`]), a map update every 10 LiDAR packets, and the georeferencing
+    /// frame as the map frame. A rover builds this from its configuration file; the
+    /// experiments map a scenario onto it (`lidarnav_experiment::agent_config_for`).
+    pub fn new(settings: Settings, vehicle: VehicleParams, area: Bounds) -> AgentConfig {
+        AgentConfig {
+            settings,
+            vehicle,
+            map: MapConfig::default(),
+            filters: loop_filters(),
+            follower: FollowerConfig::default(),
+            planner: LoopPlannerConfig::default(),
+            safety: SafetyConfig::default(),
+            update_every_packets: 10,
+            area,
+            frame_offset: [0.0; 3],
+        }
+    }
+
+    pub fn mounts(&self) -> &Mounts {
+        &self.settings.mounts
+    }
+}
+
+/// The georeferencing settings of the loop: the rover's mounts, the RTK base station, and the
+/// IMU-to-RTK heading misalignment calibrated on an earlier straight drive
+/// (`lidarnav cloud --estimate-misalignment`; the estimator keeps running as a check — a rover
+/// cannot map before it knows its heading). The loop places its newest returns on RTK
+/// positions extrapolated up to 200 ms instead of waiting up to one RTK period plus the
+/// receiver latency for the next fix (see `GeorefConfig::max_rtk_extrapolation_ms`).
+pub fn loop_settings(mounts: Mounts, base: BaseConfig, heading_misalignment_deg: f64) -> Settings {
+    let mut settings = Settings {
+        mounts,
+        base,
+        ..Default::default()
+    };
+    settings.georef.misalignment.heading_deg = Some(heading_misalignment_deg);
+    settings.georef.max_rtk_extrapolation_ms = 200.0;
+    settings
+}
+
+/// The filter chain of the loop: the rover's default order (crop → voxel → outliers → ground)
+/// at settings that fit a quarter revolution in a few milliseconds: 0.5–30 m crop, 10 cm voxels
+/// (half the map's resolution), outlier removal with k = 10 and 1.0 σ, the local ground model.
+/// The thesis values (5 cm, k = 50, 0.55 σ) stay the defaults of `lidarnav filter`.
+pub fn loop_filters() -> ChainConfig {
+    let mut c = ChainConfig::default();
+    if let Some(crop) = c.crop.as_mut() {
+        crop.min_range = 0.5;
+        crop.max_range = 30.0;
+    }
+    c.voxel = Some(lidarnav_filters::VoxelParams::cubic(0.1));
+    c.outliers = Some(lidarnav_filters::SorParams::new(10, 1.0));
+    c
+}

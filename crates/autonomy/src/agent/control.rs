@@ -1,0 +1,96 @@
+//! Control: the follower drives the plan; the safety rules (see `safety`) may slow, hold or
+//! stop it.
+use super::{Agent, AgentState, EventKind, StopReason};
+use crate::follow::DriveCommand;
+use lidarnav_core::HostTime;
+
+impl Agent {
+    pub(super) fn control(&mut self, now: HostTime) -> DriveCommand {
+        self.last_hold = None;
+        let Some((pose_t, _)) = self.pose else {
+            return DriveCommand::STOP;
+        };
+        if now.secs_since(pose_t) > self.cfg.safety.max_pose_age_s {
+            self.stop(now, StopReason::NoFreshPose);
+            return DriveCommand::STOP;
+        }
+        let Some(pose) = self.pose2() else {
+            return DriveCommand::STOP;
+        };
+        match self.state.clone() {
+            AgentState::Done => return DriveCommand::STOP,
+            AgentState::Initialising => {
+                let started = self.first_host.map(|t| now.secs_since(t)).unwrap_or(0.0);
+                if started < self.cfg.safety.init_s || self.metrics.map_updates < 4 {
+                    return DriveCommand::STOP;
+                }
+                self.event(
+                    now,
+                    EventKind::Ready,
+                    "every sensor delivers; first map built".into(),
+                );
+                self.replan(now, false, false);
+                if self.state != AgentState::Driving {
+                    return DriveCommand::STOP;
+                }
+            }
+            AgentState::Stopped(_) => {
+                // try again after a map update, at most every `retry_s` (a failing RRT*
+                // spends its whole budget, and the map changes little in a quarter turn)
+                let p = &self.cfg.planner;
+                let interval = (p.retry_s * f64::from(1u32 << self.failed_retries.min(8)))
+                    .min(p.retry_max_s.max(p.retry_s));
+                let due = self
+                    .last_retry
+                    .is_none_or(|t| now.secs_since(t) >= interval);
+                if self.metrics.map_updates > 0 && self.packets_since_update == 0 && due {
+                    self.last_retry = Some(now);
+                    self.replan(now, true, false);
+                    if self.state != AgentState::Driving {
+                        self.failed_retries = self.failed_retries.saturating_add(1);
+                        // still stuck after an escape: another one may be possible now
+                        if self.escape.is_none() && self.escapes_left > 0 {
+                            self.backed_out = false;
+                        }
+                    }
+                }
+                if self.state != AgentState::Driving {
+                    return self.back_out(now, pose);
+                }
+            }
+            AgentState::Driving => {}
+        }
+        let Some(plan) = &self.plan else {
+            return DriveCommand::STOP;
+        };
+        // safety: the stretch ahead must still be free
+        let poses = plan.poses();
+        let path: Vec<[f64; 2]> = poses.iter().map(|p| [p.x, p.y]).collect();
+        // speed follows the distance to known obstacles; unknown space is handled by the
+        // horizon rule below (the next 1.2 m must be free in the conservative view, more than
+        // the braking distance at the top speed)
+        let clearance = self.tight.clearance(pose, 3.0);
+        let out = self
+            .follower
+            .step(pose, &path, self.seg, self.speed, clearance);
+        self.seg = out.segment;
+        if out.reached {
+            self.metrics.waypoints_reached += 1;
+            self.event(
+                now,
+                EventKind::Waypoint,
+                format!("reached waypoint {}", self.wp + 1),
+            );
+            self.wp += 1;
+            self.plan = None;
+            if self.wp >= self.mission.waypoints.len() {
+                self.state = AgentState::Done;
+                self.event(now, EventKind::Done, "every waypoint reached".into());
+                return DriveCommand::STOP;
+            }
+            self.replan(now, false, false);
+            return DriveCommand::STOP;
+        }
+        self.guard(now, pose, out)
+    }
+}

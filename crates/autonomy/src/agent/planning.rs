@@ -1,0 +1,203 @@
+//! The planning loop: revalidation of the plan against the changed voxels, (re)planning with
+//! the two views and the two budgets, the reaction metric, and the stopped state.
+use super::{Agent, AgentState, EventKind, StopReason, MAX_ESCAPES};
+use lidarnav_collision::VoxelIndex;
+use lidarnav_core::HostTime;
+use lidarnav_planning::{plan_rrt, Bounds, Goal, Plan, PlanError, RrtConfig, Validity};
+use std::time::Instant;
+
+/// The reaction target, s: a plan that avoids a newly mapped obstacle within one revolution
+/// of the LiDAR at 10 Hz. Longer reactions are logged as `slow_reaction` events.
+pub const REACTION_TARGET_S: f64 = 0.1;
+
+impl Agent {
+    /// Revalidates the plan against the changed grid voxels; `oldest` is the host time (s) of
+    /// the oldest return in the map update that changed them (the reaction's start).
+    pub(super) fn revalidate(&mut self, now: HostTime, changed: &[VoxelIndex], oldest: f64) {
+        let Some(plan) = &self.plan else { return };
+        let t0 = Instant::now();
+        let view = if self.plan_tight {
+            &self.tight
+        } else {
+            &self.planner
+        };
+        let v = plan.revalidate(view, changed);
+        self.metrics.revalidation.push(t0.elapsed().as_secs_f64());
+        if let Validity::Invalid { first_bad_segment } = v {
+            if first_bad_segment + 1 >= self.seg {
+                self.event(
+                    now,
+                    EventKind::PlanInvalid,
+                    format!("segment {first_bad_segment} now collides"),
+                );
+                if self.reaction_from.is_none() && oldest.is_finite() {
+                    let t = now.as_secs_f64();
+                    self.reaction_from = Some((oldest.min(t), t));
+                }
+                self.replan(now, true, true);
+            }
+        }
+    }
+
+    /// The planning area, grown to hold the rover with a metre around it (a rover pushed out
+    /// of the area must still be able to plan its way back).
+    fn planning_bounds(&self) -> Bounds {
+        let mut b = self.cfg.area;
+        if let Some(p) = self.pose2() {
+            b.xmin = b.xmin.min(p.x - 1.0);
+            b.xmax = b.xmax.max(p.x + 1.0);
+            b.ymin = b.ymin.min(p.y - 1.0);
+            b.ymax = b.ymax.max(p.y + 1.0);
+        }
+        b
+    }
+
+    fn rrt_config(&self, quick: bool) -> RrtConfig {
+        let p = &self.cfg.planner;
+        RrtConfig {
+            time_limit: Some(if quick {
+                p.replan_time_limit_s.min(p.time_limit_s)
+            } else {
+                p.time_limit_s
+            }),
+            time_limit_unsolved: quick.then(|| {
+                p.replan_search_limit_s
+                    .max(p.replan_time_limit_s.min(p.time_limit_s))
+            }),
+            max_iterations: Some(self.cfg.planner.max_iterations),
+            seed: self
+                .cfg
+                .planner
+                .seed
+                .wrapping_add(self.metrics.replans as u64),
+            bounds: Some(self.planning_bounds()),
+            ..RrtConfig::default()
+        }
+    }
+
+    /// Plans from the current pose to the current waypoint; on failure stops with the reason.
+    /// `quick`: the short budget of a replan while driving (a failure stops the rover, and
+    /// the retries while stopped take the full budget).
+    pub(super) fn replan(&mut self, now: HostTime, is_replan: bool, quick: bool) {
+        let Some(start) = self.pose2() else { return };
+        let Some(&[gx, gy]) = self.mission.waypoints.get(self.wp) else {
+            return;
+        };
+        let goal = Goal {
+            x: gx,
+            y: gy,
+            radius: self.cfg.planner.goal_radius_m,
+        };
+        let cfg = self.rrt_config(quick);
+        let t0 = Instant::now();
+        let mut tight = false;
+        let mut res = plan_rrt(&self.planner, start, goal, &cfg);
+        if matches!(
+            res,
+            Err(PlanError::StartInCollision(_) | PlanError::GoalInCollision(_))
+        ) {
+            // the rover, or every pose at the waypoint, is too close to an obstacle for the
+            // plan margin: plan with the plain margin (both checks cost next to nothing)
+            tight = true;
+            res = plan_rrt(&self.tight, start, goal, &cfg);
+        }
+        self.metrics.planning.push(t0.elapsed().as_secs_f64());
+        if is_replan {
+            self.metrics.replans += 1;
+        }
+        match res {
+            Ok(out) => {
+                let plan = Plan::new(if tight { &self.tight } else { &self.planner }, out.path);
+                self.plan_tight = tight;
+                self.event(
+                    now,
+                    if is_replan {
+                        EventKind::Replanned
+                    } else {
+                        EventKind::Planned
+                    },
+                    format!(
+                        "to waypoint {} ({gx:.2}, {gy:.2}): {:.2} m in {} poses",
+                        self.wp + 1,
+                        out.length_xy,
+                        plan.poses().len()
+                    ),
+                );
+                self.plan = Some(plan);
+                self.plan_seq += 1;
+                self.escape = None;
+                self.escape_view = None;
+                self.backed_out = false;
+                self.escapes_left = MAX_ESCAPES;
+                let mut slow = None;
+                if let Some((t_ret, t_map)) = self.reaction_from.take() {
+                    let wall = self.tick_wall.map_or(0.0, |w| w.elapsed().as_secs_f64());
+                    let t = now.as_secs_f64();
+                    self.metrics.reaction.push(t - t_ret + wall);
+                    if t - t_ret + wall > REACTION_TARGET_S {
+                        // say what made it slow: the events since the map update
+                        let steps: Vec<String> = self
+                            .events
+                            .iter()
+                            .filter(|e| e.t >= t_map - 1e-6)
+                            .map(|e| match &e.reason {
+                                Some(r) => match r.cause() {
+                                    Some(c) => format!("{} ({}: {c})", e.kind, r.kind()),
+                                    None => format!("{} ({})", e.kind, r.kind()),
+                                },
+                                None => e.kind.to_string(),
+                            })
+                            .collect();
+                        slow = Some(format!(
+                            "{:.0} ms from the first return, {:.0} ms after the map update: {}",
+                            (t - t_ret + wall) * 1e3,
+                            (t - t_map + wall) * 1e3,
+                            steps.join(" → ")
+                        ));
+                    }
+                    self.metrics.reaction_after_map.push(t - t_map + wall);
+                }
+                if let Some(detail) = slow {
+                    self.event(now, EventKind::SlowReaction, detail);
+                }
+                self.seg = 0;
+                if self.state != AgentState::Driving {
+                    self.state = AgentState::Driving;
+                }
+            }
+            Err(e) => {
+                self.metrics.plans_failed += 1;
+                self.plan = None;
+                if quick {
+                    // a replan while driving failed on its short budget: the first retry
+                    // with the full budget comes right after the next map update
+                    self.last_retry = None;
+                    self.failed_retries = 0;
+                }
+                self.stop(
+                    now,
+                    StopReason::NoPath {
+                        waypoint: self.wp + 1,
+                        error: e,
+                    },
+                );
+            }
+        }
+    }
+
+    pub(super) fn stop(&mut self, now: HostTime, reason: StopReason) {
+        let same_kind = match &self.state {
+            AgentState::Stopped(r) => r.same_cause(&reason),
+            _ => false,
+        };
+        if !matches!(self.state, AgentState::Stopped(_)) {
+            self.metrics.stops += 1;
+        }
+        // one event per cause: a retry that fails for the same reason with other numbers
+        // (pose, iterations) only updates the state
+        if !same_kind {
+            self.reason_event(now, EventKind::Stop, reason.clone());
+        }
+        self.state = AgentState::Stopped(reason);
+    }
+}

@@ -1,0 +1,318 @@
+//! Why the rover stops or holds, what the agent is doing, and what it reports: types, not
+//! strings. Each reason's `Display` gives the words of the logs and the JSON outputs, and
+//! its `kind()` a stable snake_case name to count it by.
+use lidarnav_planning::PlanError;
+use serde::{Serialize, Serializer};
+use std::fmt;
+
+/// Why the rover stops: the agent's stopped state, a safety check that stops it for the tick
+/// (and replans), or a stop the process orders the [`Vehicle`](crate::Vehicle).
+#[derive(Clone, Debug, PartialEq)]
+pub enum StopReason {
+    /// The planner found no collision-free path to waypoint `waypoint` (counted from 1).
+    NoPath { waypoint: usize, error: PlanError },
+    /// The pose estimate is older than `SafetyConfig::max_pose_age_s`: the IMU's attitude or
+    /// the fixed RTK positions stopped (the georeferencing needs both).
+    NoFreshPose,
+    /// Safety replans kept producing plans the conservative view refuses just ahead
+    /// (`MAX_SAFETY_REPLANS` in a row without driving on).
+    EveryPlanBlocked,
+    /// The plan's next stretch collides with something occupied (the rover replans).
+    BlockedAhead,
+    /// The motion predicted half a second ahead collides with something occupied (the rover
+    /// replans).
+    PredictedCollision,
+    /// The rover itself is within the plain safety margin of an obstacle (it replans, and
+    /// backs out when it cannot).
+    MarginStop,
+    /// Every waypoint reached.
+    MissionDone,
+    /// The vehicle refused a command or lost its link (the vehicle's error).
+    Vehicle(String),
+}
+
+impl StopReason {
+    /// The stable name of the reason (snake_case), for counting and for machines.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            StopReason::NoPath { .. } => "no_path",
+            StopReason::NoFreshPose => "no_fresh_pose",
+            StopReason::EveryPlanBlocked => "every_plan_blocked",
+            StopReason::BlockedAhead => "blocked_ahead",
+            StopReason::PredictedCollision => "predicted_collision",
+            StopReason::MarginStop => "margin_stop",
+            StopReason::MissionDone => "mission_done",
+            StopReason::Vehicle(_) => "vehicle",
+        }
+    }
+
+    /// The planner's part of a [`StopReason::NoPath`] (snake_case): why it found no path.
+    pub fn cause(&self) -> Option<&'static str> {
+        match self {
+            StopReason::NoPath { error, .. } => Some(plan_error_kind(error)),
+            _ => None,
+        }
+    }
+
+    /// The same cause with other numbers (poses, iterations, waypoint): a retry that fails
+    /// like this gives no new stop event.
+    pub fn same_cause(&self, other: &StopReason) -> bool {
+        self.kind() == other.kind() && self.cause() == other.cause()
+    }
+
+    /// Even the plain-margin planner finds the rover's own pose inside an obstacle's margin:
+    /// the stop a back-out may end.
+    pub fn is_start_in_collision(&self) -> bool {
+        matches!(
+            self,
+            StopReason::NoPath {
+                error: PlanError::StartInCollision(_),
+                ..
+            }
+        )
+    }
+}
+
+/// The stable name of a planner error (snake_case).
+pub fn plan_error_kind(e: &PlanError) -> &'static str {
+    match e {
+        PlanError::StartInCollision(_) => "start_in_collision",
+        PlanError::GoalInCollision(_) => "goal_in_collision",
+        PlanError::OutOfBounds { what: "start", .. } => "start_out_of_bounds",
+        PlanError::OutOfBounds { what: "goal", .. } => "goal_out_of_bounds",
+        PlanError::OutOfBounds { .. } => "out_of_bounds",
+        PlanError::BadConfig(_) => "bad_config",
+        PlanError::NoPath { .. } => "no_path_found",
+        PlanError::GaveUp(_) => "gave_up",
+    }
+}
+
+impl fmt::Display for StopReason {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            StopReason::NoPath { waypoint, error } => {
+                write!(f, "no collision-free path to waypoint {waypoint}: {error}")
+            }
+            StopReason::NoFreshPose => {
+                f.write_str("no fresh pose estimate (IMU or fixed RTK missing)")
+            }
+            StopReason::EveryPlanBlocked => {
+                f.write_str("every new plan is blocked just ahead in the conservative view")
+            }
+            StopReason::BlockedAhead => f.write_str("the path just ahead is blocked; replanning"),
+            StopReason::PredictedCollision => f.write_str("predicted motion collides; replanning"),
+            StopReason::MarginStop => {
+                f.write_str("within the safety margin of an obstacle; stopping")
+            }
+            StopReason::MissionDone => f.write_str("every waypoint reached"),
+            StopReason::Vehicle(e) => f.write_str(e),
+        }
+    }
+}
+
+/// Serialised as its words (`metrics.json`'s `final_state.reason`).
+impl Serialize for StopReason {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_str(self)
+    }
+}
+
+/// Why the rover holds still for a control tick (and, after `HOLD_CREEP_AFTER_S`, creeps on).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum HoldReason {
+    /// The plan's next stretch runs over floor not seen yet (free in the plain-margin view).
+    UnseenAhead,
+    /// The motion predicted half a second ahead reaches space not seen yet.
+    PredictedIntoUnseen,
+}
+
+impl HoldReason {
+    /// The stable name of the reason (snake_case).
+    pub fn kind(&self) -> &'static str {
+        match self {
+            HoldReason::UnseenAhead => "unseen_ahead",
+            HoldReason::PredictedIntoUnseen => "predicted_into_unseen",
+        }
+    }
+}
+
+impl fmt::Display for HoldReason {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            HoldReason::UnseenAhead => "the path just ahead runs over floor not seen yet",
+            HoldReason::PredictedIntoUnseen => "the predicted motion reaches space not seen yet",
+        })
+    }
+}
+
+impl Serialize for HoldReason {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_str(self)
+    }
+}
+
+/// What the agent is doing.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+#[serde(tag = "state", content = "reason", rename_all = "snake_case")]
+pub enum AgentState {
+    /// Waiting for every sensor and a first map.
+    Initialising,
+    /// Following a collision-free plan.
+    Driving,
+    /// Stopped, with the reason.
+    Stopped(StopReason),
+    /// Every waypoint reached.
+    Done,
+}
+
+impl AgentState {
+    /// Why the rover stands: the stopped state's reason, or the mission done.
+    pub fn stop_reason(&self) -> Option<StopReason> {
+        match self {
+            AgentState::Stopped(r) => Some(r.clone()),
+            AgentState::Done => Some(StopReason::MissionDone),
+            AgentState::Initialising | AgentState::Driving => None,
+        }
+    }
+}
+
+/// The kinds of [`Event`] (serialised snake_case: `"stop"`, `"slow_reaction"`, …).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EventKind {
+    /// Every sensor delivers and the first map is built.
+    Ready,
+    /// A plan from a standing rover (start, waypoint).
+    Planned,
+    /// A plan while driving or stopped.
+    Replanned,
+    /// The map changed under the plan ahead.
+    PlanInvalid,
+    /// A reaction over `REACTION_TARGET_S`, with what happened in between.
+    SlowReaction,
+    /// The agent stopped ([`Event::reason`] says why).
+    Stop,
+    /// A safety check stopped the rover for the tick ([`Event::reason`] says why).
+    Safety,
+    /// A back-out manoeuvre started.
+    BackOut,
+    /// A waypoint reached.
+    Waypoint,
+    /// Every waypoint reached.
+    Done,
+}
+
+impl EventKind {
+    /// The snake_case name (as serialised).
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            EventKind::Ready => "ready",
+            EventKind::Planned => "planned",
+            EventKind::Replanned => "replanned",
+            EventKind::PlanInvalid => "plan_invalid",
+            EventKind::SlowReaction => "slow_reaction",
+            EventKind::Stop => "stop",
+            EventKind::Safety => "safety",
+            EventKind::BackOut => "back_out",
+            EventKind::Waypoint => "waypoint",
+            EventKind::Done => "done",
+        }
+    }
+}
+
+impl fmt::Display for EventKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// Something worth a line in the log and the metrics (serialised as `{t, kind, detail}`).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Event {
+    /// Host time, s since the epoch.
+    pub t: f64,
+    pub kind: EventKind,
+    pub detail: String,
+    /// The reason of a [`EventKind::Stop`] or [`EventKind::Safety`] event (its words are
+    /// `detail`).
+    #[serde(skip)]
+    pub reason: Option<StopReason>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use lidarnav_core::Pose2;
+
+    #[test]
+    fn reasons_keep_their_words_and_group_by_cause() {
+        let no_path = |n, iterations, seconds| StopReason::NoPath {
+            waypoint: n,
+            error: PlanError::NoPath {
+                iterations,
+                seconds,
+                nodes: 58,
+            },
+        };
+        let a = no_path(1, 6000, 0.104);
+        assert_eq!(
+            a.to_string(),
+            "no collision-free path to waypoint 1: no path found after 6000 iterations in \
+             0.104 s (58 tree nodes)"
+        );
+        assert_eq!(a.kind(), "no_path");
+        assert_eq!(a.cause(), Some("no_path_found"));
+        assert!(a.same_cause(&no_path(3, 1200, 0.25)));
+        let inside = StopReason::NoPath {
+            waypoint: 1,
+            error: PlanError::StartInCollision(Pose2::new(1.0, 2.0, 0.5)),
+        };
+        assert!(inside.is_start_in_collision() && !a.is_start_in_collision());
+        assert!(!a.same_cause(&inside));
+        assert!(inside.to_string().contains("inside an obstacle"));
+        assert!(!StopReason::NoFreshPose.same_cause(&StopReason::EveryPlanBlocked));
+        assert_eq!(
+            serde_json::to_string(&AgentState::Stopped(StopReason::NoFreshPose)).unwrap(),
+            r#"{"state":"stopped","reason":"no fresh pose estimate (IMU or fixed RTK missing)"}"#
+        );
+        assert_eq!(
+            serde_json::to_string(&AgentState::Driving).unwrap(),
+            r#"{"state":"driving"}"#
+        );
+        assert_eq!(
+            AgentState::Done.stop_reason().map(|r| r.kind()),
+            Some("mission_done")
+        );
+    }
+
+    #[test]
+    fn events_serialise_as_before() {
+        let e = Event {
+            t: 1.5,
+            kind: EventKind::SlowReaction,
+            detail: "x".into(),
+            reason: None,
+        };
+        assert_eq!(
+            serde_json::to_string(&e).unwrap(),
+            r#"{"t":1.5,"kind":"slow_reaction","detail":"x"}"#
+        );
+        for k in [
+            EventKind::Ready,
+            EventKind::Planned,
+            EventKind::Replanned,
+            EventKind::PlanInvalid,
+            EventKind::SlowReaction,
+            EventKind::Stop,
+            EventKind::Safety,
+            EventKind::BackOut,
+            EventKind::Waypoint,
+            EventKind::Done,
+        ] {
+            assert_eq!(
+                serde_json::to_string(&k).unwrap(),
+                format!("\"{}\"", k.as_str())
+            );
+        }
+    }
+}

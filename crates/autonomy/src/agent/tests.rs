@@ -1,0 +1,183 @@
+use super::*;
+use lidarnav_collision::octomap::voxel_index;
+
+/// An agent on flat seen ground with a wall across x ∈ [1.0, 1.2] (|y| ≤ 1), free space
+/// everywhere else below 1 m, and the rover's rear axle at (`x`, 0) facing the wall.
+fn agent_before_a_wall(x: f64) -> (Agent, HostTime) {
+    agent_in(x, [3.0, 0.0], |px, py| {
+        (1.0..1.2).contains(&px) && py.abs() <= 1.0
+    })
+}
+
+/// An agent at `(x, 0)` facing +x, bound for `wp`, in a 8 × 6 m map of seen floor whose
+/// columns where `wall(x, y)` holds are occupied up to 0.5 m.
+fn agent_in(x: f64, wp: [f64; 2], wall: impl Fn(f64, f64) -> bool) -> (Agent, HostTime) {
+    // the reference rover (core's defaults) in an 8 × 6 m area plus a metre, as the
+    // experiments' `agent_config_for` makes it for such a scenario
+    let settings = loop_settings(
+        lidarnav_core::Mounts::default(),
+        lidarnav_georef::BaseConfig::default(),
+        0.0,
+    );
+    let area = lidarnav_planning::Bounds {
+        xmin: -5.0,
+        xmax: 5.0,
+        ymin: -4.0,
+        ymax: 4.0,
+    };
+    let mut cfg = AgentConfig::new(settings, lidarnav_core::VehicleParams::default(), area);
+    cfg.follower.cruise_speed_mps = 1.0;
+    let mut a = Agent::new(cfg, Mission::new(vec![wp], 0.3).unwrap()).unwrap();
+    let res = a.cfg.map.resolution_m;
+    let mut cols = Vec::new();
+    let n = |v: f64| (v / res).round() as i32;
+    for i in n(-4.0)..n(4.0) {
+        for j in n(-3.0)..n(3.0) {
+            let (px, py) = ((f64::from(i) + 0.5) * res, (f64::from(j) + 0.5) * res);
+            cols.extend(a.ground_map.add(px, py, 0.0));
+            for k in 0..5 {
+                let pz = (f64::from(k) + 0.5) * res;
+                let wall = wall(px, py);
+                let key = a.tree.key_map().dpoint_to_key([px, py, pz]).unwrap();
+                for _ in 0..4 {
+                    a.tree.update_node_hit(key, wall, false);
+                }
+            }
+        }
+    }
+    let now = HostTime::from_secs_f64(100.0);
+    a.pose = Some((
+        now,
+        Pose3::new(lidarnav_core::DQuat::IDENTITY, DVec3::new(x, 0.0, 0.0)),
+    ));
+    a.tree.reset_change_detection();
+    a.start_cleared = true;
+    a.rebuild_columns(&mut cols);
+    (a, now)
+}
+
+#[test]
+fn backs_out_when_too_close_to_plan_and_never_into_anything() {
+    // the box's front (0.36 m ahead of the axle) plus the 5 cm margin reaches into the wall
+    let (mut a, now) = agent_before_a_wall(0.62);
+    a.replan(now, false, false);
+    assert!(
+        matches!(&a.state, AgentState::Stopped(r) if r.is_start_in_collision()),
+        "{:?}",
+        a.state
+    );
+    let pose = a.pose2().unwrap();
+    let cmd = a.back_out(now, pose);
+    assert!(cmd.speed_mps < 0.0 && cmd.steer_rad == 0.0, "{cmd:?}");
+    assert_eq!(a.metrics.back_outs, 1);
+    // ESCAPE_M later it stops and plans again at once
+    let back = Pose2::new(pose.x - ESCAPE_M, 0.0, 0.0);
+    assert_eq!(a.back_out(now, back), DriveCommand::STOP);
+    assert!(a.last_retry.is_none());
+    // from there a plan exists
+    a.pose = Some((
+        now,
+        Pose3::new(lidarnav_core::DQuat::IDENTITY, DVec3::new(back.x, 0.0, 0.0)),
+    ));
+    a.replan(now, true, false);
+    assert_eq!(a.state, AgentState::Driving, "{:?}", a.events);
+
+    // with a wall right behind as well, it does not move (no arc either way is free)
+    let (mut a, now) = agent_before_a_wall(0.62);
+    let mut cols = Vec::new();
+    for y in [-0.7, -0.5, -0.3, -0.1, 0.1, 0.3, 0.5, 0.7] {
+        let key = a.tree.key_map().dpoint_to_key([0.45, y, 0.3]).unwrap();
+        for _ in 0..6 {
+            a.tree.update_node_hit(key, true, false);
+        }
+        let v = voxel_index(key);
+        cols.push((v[0], v[1]));
+    }
+    a.rebuild_columns(&mut cols);
+    a.replan(now, false, false);
+    let pose = a.pose2().unwrap();
+    assert_eq!(a.back_out(now, pose), DriveCommand::STOP);
+    assert_eq!(a.metrics.back_outs, 0);
+    // and a rover stopped for another reason never backs
+    let (mut a, now) = agent_before_a_wall(-1.0);
+    a.state = AgentState::Stopped(StopReason::NoFreshPose);
+    let pose = a.pose2().unwrap();
+    assert_eq!(a.back_out(now, pose), DriveCommand::STOP);
+}
+
+#[test]
+fn plans_in_the_plain_margin_to_a_waypoint_too_narrow_for_the_plan_margin() {
+    // a corridor 0.6 m wide (y from -0.2 to 0.4 between walls of 0.2 m voxels): the 0.4 m
+    // wide box with its 5 cm safety margin fits, with the 12 cm plan margin on top
+    // (0.64 m) it does not — at any yaw
+    let near = |v: f64, c: f64| (v - c).abs() < 0.01;
+    let (mut a, now) = agent_in(0.0, [2.8, 0.1], |px, py| {
+        (1.5..3.9).contains(&px) && (near(py, -0.3) || near(py, 0.5))
+    });
+    assert!(a.planner.collides(Pose2::new(2.8, 0.1, 0.0)));
+    assert!(!a.tight.collides(Pose2::new(2.8, 0.1, 0.0)));
+    // a narrow passage takes RRT* a while: search until the first path, whatever the
+    // machine's load (a short refinement, a long limit while unsolved)
+    a.cfg.planner.replan_time_limit_s = 0.001;
+    a.cfg.planner.replan_search_limit_s = 120.0;
+    a.cfg.planner.max_iterations = 1_000_000;
+    a.replan(now, false, true);
+    assert_eq!(a.state, AgentState::Driving, "{:?}", a.events);
+    assert!(a.plan_tight);
+    let plan = a.plan.as_ref().unwrap();
+    for w in plan.poses().windows(2) {
+        assert!(!a.tight.motion_collides(w[0], w[1]), "{w:?}");
+    }
+    // 0.4 m wide (the box with its margin would touch both walls): refused, the rover stops
+    let (mut a, now) = agent_in(0.0, [2.8, 0.1], |px, py| {
+        (1.5..3.9).contains(&px) && (near(py, -0.1) || near(py, 0.5))
+    });
+    a.replan(now, false, false);
+    assert!(
+        matches!(
+            &a.state,
+            AgentState::Stopped(StopReason::NoPath {
+                error: lidarnav_planning::PlanError::GoalInCollision(_),
+                ..
+            })
+        ),
+        "{:?}",
+        a.state
+    );
+}
+
+#[test]
+fn a_reaction_over_the_target_is_counted_and_explained() {
+    let (mut a, now) = agent_before_a_wall(-1.0);
+    a.replan(now, false, false);
+    assert_eq!(a.state, AgentState::Driving);
+    // an invalidation whose map update held returns 0.4 s old, answered at once: slow
+    let t = now.as_secs_f64();
+    a.event(now, EventKind::PlanInvalid, "segment 0 now collides".into());
+    a.reaction_from = Some((t - 0.4, t));
+    a.replan(now, true, true);
+    assert_eq!(a.metrics.reaction.count_over(REACTION_TARGET_S), 1);
+    let slow: Vec<_> = a
+        .events
+        .iter()
+        .filter(|e| e.kind == EventKind::SlowReaction)
+        .collect();
+    assert_eq!(slow.len(), 1, "{:?}", a.events);
+    assert!(
+        slow[0].detail.starts_with("400 ms from the first return")
+            && slow[0].detail.contains("plan_invalid → replanned"),
+        "{}",
+        slow[0].detail
+    );
+    // one within the target is counted as a sample only
+    a.reaction_from = Some((t - 0.03, t));
+    a.replan(now, true, true);
+    assert_eq!(a.metrics.reaction.len(), 2);
+    assert_eq!(
+        a.events
+            .iter()
+            .filter(|e| e.kind == EventKind::SlowReaction)
+            .count(),
+        1
+    );
+}
