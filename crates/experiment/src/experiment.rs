@@ -570,6 +570,30 @@ mod tests {
     }
 
     #[test]
+    fn a_scenario_maps_onto_the_plain_config() {
+        let mut sc = lidarnav_sim::builtin::benches();
+        sc.sensors.imu_heading_misalignment_deg = 1.25;
+        sc.mission.speed_mps = 0.7;
+        let cfg = agent_config_for(&sc);
+        assert_eq!(cfg.frame_offset, sc.base_station_enu);
+        assert_eq!(cfg.vehicle, sc.rover.vehicle);
+        assert_eq!(cfg.settings.mounts, sc.rover.mounts);
+        assert_eq!(cfg.settings.georef.misalignment.heading_deg, Some(1.25));
+        assert_eq!(cfg.settings.georef.max_rtk_extrapolation_ms, 200.0);
+        assert_eq!(cfg.settings.base.origin, lidarnav_georef::OriginMode::Base);
+        let llh = cfg.settings.base.llh.unwrap();
+        let back = lidarnav_core::EnuFrame::new(sc.origin).to_enu(&llh);
+        for (a, b) in back.iter().zip(sc.base_station_enu) {
+            assert!((a - b).abs() < 1e-6, "{back:?}");
+        }
+        assert_eq!(cfg.follower.cruise_speed_mps, 0.7);
+        assert_eq!(cfg.area.xmin, sc.area.min[0] - 1.0);
+        assert_eq!(cfg.area.ymax, sc.area.max[1] + 1.0);
+        assert_eq!(cfg.update_every_packets, 10);
+        assert_eq!(cfg.filters, lidarnav_autonomy::loop_filters());
+    }
+
+    #[test]
     fn survey_stations_spread_over_the_mission() {
         let sc = lidarnav_sim::builtin::benches();
         let st = survey_stations(&sc, 3);

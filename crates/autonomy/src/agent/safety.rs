@@ -73,14 +73,14 @@ impl Agent {
             self.replan(now, true, false);
             return DriveCommand::STOP;
         }
-        // the stretch just ahead must be free in the conservative view (seen floor, nothing
-        // occupied): beyond it the plan may run through space not seen yet
         // the follower's command at creep speed, for the creep rules below
         let creep = DriveCommand {
             steer_rad: out.command.steer_rad,
             speed_mps: out.command.speed_mps.min(self.cfg.follower.creep_speed_mps),
         };
         let mut held = false;
+        // the stretch just ahead must be free in the conservative view (seen floor, nothing
+        // occupied): beyond it the plan may run through space not seen yet
         let horizon = self
             .plan
             .as_ref()
