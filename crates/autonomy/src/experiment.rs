@@ -20,13 +20,13 @@ use std::time::Instant;
 /// Errors of an experiment run.
 #[derive(Debug, thiserror::Error)]
 pub enum ExperimentError {
-    #[error("simulator: {0}")]
+    #[error("simulator")]
     Sim(#[from] lidarnav_sim::SimError),
-    #[error("agent: {0}")]
+    #[error("agent")]
     Agent(#[from] AgentError),
-    #[error("mission: {0}")]
+    #[error("mission")]
     Mission(#[from] MissionError),
-    #[error("figure: {0}")]
+    #[error("figure")]
     Figure(#[from] TopviewError),
     #[error("output: {0}")]
     Output(String),

@@ -42,7 +42,7 @@ impl std::fmt::Display for Format {
 #[derive(Debug, thiserror::Error)]
 pub enum CloudError {
     /// An I/O error while doing `what`.
-    #[error("I/O error while {what}: {source}")]
+    #[error("I/O error while {what}")]
     Io {
         what: String,
         #[source]
@@ -73,7 +73,7 @@ pub enum CloudError {
     #[error("corrupt LZF data at compressed byte {offset}: {msg}")]
     Lzf { offset: usize, msg: String },
     /// An error from the `las` crate (LAS/LAZ reading and writing).
-    #[error("LAS/LAZ: {0}")]
+    #[error("LAS/LAZ error")]
     Las(#[from] las::Error),
     /// A point the format cannot hold (e.g. a coordinate outside the LAS integer range).
     #[error("{format}: point {index} cannot be written: {msg}")]
@@ -92,7 +92,7 @@ pub enum CloudError {
     #[error("the writer was already finished")]
     Finished,
     /// An error in the file at `path`.
-    #[error("{}: {source}", path.display())]
+    #[error("{}", path.display())]
     AtPath {
         path: PathBuf,
         #[source]

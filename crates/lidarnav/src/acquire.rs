@@ -4,34 +4,81 @@
 //! host times; each stream goes through its decoder (VLP-16 data and position packets, the MIP
 //! and SBP streaming parsers) and every decoded item is handed to a callback. Everything a
 //! decoder refuses is counted per stream in a [`SkipStats`].
-use anyhow::Context;
+//!
+//! The format of each file is recognised by its content (`lidarnav_record::detect`), the
+//! extension being only a hint and `--format` ([`FormatArg`]) an override; every
+//! disagreement is logged as a warning naming both and what was chosen.
 use lidarnav_core::{HostTime, SkipStats};
 use lidarnav_mip::{MipPacket, MipParser};
-use lidarnav_record::{open_source, Stream};
+use lidarnav_record::{open_source_as, Detection, SourceKind, Stream};
 use lidarnav_sbp::{SbpMessage, SbpParser};
 use lidarnav_velodyne::{
     decode_position_packet, Decoder, DecoderConfig, PacketInfo, Point, PositionPacket, TimeResolver,
 };
 use std::path::Path;
 
-/// One decoded item.
+/// `--format`: read every input as this format, whatever its content and name.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FormatArg {
+    /// MCAP recording.
+    Mcap,
+    /// pcap or pcapng capture of UDP datagrams.
+    Pcap,
+    /// Raw SBP serial log (Swift Piksi).
+    Sbp,
+    /// Raw MIP serial log (MicroStrain).
+    Mip,
+}
+
+impl FormatArg {
+    pub fn kind(self) -> SourceKind {
+        match self {
+            FormatArg::Mcap => SourceKind::Mcap,
+            FormatArg::Pcap => SourceKind::Pcap,
+            FormatArg::Sbp => SourceKind::SbpLog,
+            FormatArg::Mip => SourceKind::MipLog,
+        }
+    }
+}
+
+/// Opens `path` as a source of the detected (or forced) format and warns about every
+/// disagreement between the content, the extension and the choice.
+pub fn open_input(
+    path: &Path,
+    format: Option<SourceKind>,
+) -> anyhow::Result<(Box<dyn lidarnav_record::Source>, Detection)> {
+    let (src, detection) = open_source_as(path, format)?;
+    for note in detection.notes() {
+        tracing::warn!("{}: {note}", path.display());
+    }
+    Ok((src, detection))
+}
+
+/// One decoded item. `host` is the host receive (or capture) time, `None` for raw serial
+/// logs, which have none.
 pub enum Item<'a> {
     /// A VLP-16 data packet: its facts and its points (time = sensor time, s past the hour
     /// plus the resolved hour when a position packet or the host clock gave it).
     Lidar {
-        host: HostTime,
+        host: Option<HostTime>,
         info: PacketInfo,
         points: &'a [Point],
     },
     /// A VLP-16 position packet.
     Position {
-        host: HostTime,
+        host: Option<HostTime>,
         packet: PositionPacket,
     },
     /// A MIP packet (offset = byte offset in the stream).
-    Mip { host: HostTime, packet: MipPacket },
+    Mip {
+        host: Option<HostTime>,
+        packet: MipPacket,
+    },
     /// An SBP message.
-    Sbp { host: HostTime, message: SbpMessage },
+    Sbp {
+        host: Option<HostTime>,
+        message: SbpMessage,
+    },
 }
 
 /// Per-stream facts of a source.
@@ -96,7 +143,12 @@ impl StreamStats {
 #[derive(Default, Debug, serde::Serialize)]
 pub struct SourceStats {
     pub path: String,
+    /// What the file was read as (`mcap`, `pcap`, `sbp`, `mip`).
+    pub format: Option<SourceKind>,
+    /// The format in words.
     pub kind: String,
+    /// How the format was decided.
+    pub detection: Option<Detection>,
     pub host_times: bool,
     pub streams: std::collections::BTreeMap<String, StreamStats>,
     /// Skips of the container itself (pcap frames that are not UDP, truncated MCAP, …).
@@ -109,6 +161,8 @@ pub struct SourceStats {
 #[derive(Clone, Debug, Default)]
 pub struct AcquireOptions {
     pub decoder: DecoderConfig,
+    /// `--format`.
+    pub format: Option<SourceKind>,
 }
 
 /// Decodes every message of `path`, calling `f` for each decoded item.
@@ -117,11 +171,13 @@ pub fn decode_file(
     opts: &AcquireOptions,
     f: &mut dyn FnMut(Item<'_>) -> anyhow::Result<()>,
 ) -> anyhow::Result<SourceStats> {
-    let mut src = open_source(path).with_context(|| format!("opening {}", path.display()))?;
+    let (mut src, detection) = open_input(path, opts.format)?;
     let info = src.info();
     let mut stats = SourceStats {
         path: path.display().to_string(),
-        kind: format!("{:?}", info.kind),
+        format: Some(info.kind),
+        kind: info.kind.to_string(),
+        detection: Some(detection),
         host_times: info.host_times,
         ..Default::default()
     };
@@ -131,11 +187,13 @@ pub fn decode_file(
     let mut mip = MipParser::new();
     let mut sbp = SbpParser::new();
     let mut index: u64 = 0;
+    // the packets completed at the end of the stream arrived with the last read
+    let (mut mip_host, mut sbp_host) = (None, None);
     for msg in src.by_ref() {
         let msg = match msg {
             Ok(m) => m,
             Err(e) => {
-                stats.truncated = Some(e.to_string());
+                stats.truncated = Some(lidarnav_core::error_chain(&e));
                 break;
             }
         };
@@ -152,7 +210,7 @@ pub fn decode_file(
                 let hour = toh.map(|t| hours.hour_start(t, host_opt).0).unwrap_or(0.0);
                 match vlp.decode(&msg.data, hour, &mut pts) {
                     Ok(pinfo) => f(Item::Lidar {
-                        host,
+                        host: host_opt,
                         info: pinfo,
                         points: &pts,
                     })?,
@@ -162,20 +220,31 @@ pub fn decode_file(
             Stream::VlpPosition => match decode_position_packet(&msg.data) {
                 Ok(p) => {
                     hours.observe_position(&p, host_opt);
-                    f(Item::Position { host, packet: p })?
+                    f(Item::Position {
+                        host: host_opt,
+                        packet: p,
+                    })?
                 }
                 Err(e) => st.skips.record(e.kind(), index, e.to_string()),
             },
             Stream::Mip => {
+                mip_host = host_opt;
                 mip.push(&msg.data);
                 while let Some(p) = mip.next_packet() {
-                    f(Item::Mip { host, packet: p })?;
+                    f(Item::Mip {
+                        host: host_opt,
+                        packet: p,
+                    })?;
                 }
             }
             Stream::Sbp => {
+                sbp_host = host_opt;
                 sbp.push(&msg.data);
                 while let Some(m) = sbp.next_message() {
-                    f(Item::Sbp { host, message: m })?;
+                    f(Item::Sbp {
+                        host: host_opt,
+                        message: m,
+                    })?;
                 }
             }
             _ => {}
@@ -184,14 +253,14 @@ pub fn decode_file(
     mip.finish();
     while let Some(p) = mip.next_packet() {
         f(Item::Mip {
-            host: HostTime(0),
+            host: mip_host,
             packet: p,
         })?;
     }
     sbp.finish();
     while let Some(m) = sbp.next_message() {
         f(Item::Sbp {
-            host: HostTime(0),
+            host: sbp_host,
             message: m,
         })?;
     }

@@ -1,10 +1,12 @@
 //! `lidarnav`: the command-line program that wires the stages together.
 //!
 //! Each subcommand lives in its own module under `cmd/` with its clap arguments and its `run`.
-//! Libraries return typed errors; here they are reported with context through `anyhow`.
+//! Libraries return typed errors; here they are reported with context through `anyhow`, once,
+//! by `main`: the cause chain outermost first, each cause once (see `ui::error_report`).
 
 mod acquire;
 mod cmd;
+mod records;
 mod ui;
 
 use clap::{Parser, Subcommand};
@@ -73,6 +75,7 @@ fn main() -> std::process::ExitCode {
         Command::Plan(a) => cmd::plan::run(&ctx, a),
         Command::Experiment(a) => cmd::experiment::run(&ctx, a),
     };
+    let result = result.and_then(|()| ctx.take_summary_error().map_or(Ok(()), Err));
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
@@ -84,7 +87,7 @@ fn main() -> std::process::ExitCode {
             if broken_pipe {
                 return std::process::ExitCode::SUCCESS;
             }
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", ui::error_report(&e));
             std::process::ExitCode::FAILURE
         }
     }

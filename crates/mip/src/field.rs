@@ -106,8 +106,11 @@ pub struct FilterStatus {
 }
 
 /// One decoded field.
+///
+/// Serialised adjacently tagged, `{"field": "reference_time", "value": 123}`: an internally
+/// tagged form cannot hold the variants whose value is a number or an array.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "field", rename_all = "snake_case")]
+#[serde(tag = "field", content = "value", rename_all = "snake_case")]
 pub enum MipField {
     /// 0x80/0x04, g (standard gravity 9.80665 m/s²).
     ScaledAccel([f32; 3]),

@@ -85,7 +85,57 @@ fn attitude() -> impl Strategy<Value = AttitudeSample> {
         })
 }
 
+/// Every variant of [`MipField`], any values (floats finite so that equality holds).
+fn field() -> impl Strategy<Value = MipField> {
+    let euler = (v3(), any::<u16>()).prop_map(|(v, valid)| Euler {
+        roll: v[0],
+        pitch: v[1],
+        yaw: v[2],
+        valid,
+    });
+    let status = (any::<u16>(), any::<u16>(), any::<u16>()).prop_map(|(a, b, c)| FilterStatus {
+        filter_state: a,
+        dynamics_mode: b,
+        status_flags: c,
+    });
+    prop_oneof![
+        v3().prop_map(MipField::ScaledAccel),
+        v3().prop_map(MipField::ScaledGyro),
+        v3().prop_map(MipField::ScaledMag),
+        v3().prop_map(MipField::DeltaTheta),
+        v3().prop_map(MipField::DeltaVelocity),
+        v3().prop_map(MipField::CompEuler),
+        gps().prop_map(MipField::GpsCorrelationTimestamp),
+        ([f(), f(), f(), f()], any::<u16>())
+            .prop_map(|(q, valid)| MipField::FilterQuaternion { q, valid }),
+        euler.prop_map(MipField::FilterEuler),
+        status.prop_map(MipField::FilterStatus),
+        gps().prop_map(MipField::FilterGpsTimestamp),
+        any::<u8>().prop_map(MipField::EventSource),
+        any::<u32>().prop_map(MipField::Ticks),
+        gps().prop_map(MipField::SharedGpsTimestamp),
+        (-1e9f64..1e9).prop_map(MipField::DeltaTime),
+        any::<u64>().prop_map(MipField::ReferenceTime),
+        any::<u64>().prop_map(MipField::ReferenceTimeDelta),
+        (any::<u64>(), any::<u16>()).prop_map(|(ns, valid)| MipField::ExternalTime { ns, valid }),
+        (any::<u64>(), any::<u16>())
+            .prop_map(|(dt_ns, valid)| MipField::ExternalTimeDelta { dt_ns, valid }),
+        (any::<u8>(), proptest::collection::vec(any::<u8>(), 0..40))
+            .prop_map(|(descriptor, data)| MipField::Raw { descriptor, data }),
+    ]
+}
+
 proptest! {
+    /// Every field kind serialises (JSON) and reads back equal: the `decode -o x.jsonl` path
+    /// once panicked on the real capture's reference-time fields.
+    #[test]
+    fn every_field_serialises_and_reads_back(fields in proptest::collection::vec(field(), 0..8)) {
+        let rec = MipRecord::Other { descriptor_set: 0x0C, fields };
+        let text = serde_json::to_string(&rec).unwrap();
+        let back: MipRecord = serde_json::from_str(&text).unwrap();
+        prop_assert_eq!(back, rec);
+    }
+
     #[test]
     fn imu_round_trip(s in imu()) {
         prop_assert_eq!(decode_one(&s.encode().unwrap()), MipRecord::Imu(s));

@@ -38,20 +38,30 @@
 //!
 //! # Sources
 //!
-//! [`open_source`] gives one [`Source`] of [`RawMessage`]s for a recording (`.mcap`), a pcap /
-//! pcapng capture (`.pcap`, `.pcapng`; via `lidarnav_velodyne::pcap`), a raw SBP serial log
-//! (`.sbp`) or a raw MIP serial log (`.bin`, `.mip`). Raw serial logs carry no host time: see
-//! [`SourceInfo::host_times`].
+//! [`open_source`] gives one [`Source`] of [`RawMessage`]s for a recording (MCAP), a pcap /
+//! pcapng capture (via `lidarnav_velodyne::pcap`), a raw SBP serial log or a raw MIP serial
+//! log, recognised by content first and by extension (`.mcap`, `.pcap` / `.pcapng`, `.sbp`,
+//! `.bin` / `.mip`) only when the content says nothing ([`detect`]). Raw serial logs carry no
+//! host time: see [`SourceInfo::host_times`].
+//!
+//! # Errors
+//!
+//! Workspace convention: an error's `Display` says only its own layer (what was being done,
+//! where); the cause is its `source()`, never repeated in the message. Print the whole chain
+//! joined by `": "` (anyhow's `{:#}`), e.g. `x.pcap: I/O error while opening the file: No such
+//! file or directory (os error 2)`.
+pub mod detect;
 pub mod foxglove;
 mod reader;
 mod source;
 mod validate;
 mod writer;
 
+pub use detect::{detect, Basis, Detection, Evidence, SourceKind};
 /// Chunk compression of [`WriterOptions`] (re-exported from the `mcap` crate).
 pub use mcap::Compression;
 pub use reader::{ChannelInfo, Loss, McapMessage, McapReader, ReadReport};
-pub use source::{open_source, RawFileSource, Source, SourceInfo, SourceKind};
+pub use source::{open_source, open_source_as, RawFileSource, Source, SourceInfo};
 pub use writer::{RecordWriter, WriterOptions};
 
 use lidarnav_core::HostTime;
@@ -128,28 +138,28 @@ pub struct RawMessage {
 #[derive(Debug, thiserror::Error)]
 pub enum RecordError {
     /// I/O error while doing `what`.
-    #[error("I/O error while {what}: {source}")]
+    #[error("I/O error while {what}")]
     Io {
         what: String,
         #[source]
         source: std::io::Error,
     },
     /// An error from the `mcap` crate while doing `what`.
-    #[error("MCAP error while {what}: {source}")]
+    #[error("MCAP error while {what}")]
     Mcap {
         what: String,
         #[source]
         source: mcap::McapError,
     },
     /// A value could not be encoded as JSON.
-    #[error("JSON encoding of a message on {topic}: {source}")]
+    #[error("cannot encode a message on {topic} as JSON")]
     Json {
         topic: String,
         #[source]
         source: serde_json::Error,
     },
     /// A JSON message could not be decoded.
-    #[error("JSON message on {topic} at log time {log_time}: {source}")]
+    #[error("cannot decode the JSON message on {topic} at log time {log_time}")]
     JsonDecode {
         topic: String,
         log_time: HostTime,
@@ -170,18 +180,25 @@ pub enum RecordError {
     #[error("not an MCAP file: {0}")]
     NotMcap(String),
     /// A capture file error.
-    #[error("capture file: {0}")]
+    #[error(transparent)]
     Pcap(#[from] lidarnav_velodyne::pcap::PcapError),
-    /// The file name has no extension a source knows.
-    #[error(
-        "{0}: unknown recording extension (expected .mcap, .pcap, .pcapng, .sbp, .bin or .mip)"
-    )]
-    UnknownExtension(std::path::PathBuf),
+    /// The content is no format a source reads (no magic bytes, no SBP or MIP frames at the
+    /// start) and the extension does not name a serial log (`claimed`: what it names).
+    #[error("{}", unrecognised(*.claimed, head, *.empty, *.gzip))]
+    Unrecognised {
+        /// The kind the extension stands for, if any.
+        claimed: Option<SourceKind>,
+        /// The first bytes, hex.
+        head: String,
+        empty: bool,
+        /// The file is gzip-compressed.
+        gzip: bool,
+    },
     /// Writing after [`RecordWriter::finish`].
     #[error("the recording was already finished")]
     Finished,
     /// An error in the file at `path`.
-    #[error("{}: {source}", path.display())]
+    #[error("{}", path.display())]
     AtPath {
         path: std::path::PathBuf,
         #[source]
@@ -208,6 +225,26 @@ impl RecordError {
             source: Box::new(self),
         }
     }
+}
+
+fn unrecognised(claimed: Option<SourceKind>, head: &str, empty: bool, gzip: bool) -> String {
+    let what = match claimed {
+        Some(k) => format!("not {}", k.with_article()),
+        None => "unknown format".to_string(),
+    };
+    if empty {
+        return format!("{what}: the file is empty");
+    }
+    let hint = if gzip {
+        "; it is gzip-compressed: decompress it first (gunzip)"
+    } else {
+        "; give --format mcap|pcap|sbp|mip if you know what it is"
+    };
+    format!(
+        "{what}: it starts with {head}, not with the MCAP or a pcap/pcapng magic number, and \
+         no SBP frames or MIP packets were found in its first {} bytes{hint}",
+        detect::SNIFF_BYTES
+    )
 }
 
 pub type Result<T, E = RecordError> = std::result::Result<T, E>;

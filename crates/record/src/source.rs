@@ -1,23 +1,11 @@
 //! [`Source`]: one stream of [`RawMessage`]s from a recording, a capture or a raw serial log.
+use crate::detect::{detect, Detection, SourceKind};
 use crate::{Loss, McapReader, RawMessage, RecordError, Result, Stream};
 use lidarnav_core::{HostTime, SkipStats};
 use lidarnav_velodyne::pcap::PcapReader;
 use std::fs::File;
 use std::io::{BufReader, Read};
 use std::path::Path;
-
-/// What kind of file a source reads.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum SourceKind {
-    /// A lidarnav (or any) MCAP recording.
-    Mcap,
-    /// A pcap or pcapng capture of UDP datagrams.
-    Pcap,
-    /// A raw SBP serial log.
-    SbpLog,
-    /// A raw MIP serial log.
-    MipLog,
-}
 
 /// Facts about a source.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -183,38 +171,45 @@ impl Source for PcapSource {
 /// smaller; 4 KiB keeps the message count low without mattering to stream decoders.
 const SERIAL_BLOCK: usize = 4096;
 
-/// Opens a recording, capture or raw serial log by extension: `.mcap`; `.pcap` / `.pcapng`;
-/// `.sbp` (SBP serial log); `.bin` / `.mip` (MIP serial log).
+/// Opens a recording, capture or raw serial log, recognised by its content (see
+/// [`crate::detect`]): MCAP and pcap / pcapng by their magic bytes, raw SBP and MIP serial
+/// logs by which framing finds checksummed frames at the start; the extension (`.mcap`,
+/// `.pcap` / `.pcapng`, `.sbp`, `.bin` / `.mip`) decides only when the content says nothing.
 pub fn open_source(path: impl AsRef<Path>) -> Result<Box<dyn Source>> {
+    open_source_as(path, None).map(|(s, _)| s)
+}
+
+/// [`open_source`] with a forced format (`--format`), also returning how the format was
+/// decided (say [`Detection::notes`] to the user).
+pub fn open_source_as(
+    path: impl AsRef<Path>,
+    format: Option<SourceKind>,
+) -> Result<(Box<dyn Source>, Detection)> {
     let path = path.as_ref();
-    let ext = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(|e| e.to_ascii_lowercase())
-        .unwrap_or_default();
+    let detection = detect(path, format)?;
     let open = || {
         File::open(path)
             .map(|f| BufReader::with_capacity(1 << 16, f))
             .map_err(|e| RecordError::io("opening the file", e).at(path))
     };
-    Ok(match ext.as_str() {
-        "mcap" => Box::new(McapReader::new(open()?).map_err(|e| e.at(path))?),
-        "pcap" | "pcapng" => Box::new(PcapSource {
+    let source: Box<dyn Source> = match detection.kind {
+        SourceKind::Mcap => Box::new(McapReader::new(open()?).map_err(|e| e.at(path))?),
+        SourceKind::Pcap => Box::new(PcapSource {
             reader: PcapReader::new(open()?).map_err(|e| RecordError::from(e).at(path))?,
             loss: None,
         }),
-        "sbp" => Box::new(RawFileSource::new(
+        SourceKind::SbpLog => Box::new(RawFileSource::new(
             open()?,
             Stream::Sbp,
             SourceKind::SbpLog,
             SERIAL_BLOCK,
         )),
-        "bin" | "mip" => Box::new(RawFileSource::new(
+        SourceKind::MipLog => Box::new(RawFileSource::new(
             open()?,
             Stream::Mip,
             SourceKind::MipLog,
             SERIAL_BLOCK,
         )),
-        _ => return Err(RecordError::UnknownExtension(path.to_path_buf())),
-    })
+    };
+    Ok((source, detection))
 }

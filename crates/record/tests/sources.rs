@@ -149,3 +149,93 @@ fn mcap_source_and_unknown_extension() {
         .write_raw(&Stream::Sbp, HostTime(-1), b"")
         .is_err());
 }
+
+const TEST_DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../test-data/");
+
+/// The real SBP and MIP logs and an MCAP and a pcap, each under every name: the content
+/// decides, the extension does not.
+#[test]
+fn real_files_are_recognised_by_content_whatever_their_name() {
+    use lidarnav_record::{detect, open_source_as, Basis};
+    let sbp = std::fs::read(format!("{TEST_DATA}sbp/piksi_v2_20150423-154336.sbp")).unwrap();
+    let mip = std::fs::read(format!("{TEST_DATA}mip/mip_data.bin")).unwrap();
+    let mcap = std::fs::read(format!("{TEST_DATA}mcap/py_chunked_zstd.mcap")).unwrap();
+    let cap = pcap(&[(1_600_000_000, 5, 2368, vec![1u8; 1206])]);
+    for (bytes, kind) in [
+        (&sbp, SourceKind::SbpLog),
+        (&mip, SourceKind::MipLog),
+        (&mcap, SourceKind::Mcap),
+        (&cap, SourceKind::Pcap),
+    ] {
+        for name in ["f.bin", "f.sbp", "f.mip", "f", "f.mcap", "f.pcap", "f.txt"] {
+            let path = tmp(&format!("{}-{name}", kind.short_name()));
+            std::fs::write(&path, bytes).unwrap();
+            let d = detect(&path, None).unwrap();
+            assert_eq!((d.kind, d.basis), (kind, Basis::Content), "{name}");
+            let ext_kind = path
+                .extension()
+                .and_then(|e| e.to_str())
+                .and_then(SourceKind::from_extension);
+            // a disagreeing extension is noted, naming both kinds; an agreeing or unknown one not
+            let notes = d.notes();
+            match ext_kind {
+                Some(e) if e != kind => {
+                    assert_eq!(notes.len(), 1, "{name}: {notes:?}");
+                    assert!(notes[0].contains(&e.to_string()), "{}", notes[0]);
+                    assert!(notes[0].contains(&kind.to_string()), "{}", notes[0]);
+                }
+                _ => assert!(notes.is_empty(), "{name}: {notes:?}"),
+            }
+            let (s, _) = open_source_as(&path, None).unwrap();
+            assert_eq!(s.info().kind, kind, "{name}");
+            let n = s.map(|m| m.unwrap()).count();
+            assert!(n > 0, "{name}");
+        }
+    }
+}
+
+#[test]
+fn forced_format_and_unrecognised_files() {
+    use lidarnav_record::{detect, Basis};
+    let path = tmp("forced.sbp");
+    std::fs::write(&path, b"\x89not mcap, not pcap, not serial frames").unwrap();
+    let d = detect(&path, Some(SourceKind::MipLog)).unwrap();
+    assert_eq!((d.kind, d.basis), (SourceKind::MipLog, Basis::Forced));
+    // content unknown, serial extension: the extension decides, and that is said
+    let d = detect(&path, None).unwrap();
+    assert_eq!((d.kind, d.basis), (SourceKind::SbpLog, Basis::Extension));
+    assert_eq!(d.notes().len(), 1);
+    // content unknown, magic-format extension: an error naming the file and what it starts with
+    let path = tmp("garbage.pcap");
+    std::fs::write(&path, b"garbage garbage garbage\n").unwrap();
+    let e = match open_source(&path) {
+        Err(e) => e,
+        Ok(_) => panic!("garbage opened"),
+    };
+    let msg = chain(&e);
+    let chain = msg;
+    assert!(chain.contains("garbage.pcap"), "{chain}");
+    assert!(chain.contains("not a pcap/pcapng capture"), "{chain}");
+    assert!(chain.contains("67 61 72 62"), "{chain}");
+    assert_eq!(chain.matches("pcap/pcapng capture").count(), 1, "{chain}");
+    // a missing file: the path and the OS error, each once
+    let e = match open_source(tmp("missing.pcap")) {
+        Err(e) => e,
+        Ok(_) => panic!("missing file opened"),
+    };
+    let chain = lidarnav_core::error_chain(&e);
+    assert_eq!(chain.matches("No such file").count(), 1, "{chain}");
+    assert_eq!(chain.matches("missing.pcap").count(), 1, "{chain}");
+}
+
+/// The error chain as the binary prints it.
+fn chain(e: &dyn std::error::Error) -> String {
+    let mut s = e.to_string();
+    let mut c = e.source();
+    while let Some(x) = c {
+        s += ": ";
+        s += &x.to_string();
+        c = x.source();
+    }
+    s
+}

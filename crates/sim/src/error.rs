@@ -25,7 +25,7 @@ pub enum SimError {
     /// Writing the output failed.
     #[error("output: {0}")]
     Output(String),
-    #[error("i/o: {0}")]
+    #[error("I/O error")]
     Io(#[from] std::io::Error),
 }
 

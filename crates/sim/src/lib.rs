@@ -89,7 +89,7 @@ pub struct McapSink<W: std::io::Write + std::io::Seek> {
 impl<W: std::io::Write + std::io::Seek> Sink for McapSink<W> {
     fn write(&mut self, out: &SensorOutput) -> Result<()> {
         use lidarnav_record::Stream;
-        let e = |e: lidarnav_record::RecordError| SimError::Output(e.to_string());
+        let e = |e: lidarnav_record::RecordError| SimError::Output(lidarnav_core::error_chain(&e));
         match &out.payload {
             Payload::Raw(b) => {
                 let stream = match out.channel {
@@ -177,11 +177,15 @@ pub fn simulate_to_mcap(
         sim.set_driver(d);
     }
     let writer = lidarnav_record::RecordWriter::create(path)
-        .map_err(|e| SimError::Output(format!("{}: {e}", path.display())))?;
+        .map_err(|e| SimError::Output(lidarnav_core::error_chain(&e)))?;
     let mut sink = McapSink { writer };
     let stats = run(&mut sim, duration_s, max_s, &mut sink, &mut |_| Ok(()))?;
-    sink.writer
-        .finish()
-        .map_err(|e| SimError::Output(format!("{}: {e}", path.display())))?;
+    sink.writer.finish().map_err(|e| {
+        SimError::Output(format!(
+            "{}: {}",
+            path.display(),
+            lidarnav_core::error_chain(&e)
+        ))
+    })?;
     Ok(stats)
 }

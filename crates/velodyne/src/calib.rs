@@ -91,7 +91,7 @@ impl Default for Calibration {
 /// A calibration file that cannot be used.
 #[derive(Debug, Error)]
 pub enum CalibrationError {
-    #[error("calibration XML is not well-formed: {0}")]
+    #[error("calibration XML is not well-formed")]
     Xml(#[from] roxmltree::Error),
     #[error("calibration XML has no <{0}> element")]
     Missing(&'static str),

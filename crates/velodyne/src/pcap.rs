@@ -42,7 +42,7 @@ impl Datagram {
 pub enum PcapError {
     #[error("not a pcap or pcapng file (or the file is empty)")]
     NotACapture,
-    #[error("capture file: read error: {0}")]
+    #[error("read error in the capture file")]
     Io(#[from] std::io::Error),
     #[error("capture file is truncated: the record at byte {offset} is incomplete")]
     Truncated { offset: u64 },

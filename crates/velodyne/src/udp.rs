@@ -41,14 +41,14 @@ impl Default for UdpConfig {
 /// Failure of the UDP source.
 #[derive(Debug, Error)]
 pub enum UdpError {
-    #[error("cannot bind UDP {addr}: {source}")]
+    #[error("cannot bind UDP {addr}")]
     Bind {
         addr: SocketAddr,
         source: std::io::Error,
     },
-    #[error("UDP socket setup failed: {0}")]
-    Setup(std::io::Error),
-    #[error("UDP receive on port {port} failed: {source}")]
+    #[error("UDP socket setup failed")]
+    Setup(#[source] std::io::Error),
+    #[error("UDP receive on port {port} failed")]
     Recv { port: u16, source: std::io::Error },
     #[error("UDP source stopped: every reader thread has ended")]
     Closed,

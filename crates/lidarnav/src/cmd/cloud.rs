@@ -1,4 +1,5 @@
 //! `lidarnav cloud`: georeference a recording (or raw sensor files) into a point cloud file.
+use crate::acquire::{open_input, FormatArg};
 use crate::ui::Ctx;
 use anyhow::{bail, Context};
 use lidarnav_cloudio::{create_writer, CloudWriter, Fields, LasOptions, WriteOptions};
@@ -7,15 +8,19 @@ use lidarnav_georef::{
     topocentric_wkt, AttitudeSample, BaseConfig, GeorefConfig, GeorefSummary, RtkPosition,
     RtkSample, Settings, WireGeoreferencer,
 };
-use lidarnav_record::{open_source, Stream};
+use lidarnav_record::{SourceKind, Stream};
 use lidarnav_sync::SyncConfig;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// Recording to georeference (.mcap). Or give the raw files with --pcap, --sbp, --mip.
+    /// Recording to georeference (MCAP, or any input with host receive times; recognised by
+    /// its content). Or give the raw files with --pcap, --sbp, --mip.
     pub input: Option<PathBuf>,
+    /// Read the recording as this format, whatever its content or name says.
+    #[arg(long, value_enum, requires = "input")]
+    pub format: Option<FormatArg>,
     /// Output cloud: .las, .laz, .pcd (binary) or .ply.
     #[arg(short, long)]
     pub output: PathBuf,
@@ -104,11 +109,13 @@ fn for_each_input(
 ) -> anyhow::Result<u64> {
     let mut skipped_streams = 0u64;
     if let Some(path) = &args.input {
-        let src = open_source(path).with_context(|| format!("opening {}", path.display()))?;
+        let (src, d) = open_input(path, args.format.map(FormatArg::kind))?;
         if !src.info().host_times {
             bail!(
-                "{} carries no host receive times; give a recording (.mcap) or --pcap/--sbp/--mip",
-                path.display()
+                "{}: {} carries no host receive times; give a recording (.mcap), or the raw \
+                 files with --pcap, --sbp and --mip",
+                path.display(),
+                d.kind.with_article()
             );
         }
         for m in src {
@@ -134,7 +141,7 @@ fn for_each_input(
         _ => HostTime(0),
     });
     let mut serial = serial.into_iter().peekable();
-    let src = open_source(pcap).with_context(|| format!("opening {}", pcap.display()))?;
+    let src = open_as(pcap, SourceKind::Pcap, "--pcap")?;
     for m in src {
         let m = m.with_context(|| format!("reading {}", pcap.display()))?;
         while let Some(i) = serial.next_if(|i| match i {
@@ -159,9 +166,39 @@ fn gps_to_unix(gps: f64) -> f64 {
     gps + 315_964_800.0 - 18.0
 }
 
+/// Opens the file given to `flag`, which must be of `kind`: a file whose content is another
+/// format is refused (a content that says nothing is read as `kind`, with a warning).
+fn open_as(
+    path: &Path,
+    kind: SourceKind,
+    flag: &str,
+) -> anyhow::Result<Box<dyn lidarnav_record::Source>> {
+    let d = lidarnav_record::detect(path, None).ok();
+    if let Some(c) = d.as_ref().and_then(|d| d.content) {
+        if c.kind() != kind {
+            bail!(
+                "{}: {flag} needs {}, but this file is {} ({c})",
+                path.display(),
+                kind.with_article(),
+                c.kind().with_article()
+            );
+        }
+    }
+    Ok(open_input(path, Some(kind))?.0)
+}
+
+/// All bytes of a raw serial log given to `flag` (checked like [`open_as`]).
+fn read_serial(path: &Path, kind: SourceKind, flag: &str) -> anyhow::Result<Vec<u8>> {
+    let mut bytes = Vec::new();
+    for m in open_as(path, kind, flag)? {
+        bytes.extend(m?.data);
+    }
+    Ok(bytes)
+}
+
 fn raw_serial_records(mip: &Path, sbp: &Path, s: &Settings) -> anyhow::Result<Vec<Input>> {
     let mut out = Vec::new();
-    let bytes = std::fs::read(mip).with_context(|| format!("reading {}", mip.display()))?;
+    let bytes = read_serial(mip, SourceKind::MipLog, "--mip")?;
     let mut p = lidarnav_mip::MipParser::new();
     p.push(&bytes);
     p.finish();
@@ -178,7 +215,7 @@ fn raw_serial_records(mip: &Path, sbp: &Path, s: &Settings) -> anyhow::Result<Ve
             }
         }
     }
-    let bytes = std::fs::read(sbp).with_context(|| format!("reading {}", sbp.display()))?;
+    let bytes = read_serial(sbp, SourceKind::SbpLog, "--sbp")?;
     let mut p = lidarnav_sbp::SbpParser::new();
     p.push(&bytes);
     p.finish();
@@ -315,10 +352,7 @@ pub fn run(ctx: &Ctx, args: Args) -> anyhow::Result<()> {
                 },
                 ..Default::default()
             };
-            *writer = Some(
-                create_writer(out_path, &opts)
-                    .with_context(|| format!("creating {}", out_path.display()))?,
-            );
+            *writer = Some(create_writer(out_path, &opts).context("creating the output cloud")?);
         }
         if las {
             for p in buf.iter_mut() {
@@ -351,7 +385,7 @@ pub fn run(ctx: &Ctx, args: Args) -> anyhow::Result<()> {
         None => {
             // no point at all: still write a valid, empty file
             let mut w = create_writer(out_path, &WriteOptions::default())
-                .with_context(|| format!("creating {}", out_path.display()))?;
+                .context("creating the output cloud")?;
             w.finish()?
         }
     };

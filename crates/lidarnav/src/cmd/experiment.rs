@@ -132,9 +132,9 @@ impl Outputs {
     }
 
     fn observe(&mut self, v: &TickView) -> Result<(), ExperimentError> {
-        self.cloud
-            .write_points(v.new_points)
-            .map_err(|e| ExperimentError::Output(format!("cloud.las: {e}")))?;
+        self.cloud.write_points(v.new_points).map_err(|e| {
+            ExperimentError::Output(format!("cloud.las: {}", lidarnav_core::error_chain(&e)))
+        })?;
         self.record(v)
             .map_err(|e| ExperimentError::Output(format!("run.mcap: {e:#}")))
     }

@@ -1,5 +1,5 @@
 //! `lidarnav inspect`: what is in a recording, capture or raw serial log.
-use crate::acquire::{decode_file, AcquireOptions, Item, SourceStats};
+use crate::acquire::{decode_file, AcquireOptions, FormatArg, Item, SourceStats};
 use crate::ui::Ctx;
 use lidarnav_sbp::SbpRecord;
 use std::collections::BTreeMap;
@@ -8,9 +8,13 @@ use std::path::PathBuf;
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// Files to inspect: .mcap, .pcap/.pcapng, .sbp, .bin/.mip.
+    /// Files to inspect: MCAP recordings, pcap/pcapng captures, raw SBP or MIP serial logs
+    /// (recognised by their content; the extension is only a hint).
     #[arg(required = true)]
     files: Vec<PathBuf>,
+    /// Read every input as this format, whatever its content or name says.
+    #[arg(long, value_enum)]
+    format: Option<FormatArg>,
     /// Decode VLP-16 packets even when their model byte is not the VLP-16's.
     #[arg(long)]
     allow_model_mismatch: bool,
@@ -48,6 +52,7 @@ pub fn run(ctx: &Ctx, args: Args) -> anyhow::Result<()> {
         let mut c = Content::default();
         let mut opts = AcquireOptions::default();
         opts.decoder.allow_model_mismatch = args.allow_model_mismatch;
+        opts.format = args.format.map(FormatArg::kind);
         let stats = decode_file(path, &opts, &mut |item| {
             match item {
                 Item::Lidar { info, points, .. } => {
@@ -136,11 +141,14 @@ fn human(reports: &[Report]) -> String {
         let c = &r.content;
         let _ = writeln!(
             o,
-            "{} ({}{})",
+            "{}: {}{}",
             s.path,
-            s.kind,
-            if s.host_times { "" } else { ", no host times" }
+            s.detection
+                .as_ref()
+                .map_or_else(|| s.kind.clone(), |d| d.describe()),
+            if s.host_times { "" } else { "; no host times" }
         );
+
         for (topic, st) in &s.streams {
             let span = match (st.first_s, st.last_s) {
                 (Some(a), Some(b)) => format!(
