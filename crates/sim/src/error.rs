@@ -27,6 +27,13 @@ pub enum SimError {
     Output(String),
     #[error("I/O error")]
     Io(#[from] std::io::Error),
+    /// A file could not be read.
+    #[error("cannot read {}", path.display())]
+    Read {
+        path: std::path::PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
 }
 
 /// Result with a [`SimError`].

@@ -48,7 +48,10 @@ impl Sink for Vec<SensorOutput> {
 /// Loads a scenario: a built-in name (`square`, `random:7`, …) or a path to a TOML file.
 pub fn load_scenario(name_or_path: &str, seed: u64) -> Result<Scenario> {
     if name_or_path.ends_with(".toml") || std::path::Path::new(name_or_path).is_file() {
-        let text = std::fs::read_to_string(name_or_path)?;
+        let text = std::fs::read_to_string(name_or_path).map_err(|source| SimError::Read {
+            path: name_or_path.into(),
+            source,
+        })?;
         return Scenario::from_toml(&text, name_or_path);
     }
     builtin::builtin(name_or_path, seed)
