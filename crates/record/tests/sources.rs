@@ -188,7 +188,7 @@ fn real_files_are_recognised_by_content_whatever_their_name() {
             }
             let (s, _) = open_source_as(&path, None).unwrap();
             assert_eq!(s.info().kind, kind, "{name}");
-            let n = s.map(|m| m.unwrap()).count();
+            let n = s.inspect(|m| assert!(m.is_ok(), "{name}")).count();
             assert!(n > 0, "{name}");
         }
     }

@@ -76,19 +76,18 @@ impl Sink {
             }),
             Sink::Csv { base, files } => {
                 let kind = r.kind();
-                if !files.contains_key(&kind) {
-                    let p = csv_path(base, kind);
-                    let mut w = create(&p)?;
-                    writeln!(w, "{}", kind.csv_header())
-                        .with_context(|| format!("writing {}", p.display()))?;
-                    files.insert(kind, (p, w));
-                }
-                match files.get_mut(&kind) {
-                    Some((p, w)) => r
-                        .write_csv(w)
-                        .with_context(|| format!("writing {}", p.display())),
-                    None => Ok(()),
-                }
+                let (p, w) = match files.entry(kind) {
+                    std::collections::btree_map::Entry::Occupied(e) => e.into_mut(),
+                    std::collections::btree_map::Entry::Vacant(e) => {
+                        let p = csv_path(base, kind);
+                        let mut w = create(&p)?;
+                        writeln!(w, "{}", kind.csv_header())
+                            .with_context(|| format!("writing {}", p.display()))?;
+                        e.insert((p, w))
+                    }
+                };
+                r.write_csv(w)
+                    .with_context(|| format!("writing {}", p.display()))
             }
         }
     }
