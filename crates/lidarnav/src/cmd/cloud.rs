@@ -390,13 +390,25 @@ pub fn run(ctx: &Ctx, args: Args) -> anyhow::Result<()> {
         }
     };
     let summary = g.summary();
-    let doc = serde_json::json!({
-        "output": out_path,
-        "points_written": n,
-        "other_messages_skipped": skipped_streams,
-        "time_base": if las { "las adjusted standard gps time (gps − 1e9 s)" } else { "gps seconds" },
-        "summary": summary,
-    });
+    #[derive(serde::Serialize)]
+    struct Doc<'a> {
+        output: &'a Path,
+        points_written: u64,
+        other_messages_skipped: u64,
+        time_base: &'static str,
+        summary: &'a GeorefSummary,
+    }
+    let doc = Doc {
+        output: out_path,
+        points_written: n,
+        other_messages_skipped: skipped_streams,
+        time_base: if las {
+            "las adjusted standard gps time (gps − 1e9 s)"
+        } else {
+            "gps seconds"
+        },
+        summary: &summary,
+    };
     ctx.summary(&doc, || human(&summary, out_path, n));
     if n == 0 {
         bail!("no point could be georeferenced (see the summary above)");

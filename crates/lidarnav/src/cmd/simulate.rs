@@ -172,17 +172,27 @@ pub fn run(ctx: &Ctx, args: Args) -> anyhow::Result<()> {
         w.flush()?;
     }
     let wall = started.elapsed().as_secs_f64();
-    let summary = serde_json::json!({
-        "scenario": sc.name,
-        "output": args.output,
-        "seed": args.seed,
-        "mcap_messages": messages,
-        "mission_done": sim.driver_done(),
-        "base_llh": lidarnav_core::EnuFrame::new(sc.origin).to_llh(sc.base_station_enu),
-        "wall_seconds": wall,
-        "real_time_factor": if wall > 0.0 { stats.sim_seconds / wall } else { 0.0 },
-        "stats": stats,
-    });
+    // not `json!`, which unwraps: serialising fails only as an error, never as a panic
+    let mut summary = serde_json::Map::new();
+    let llh = lidarnav_core::EnuFrame::new(sc.origin).to_llh(sc.base_station_enu);
+    let rtf = if wall > 0.0 {
+        stats.sim_seconds / wall
+    } else {
+        0.0
+    };
+    for (k, v) in [
+        ("scenario", serde_json::to_value(&sc.name)),
+        ("output", serde_json::to_value(&args.output)),
+        ("seed", serde_json::to_value(args.seed)),
+        ("mcap_messages", serde_json::to_value(messages)),
+        ("mission_done", serde_json::to_value(sim.driver_done())),
+        ("base_llh", serde_json::to_value(llh)),
+        ("wall_seconds", serde_json::to_value(wall)),
+        ("real_time_factor", serde_json::to_value(rtf)),
+        ("stats", serde_json::to_value(&stats)),
+    ] {
+        summary.insert(k.to_string(), v.context("building the summary")?);
+    }
     ctx.summary(&summary, || {
         format!(
             "{}: {:.1} s simulated in {:.1} s ({:.1}× real time), {:.1} m driven\n  \
