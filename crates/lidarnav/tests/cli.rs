@@ -845,3 +845,77 @@ fn json_stays_clean_and_logs_have_no_colour() {
     assert_clean(&o);
     assert!(o.status.success());
 }
+
+/// The recording path: `simulate` writes an MCAP, `inspect` and `decode` read it (by content,
+/// whatever its name), `cloud` georeferences it, `scenario show` draws the world.
+#[test]
+fn simulate_then_inspect_decode_and_cloud_the_recording() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = dir.path().join("drive.mcap");
+    let s = json(&run(&[
+        &"--json",
+        &"simulate",
+        &"square",
+        &"--duration",
+        &"2",
+        &"-o",
+        &rec,
+    ]));
+    assert!(s["mcap_messages"].as_u64().unwrap() > 0, "{s:#}");
+    // the same bytes under a serial-log name are still an MCAP recording
+    let renamed = dir.path().join("drive.bin");
+    std::fs::copy(&rec, &renamed).unwrap();
+    let o = run(&[&"--json", &"inspect", &renamed]);
+    let r = json(&o);
+    assert_eq!(r[0]["format"], "mcap");
+    assert!(
+        r[0]["content"]["lidar_packets"].as_u64().unwrap() > 0,
+        "{r:#}"
+    );
+    assert!(stderr(&o).contains("an MCAP recording"), "{}", stderr(&o));
+    let out = dir.path().join("drive.jsonl");
+    let s = json(&run(&[
+        &"--json",
+        &"decode",
+        &rec,
+        &"-o",
+        &out,
+        &"--no-points",
+    ]));
+    assert_eq!(s["points"], 0);
+    assert!(
+        s["imu"].as_u64().unwrap() > 0 && s["gnss"].as_u64().unwrap() > 0,
+        "{s:#}"
+    );
+    assert_eq!(
+        lines(&out).len() as u64,
+        ["position_packets", "imu", "attitude", "mip_other", "gnss"]
+            .iter()
+            .map(|k| s[*k].as_u64().unwrap())
+            .sum::<u64>()
+    );
+    assert!(lines(&out)
+        .iter()
+        .all(|r| r["host_time_s"].as_f64().is_some()));
+    // cloud: the first 2 s have float RTK only, hence --allow-float; the heading offset given
+    let cfg = dir.path().join("rover.toml");
+    std::fs::write(&cfg, "[georef.misalignment]\nheading_deg = 0.0\n").unwrap();
+    let cloud = dir.path().join("cloud.pcd");
+    let s = json(&run(&[
+        &"--json",
+        &"cloud",
+        &rec,
+        &"-o",
+        &cloud,
+        &"--config",
+        &cfg,
+        &"--allow-float",
+    ]));
+    let n = s["points_written"].as_u64().unwrap();
+    assert!(n > 0, "{s:#}");
+    assert_eq!(read_pcd(&cloud).len() as u64, n);
+    let png = dir.path().join("world.png");
+    let o = run(&[&"scenario", &"show", &"square", &"--png", &png]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(std::fs::read(&png).unwrap().starts_with(b"\x89PNG"));
+}
