@@ -25,8 +25,15 @@ pub enum SimError {
     /// Writing the output failed.
     #[error("output: {0}")]
     Output(String),
-    #[error("i/o: {0}")]
+    #[error("I/O error")]
     Io(#[from] std::io::Error),
+    /// A file could not be read.
+    #[error("cannot read {}", path.display())]
+    Read {
+        path: std::path::PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
 }
 
 /// Result with a [`SimError`].
