@@ -10,15 +10,15 @@ use serde::{Deserialize, Serialize};
 /// Errors that keep an agent from starting.
 #[derive(Debug, thiserror::Error)]
 pub enum AgentError {
-    #[error("georeferencing setup: {0}")]
+    #[error("georeferencing setup")]
     Georef(#[from] lidarnav_georef::GeorefError),
-    #[error("filter chain setup: {0}")]
+    #[error("filter chain setup")]
     Filters(#[from] lidarnav_filters::FilterError),
-    #[error("map setup: {0}")]
+    #[error("map setup")]
     Map(#[from] lidarnav_octree::OctreeError),
-    #[error("collision grid setup: {0}")]
+    #[error("collision grid setup")]
     Grid(#[from] lidarnav_collision::GridError),
-    #[error("vehicle box: {0}")]
+    #[error("vehicle box")]
     Vehicle(#[from] lidarnav_collision::VehicleError),
     #[error("invalid agent setting: {0}")]
     Config(String),
