@@ -4,6 +4,7 @@
 //! collision/plan → follow → simulator. The agent sees only the bytes; the runner keeps the
 //! ground truth (true poses, true obstacles, per-return labels) to judge the run: collisions
 //! are decided by the world, never by the map.
+use crate::map_quality::{self, MapQuality, QualityParams};
 use crate::truth::TrueBox;
 use lidarnav_autonomy::{
     loop_settings, Agent, AgentConfig, AgentError, AgentState, DriveCommand, Event, Latency,
@@ -95,6 +96,11 @@ pub struct RunMetrics {
     pub points_demoted: u64,
     pub sim_time_s: f64,
     pub wall_time_s: f64,
+    /// The final map judged against the true objects and terrain (see [`crate::map_quality`]).
+    pub map_quality: MapQuality,
+    /// The same for the prepared experiment's survey map (`prepared-map.bt`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub prepared_map_quality: Option<MapQuality>,
     pub events: Vec<Event>,
 }
 
@@ -390,6 +396,8 @@ pub fn run_agent(
         points_demoted: m.points_demoted,
         sim_time_s: end_time,
         wall_time_s: wall0.elapsed().as_secs_f64(),
+        map_quality: judge_map(agent.tree(), sc, &trajectory),
+        prepared_map_quality: None,
         events: agent.events().to_vec(),
     };
     let res = agent.checker().grid().resolution();
@@ -406,6 +414,22 @@ pub fn run_agent(
         scenario: sc.clone(),
         reaction,
     })
+}
+
+/// Judges a map against the scenario's truth, with the ranges of false voxels measured from
+/// the driven track (at most 500 of its poses).
+pub fn judge_map(
+    tree: &lidarnav_octree::OcTree,
+    sc: &Scenario,
+    track: &[(f64, Pose2, Option<Pose2>)],
+) -> MapQuality {
+    let step = (track.len() / 500).max(1);
+    let from: Vec<[f64; 2]> = track
+        .iter()
+        .step_by(step)
+        .map(|(_, p, _)| [p.x, p.y])
+        .collect();
+    map_quality::judge(tree, sc, QualityParams::default(), &from)
 }
 
 /// The stations of a survey in `parts` parts, for the prepared experiment: the mission's start
@@ -478,9 +502,28 @@ pub fn figure(r: &RunResult) -> Result<Vec<u8>, ExperimentError> {
             Color::ramp(t / t_end).with_alpha(200),
         );
     }
-    // true obstacles: outlines
+    // false occupied voxels of the final map (in the vehicle's band, away from every object)
+    for v in &r.metrics.map_quality.false_voxels {
+        c.rect(
+            [v[0] - res / 2.0, v[1] - res / 2.0],
+            [v[0] + res / 2.0, v[1] + res / 2.0],
+            Color(230, 30, 200, 255),
+        );
+    }
+    // true obstacles: outlines (red and bold where the final map misses one)
     let world = lidarnav_sim::World::new(&r.scenario);
     for id in 1..=world.object_count() as u16 {
+        let missed = r
+            .metrics
+            .map_quality
+            .objects
+            .get(usize::from(id) - 1)
+            .is_some_and(|o| o.required && !o.found);
+        let (edge, width) = if missed {
+            (Color::RED, 3.5)
+        } else {
+            (Color::BLACK, 1.5)
+        };
         for p in world.object_prims(id) {
             match *p {
                 lidarnav_sim::world::Prim::Box {
@@ -495,14 +538,14 @@ pub fn figure(r: &RunResult) -> Result<Vec<u8>, ExperimentError> {
                         [2.0 * half.x, 2.0 * half.y],
                         yaw,
                         Color::BLACK.with_alpha(0),
-                        Some(Color::BLACK),
+                        Some(edge),
                     );
                 }
                 lidarnav_sim::world::Prim::Cylinder { x, y, r, .. } => {
-                    c.ring([x, y], r, Color::BLACK, 1.5)
+                    c.ring([x, y], r, edge, width)
                 }
                 lidarnav_sim::world::Prim::Sphere { c: ctr, r } => {
-                    c.ring([ctr.x, ctr.y], r, Color::BLACK, 1.5)
+                    c.ring([ctr.x, ctr.y], r, edge, width)
                 }
             }
         }
@@ -539,6 +582,11 @@ pub fn figure(r: &RunResult) -> Result<Vec<u8>, ExperimentError> {
         ("map: obstacle (early)", Color::ramp(0.0)),
         ("map: obstacle (late)", Color::ramp(1.0)),
         ("true obstacle outline", Color::BLACK),
+        ("true obstacle missing from the map", Color::RED),
+        (
+            "false occupied voxel (no object there)",
+            Color(230, 30, 200, 255),
+        ),
         ("plans (last bold)", Color::PURPLE),
         ("driven trajectory", Color::BLUE),
         ("waypoints", Color::RED),

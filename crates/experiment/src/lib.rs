@@ -9,6 +9,7 @@
 
 pub mod batch;
 pub mod experiment;
+pub mod map_quality;
 pub mod truth;
 
 pub use experiment::{

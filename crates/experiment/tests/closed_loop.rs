@@ -300,3 +300,92 @@ fn rough_ground_crests_are_not_obstacles() {
         "true obstacles lost: {real_band} voxels with the band, {real_off} without"
     );
 }
+
+/// Low obstacles beside the route stay in the written map: a 7 cm brick and a 25 cm long
+/// brick the rover drives past, at the loop's 0.2 m. While the rover approaches, the rings
+/// hit a low brick only in windows of range; in between, the rays that graze over it through
+/// the voxel it shares with the ground cleared it (OctoMap's rule), so the map kept whatever
+/// the last window left. `MapConfig::floor_protect_m = 0` is that rule, and the run with it
+/// shows the scene still reproduces the loss (else this test proves nothing).
+#[test]
+fn low_obstacles_stay_in_the_map() {
+    let scene = r#"
+name = "low obstacles"
+description = "a 7 cm brick and a 25 cm long brick beside a straight route"
+[area]
+min = [-1.0, -4.0]
+max = [15.0, 4.0]
+[[objects]]
+name = "low brick"
+reflectivity = 45
+[objects.shape]
+kind = "box"
+center = [6.0, 1.3]
+size = [0.25, 0.12, 0.07]
+yaw_deg = 35.0
+[[objects]]
+name = "long brick"
+reflectivity = 45
+[objects.shape]
+kind = "box"
+center = [9.5, -1.6]
+size = [1.8, 0.25, 0.25]
+yaw_deg = 20.0
+[mission]
+start = [0.5, 0.0, 0.0]
+waypoints = [[14.0, 0.0]]
+speed_mps = 1.0
+"#;
+    let sc = Scenario::from_toml(scene, "closed_loop.rs").unwrap();
+    let run = |res: f64, protect: f64| {
+        let mut cfg = agent_config_for(&sc);
+        cfg.map.resolution_m = res;
+        cfg.map.floor_protect_m = protect;
+        let r = run_on_the_fly(
+            &sc,
+            cfg,
+            &RunOptions {
+                seed: 4,
+                max_time_s: 40.0,
+            },
+            &mut |_| Ok(()),
+            &mut |_| Ok(()),
+            &mut |_, _| {},
+        )
+        .unwrap();
+        assert_eq!(r.metrics.collisions, 0);
+        r.metrics.map_quality
+    };
+    let protect = lidarnav_autonomy::MapConfig::default().floor_protect_m;
+    let old = run(0.2, 0.0);
+    eprintln!("OctoMap's rule: {}", serde_json::to_string(&old).unwrap());
+    assert!(
+        old.missed_objects > 0,
+        "the scene no longer shows the loss of low obstacles"
+    );
+    // at 0.1 m the 7 cm brick is still lost and far rings leave ~25 false voxels (measured,
+    // issue #18's note): the rule is tuned for the loop's 0.2 m so far
+    let res = 0.2;
+    let q = run(res, protect);
+    eprintln!("{res} m: {}", serde_json::to_string(&q).unwrap());
+    eprintln!(
+        "false voxels {:?} at ranges {:?}",
+        q.false_voxels, q.false_ranges
+    );
+    let missed: Vec<_> = q
+        .objects
+        .iter()
+        .filter(|o| o.required && !o.found)
+        .collect();
+    assert!(missed.is_empty(), "{res} m: missing {missed:?}");
+    assert!(
+        q.false_in_band <= 2,
+        "{res} m: {} false voxels",
+        q.false_in_band
+    );
+    assert!(
+        q.below_terrain <= 2,
+        "{res} m: {} voxels below the terrain",
+        q.below_terrain
+    );
+}

@@ -34,6 +34,18 @@ pub struct MapConfig {
     pub clamp_min: f64,
     pub clamp_max: f64,
     pub max_range_m: f64,
+    /// Misses never lower a *confirmed* obstacle voxel (occupancy at least
+    /// `floor_confirmed_p`) whose bottom lies less than this above its column's ground, m
+    /// (0 = OctoMap's rule everywhere). At 0.2 m the voxel that holds the ground also holds
+    /// the lower part of every low obstacle; while the rover approaches, the rings hit a 7 cm
+    /// brick only in windows of range, and in between the rays that graze over it through
+    /// the same voxel cleared it again, so the map kept whatever the last window left
+    /// (measured: the low brick left `map.bt` on `square-through`). Unconfirmed voxels (a
+    /// stray return or two) are still cleared as OctoMap does.
+    pub floor_protect_m: f64,
+    /// Occupancy from which a floor voxel is confirmed (see `floor_protect_m`): 0.88 is
+    /// log-odds 2, four net hits at the loop's hit probability.
+    pub floor_confirmed_p: f64,
 }
 
 impl Default for MapConfig {
@@ -45,6 +57,8 @@ impl Default for MapConfig {
             clamp_min: 0.12,
             clamp_max: 0.97,
             max_range_m: 60.0,
+            floor_protect_m: 0.1,
+            floor_confirmed_p: 0.88,
         }
     }
 }
@@ -136,6 +150,12 @@ pub struct SafetyConfig {
     /// anything at least this tall above it remains an obstacle (batch obstacles are
     /// ≥ 10 cm).
     pub ground_band_low_m: f64,
+    /// The ground bands grow by this much per metre of horizontal range from the LiDAR, m/m:
+    /// a roll/pitch error tilts a whole revolution, so a point at range `r` is `r·tan(ε)` off
+    /// in height. 0.013 ≈ tan 0.75°, three times the 3DM-GX4-45's 0.25° roll/pitch σ (and
+    /// the simulator's): at 25 m a ring on flat ground lies up to 0.33 m off, and came out
+    /// as rings of phantom obstacles (and occupied voxels below the ground) at 15–30 m.
+    pub ground_band_per_m: f64,
     /// A pose estimate older than this stops the rover, s.
     pub max_pose_age_s: f64,
     /// Seconds of the initialisation phase: every sensor must deliver before the rover moves.
@@ -152,6 +172,7 @@ impl Default for SafetyConfig {
             ground_clearance_m: 0.06,
             ground_band_m: 0.05,
             ground_band_low_m: 0.08,
+            ground_band_per_m: 0.013,
             max_pose_age_s: 0.3,
             init_s: 1.5,
         }

@@ -8,6 +8,10 @@ use lidarnav_core::{CloudPoint, DVec3, HostTime};
 use lidarnav_octree::{OcTreeKey, ScanKeys, TREE_MAX_VAL};
 use std::time::Instant;
 
+/// Beyond this range an obstacle point with no ground near it is not marked (see
+/// `update_map`), m.
+const NO_GROUND_TRUST_M: f64 = 10.0;
+
 impl Agent {
     pub(super) fn update_map(&mut self, now: HostTime) {
         if self.pending.is_empty() {
@@ -60,6 +64,7 @@ impl Agent {
 
         // the ground under the columns first: the ground points, and the rover's own footprint
         // (which the LiDAR cannot see) while the pose is fresh
+        let bias = self.ground_bias(&ground, o);
         let mut cols: Vec<(i32, i32)> = Vec::new();
         for p in &ground {
             if let Some(c) = self
@@ -90,16 +95,31 @@ impl Agent {
         let n_obs = obstacles.len();
         let band = self.cfg.safety.ground_band_m;
         let band_low = self.cfg.safety.ground_band_low_m;
+        let per_m = self.cfg.safety.ground_band_per_m;
         let mut demoted: Vec<[f32; 3]> = Vec::new();
         if band > 0.0 {
             let gm = &self.ground_map;
             obstacles.retain(|p| {
                 let (i, j) = gm.column(f64::from(p[0]), f64::from(p[1]));
                 let z = f64::from(p[2]);
-                let is_ground = matches!(
-                    gm.height(i, j),
-                    Some((h, GroundSource::Column | GroundSource::Neighbours)) if z - h < band
-                ) && gm.lowest_around(i, j, 1).is_some_and(|l| z - l < band_low);
+                let r = f64::from(p[0] - o[0]).hypot(f64::from(p[1] - o[1]));
+                let grow = (r * per_m - band).max(0.0);
+                let z = z - bias;
+                let is_ground = match gm.height(i, j) {
+                    Some((h, GroundSource::Column | GroundSource::Neighbours)) => {
+                        z - h < band + grow
+                            && gm
+                                .lowest_around(i, j, 1)
+                                .is_some_and(|l| z - l < band_low + grow)
+                    }
+                    // far from every ground observation only the coarse mean is known: the
+                    // guard of the lowest neighbour cannot apply
+                    Some((h, GroundSource::Coarse)) => z - h < band + grow,
+                    // no ground seen within ±2.4 m of it: beyond 10 m such a point cannot be
+                    // told from a far ring of the ground placed high (its column is judged
+                    // once the rover is near enough to see the ground there)
+                    Some((_, GroundSource::Fallback)) | None => r > NO_GROUND_TRUST_M,
+                };
                 if is_ground {
                     demoted.push(*p);
                 }
@@ -128,6 +148,7 @@ impl Agent {
         free.extend_from_slice(&kd.free);
         free.sort_unstable();
         free.dedup();
+        self.protect_floor(&mut free);
         let occ = ko.occupied;
         let mut j = 0;
         free.retain(|&f| {
@@ -157,6 +178,77 @@ impl Agent {
         self.metrics.map_updates += 1;
         self.metrics.map_update.push(t0.elapsed().as_secs_f64());
         self.revalidate(now, &voxels, oldest);
+    }
+
+    /// The height offset of this update's ground against the ground map, m: the median of
+    /// `z − column mean` over the update's ground points within 10 m whose column has its own
+    /// mean, bounded by the ground band (0 with fewer than 20 such points). A revolution
+    /// placed a few centimetres high (RTK height noise, a small tilt) moves the ground and
+    /// the obstacle points alike; judged against the long-term column means, the ground
+    /// points of such a scan just above the band became obstacles, and where the rover
+    /// lingered they were confirmed as floor obstacles (19 false voxels beside the route of
+    /// `square-through`).
+    fn ground_bias(&self, ground: &[[f32; 3]], o: [f32; 3]) -> f64 {
+        let gm = &self.ground_map;
+        let mut d: Vec<f64> = ground
+            .iter()
+            .filter(|p| f64::from(p[0] - o[0]).hypot(f64::from(p[1] - o[1])) < 10.0)
+            .filter_map(|p| {
+                let (i, j) = gm.column(f64::from(p[0]), f64::from(p[1]));
+                match gm.height(i, j) {
+                    Some((h, GroundSource::Column)) => Some(f64::from(p[2]) - h),
+                    _ => None,
+                }
+            })
+            .collect();
+        if d.len() < 20 {
+            return 0.0;
+        }
+        let mid = d.len() / 2;
+        let (_, m, _) = d.select_nth_unstable_by(mid, f64::total_cmp);
+        let band = self.cfg.safety.ground_band_m;
+        m.clamp(-band, band)
+    }
+
+    /// Drops from `free` the voxels that misses must not lower (see
+    /// [`MapConfig::floor_protect_m`]): those whose bottom lies less than the protected height
+    /// above their column's ground (where no ground is known, the rover's own height).
+    fn protect_floor(&self, free: &mut Vec<u64>) {
+        let protect = self.cfg.map.floor_protect_m;
+        if protect <= 0.0 {
+            return;
+        }
+        let res = self.cfg.map.resolution_m;
+        let p = self.cfg.map.floor_confirmed_p.clamp(1e-6, 1.0 - 1e-6);
+        let confirmed = (p / (1.0 - p)).ln();
+        let fallback = self.pose.map_or(0.0, |(_, p)| p.translation.z);
+        // one ground look-up per column: the keys of a column are not adjacent in Morton
+        // order, so the last few columns are remembered
+        let mut cache: [(i32, i32, f64); 4] = [(i32::MIN, i32::MIN, 0.0); 4];
+        let mut next = 0usize;
+        free.retain(|&m| {
+            let v = voxel_index(OcTreeKey::from_morton(m));
+            let h = match cache.iter().find(|c| c.0 == v[0] && c.1 == v[1]) {
+                Some(c) => c.2,
+                None => {
+                    let h = self
+                        .ground_map
+                        .height(v[0], v[1])
+                        .map_or(fallback, |(h, _)| h);
+                    cache[next] = (v[0], v[1], h);
+                    next = (next + 1) % cache.len();
+                    h
+                }
+            };
+            if f64::from(v[2]) * res >= h + protect {
+                return true;
+            }
+            // a floor voxel: lowered unless it is a confirmed obstacle
+            !self
+                .tree
+                .search(OcTreeKey::from_morton(m))
+                .is_some_and(|n| f64::from(n.log_odds) >= confirmed)
+        });
     }
 
     /// The occupancy of the map voxel `v` (`None` = unknown).

@@ -215,10 +215,20 @@ impl Agent {
         } else {
             UnknownSpace::Free
         };
+        // the ground map covers everything the chain can pass on from inside the area (the
+        // crop's range around it), not only the area: an obstacle point with no ground
+        // beneath it cannot be judged against the ground band, and outside the area those
+        // were every misplaced far ring (phantom obstacles 15–30 m out)
+        let reach = cfg
+            .filters
+            .crop
+            .as_ref()
+            .map_or(30.0, |c| f64::from(c.max_range))
+            .min(m.max_range_m);
         let ground_map = GroundMap::new(
             res,
-            [idx(a.xmin) - 2, idx(a.ymin) - 2],
-            [idx(a.xmax) + 2, idx(a.ymax) + 2],
+            [idx(a.xmin - reach) - 2, idx(a.ymin - reach) - 2],
+            [idx(a.xmax + reach) + 2, idx(a.ymax + reach) + 2],
         );
         let vb_plan = VehicleBox::new(v.box_size_m[0], v.box_size_m[1], v.box_size_m[2])?
             .with_offset(offset)

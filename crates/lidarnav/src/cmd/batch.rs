@@ -74,6 +74,12 @@ struct RunLine {
     reactions_pending: usize,
     map_update_ms: LatencySummary,
     planning_ms: LatencySummary,
+    /// The final map against the truth (see `lidarnav_experiment::map_quality`).
+    map_occupied_in_band: usize,
+    map_false_in_band: usize,
+    map_below_terrain: usize,
+    /// Objects at least 5 cm tall that the final map lacks, by name.
+    map_missed_objects: Vec<String>,
     sim_time_s: f64,
     wall_time_s: f64,
     error: Option<String>,
@@ -114,6 +120,15 @@ pub struct BatchSummary {
     pub reactions_pending: usize,
     pub map_update_ms: LatencySummary,
     pub planning_ms: LatencySummary,
+    /// Map quality of the final maps, summed over the runs: occupied voxels in the vehicle's
+    /// band, those farther than 0.3 m from every true object, those a voxel or more below
+    /// the terrain, and the true objects ≥ 5 cm missing (with the seeds of each).
+    pub map_occupied_in_band: usize,
+    pub map_false_in_band: usize,
+    pub seeds_with_false_voxels: Vec<u64>,
+    pub map_below_terrain: usize,
+    pub map_missed_objects: usize,
+    pub seeds_with_missed_objects: Vec<u64>,
     pub sim_time_s: f64,
     pub cpu_time_s: Option<f64>,
     pub cpu_s_per_sim_s: Option<f64>,
@@ -301,6 +316,12 @@ pub fn run(ctx: &Ctx, a: &BatchArgs) -> anyhow::Result<BatchSummary> {
         reactions_pending: ok.iter().map(|l| l.reactions_pending).sum(),
         map_update_ms: acc.map_update.summary(),
         planning_ms: acc.planning.summary(),
+        map_occupied_in_band: ok.iter().map(|l| l.map_occupied_in_band).sum(),
+        map_false_in_band: ok.iter().map(|l| l.map_false_in_band).sum(),
+        seeds_with_false_voxels: seeds_where(|l| l.map_false_in_band > 0),
+        map_below_terrain: ok.iter().map(|l| l.map_below_terrain).sum(),
+        map_missed_objects: ok.iter().map(|l| l.map_missed_objects.len()).sum(),
+        seeds_with_missed_objects: seeds_where(|l| !l.map_missed_objects.is_empty()),
         sim_time_s,
         cpu_time_s: cpu,
         cpu_s_per_sim_s: cpu.map(|c| c / sim_time_s.max(1e-9)),
@@ -419,6 +440,16 @@ fn one_run(a: &BatchArgs, seed: u64, faults: &Faults) -> anyhow::Result<RunOut> 
         reactions_pending: m.reactions_pending,
         map_update_ms: m.map_update_ms,
         planning_ms: m.planning_ms,
+        map_occupied_in_band: m.map_quality.occupied_in_band,
+        map_false_in_band: m.map_quality.false_in_band,
+        map_below_terrain: m.map_quality.below_terrain,
+        map_missed_objects: m
+            .map_quality
+            .objects
+            .iter()
+            .filter(|o| o.required && !o.found)
+            .map(|o| o.name.clone())
+            .collect(),
         sim_time_s: m.sim_time_s,
         wall_time_s: m.wall_time_s,
         error: None,
@@ -460,6 +491,10 @@ fn error_line(seed: u64, e: &anyhow::Error) -> RunLine {
         reactions_pending: 0,
         map_update_ms: empty,
         planning_ms: empty,
+        map_occupied_in_band: 0,
+        map_false_in_band: 0,
+        map_below_terrain: 0,
+        map_missed_objects: Vec::new(),
         sim_time_s: 0.0,
         wall_time_s: 0.0,
         error: Some(format!("{e:#}")),

@@ -221,7 +221,7 @@ pub fn on_the_fly(ctx: &Ctx, a: &OnTheFlyArgs) -> anyhow::Result<RunResult> {
     cfg.planner.seed = a.seed;
     let mission = Mission::new(sc.mission.waypoints.clone(), 0.35)?;
     let agent = Agent::new(cfg, mission).context("setting up the agent")?;
-    drive(ctx, &sc, agent, a)
+    drive(ctx, &sc, agent, a, None)
 }
 
 /// Drives `agent` through the scenario's mission, writing every output into `a.out`.
@@ -230,6 +230,7 @@ fn drive(
     sc: &lidarnav_sim::Scenario,
     agent: Agent,
     a: &OnTheFlyArgs,
+    prepared_map: Option<lidarnav_experiment::map_quality::MapQuality>,
 ) -> anyhow::Result<RunResult> {
     let outs = std::cell::RefCell::new(Outputs::create(&a.out, !a.no_recording)?);
     let pb = ctx.progress((a.max_time * 10.0) as u64, "simulated s");
@@ -252,6 +253,8 @@ fn drive(
         &mut progress,
     )
     .context("running the experiment")?;
+    let mut result = result;
+    result.metrics.prepared_map_quality = prepared_map;
     pb.finish_and_clear();
     outs.into_inner().finish()?;
     write_outputs(&a.out, &result)?;
@@ -343,7 +346,8 @@ pub fn prepared(ctx: &Ctx, p: &PreparedArgs) -> anyhow::Result<RunResult> {
             bt.display()
         );
     }
-    drive(ctx, &sc, agent, a)
+    let quality = lidarnav_experiment::experiment::judge_map(agent.tree(), &sc, &[]);
+    drive(ctx, &sc, agent, a, Some(quality))
 }
 
 fn write_output(w: &mut RecordWriter, o: &SensorOutput) -> anyhow::Result<()> {
