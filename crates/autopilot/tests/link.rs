@@ -1,0 +1,144 @@
+//! The link on its own: start-up without an autopilot fails naming the link; a serial line
+//! (a pseudo-terminal) carries MAVLink both ways; what lidarnav sends is a valid heartbeat of
+//! an onboard computer.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+use lidarnav_autopilot::frame::{encode, FrameReader};
+use lidarnav_autopilot::mavlink::dialects::ardupilotmega::{
+    MavAutopilot, MavMessage, MavModeFlag, MavState, MavType, HEARTBEAT_DATA,
+};
+use lidarnav_autopilot::mavlink::{MavHeader, MavlinkVersion};
+use lidarnav_autopilot::{Autopilot, AutopilotConfig, AutopilotError, RoverMode};
+use std::io::{Read, Write};
+use std::time::{Duration, Instant};
+
+fn rover_heartbeat(mode: RoverMode, seq: u8) -> Vec<u8> {
+    let hb = MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+        custom_mode: mode.custom_mode(),
+        mavtype: MavType::MAV_TYPE_GROUND_ROVER,
+        autopilot: MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
+        base_mode: MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+            | MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED,
+        system_status: MavState::MAV_STATE_ACTIVE,
+        mavlink_version: 3,
+    });
+    let h = MavHeader {
+        system_id: 1,
+        component_id: 1,
+        sequence: seq,
+    };
+    encode(MavlinkVersion::V2, h, &hb)
+}
+
+#[test]
+fn no_heartbeat_at_start_up_is_an_error_naming_the_link() {
+    // a port nobody answers on
+    let quiet = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    let link = format!("udpout:{}", quiet.local_addr().unwrap());
+    let ap = Autopilot::open(AutopilotConfig {
+        link: link.clone(),
+        ..Default::default()
+    })
+    .unwrap();
+    let err = ap.wait_heartbeat(Duration::from_millis(400)).unwrap_err();
+    assert!(matches!(err, AutopilotError::NoHeartbeat { .. }));
+    let msg = err.to_string();
+    assert!(msg.contains(&link), "{msg}");
+    assert!(msg.contains("nothing received"), "{msg}");
+    // lidarnav's own heartbeat went out: an onboard computer, component 191
+    let mut buf = [0u8; 512];
+    quiet
+        .set_read_timeout(Some(Duration::from_secs(2)))
+        .unwrap();
+    let n = quiet.recv(&mut buf).unwrap();
+    let mut r = FrameReader::new();
+    r.push(&buf[..n]);
+    let f = r.next().unwrap();
+    assert_eq!((f.header.system_id, f.header.component_id), (1, 191));
+    let MavMessage::HEARTBEAT(h) = f.msg else {
+        panic!("{:?}", f.msg)
+    };
+    assert_eq!(h.mavtype, MavType::MAV_TYPE_ONBOARD_CONTROLLER);
+    assert_eq!(h.autopilot, MavAutopilot::MAV_AUTOPILOT_INVALID);
+}
+
+#[test]
+fn garbage_instead_of_mavlink_is_reported_as_such() {
+    let noisy = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    let ap = Autopilot::open(AutopilotConfig {
+        link: format!("udpout:{}", noisy.local_addr().unwrap()),
+        ..Default::default()
+    })
+    .unwrap();
+    let mut buf = [0u8; 512];
+    let (_, from) = noisy.recv_from(&mut buf).unwrap();
+    noisy
+        .send_to(b"$GPRMC,not mavlink at all*00\r\n", from)
+        .unwrap();
+    let err = ap
+        .wait_heartbeat(Duration::from_millis(400))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("bytes skipped") && !err.contains("nothing received"),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_pseudo_terminal_works_as_the_serial_link() {
+    let (mut master, slave) = serialport::TTYPort::pair().unwrap();
+    let path = serialport::SerialPort::name(&slave).unwrap();
+    drop(slave);
+    let ap = Autopilot::open(AutopilotConfig {
+        link: format!("serial:{path}:57600"),
+        heartbeat_timeout_s: 0.5,
+        stream_rate_hz: 0.0,
+        read_mission: false,
+        ..Default::default()
+    })
+    .unwrap();
+    let t_hb = Instant::now();
+    master
+        .write_all(&rover_heartbeat(RoverMode::Guided, 0))
+        .unwrap();
+    let hb = ap.wait_heartbeat(Duration::from_secs(2)).unwrap();
+    assert_eq!(hb.mode, RoverMode::Guided);
+    assert!(hb.armed);
+    // and back: lidarnav's heartbeat and its AUTOPILOT_VERSION request arrive on the master
+    let mut r = FrameReader::new();
+    let mut got = Vec::new();
+    let t0 = Instant::now();
+    let mut buf = [0u8; 512];
+    serialport::SerialPort::set_timeout(&mut master, Duration::from_millis(100)).unwrap();
+    while t0.elapsed() < Duration::from_secs(2) && got.len() < 2 {
+        if let Ok(n) = master.read(&mut buf) {
+            r.push(&buf[..n]);
+            while let Some(f) = r.next() {
+                got.push(f.msg);
+            }
+        }
+    }
+    assert!(
+        got.iter().any(|m| matches!(m, MavMessage::HEARTBEAT(_))),
+        "{got:?}"
+    );
+    assert!(
+        got.iter().any(|m| matches!(m, MavMessage::COMMAND_LONG(_))),
+        "{got:?}"
+    );
+    // no more heartbeats: the link is lost after the configured time
+    let t_last = Instant::now();
+    while ap.link_status() != lidarnav_autopilot::LinkStatus::Lost {
+        assert!(
+            t_last.elapsed() < Duration::from_secs(3),
+            "link loss not reported"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    // not before the time-out (0.5 s after the one heartbeat)
+    assert!(
+        t_hb.elapsed() >= Duration::from_millis(450),
+        "{:?}",
+        t_hb.elapsed()
+    );
+}
