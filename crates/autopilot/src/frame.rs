@@ -204,3 +204,70 @@ pub fn encode(version: MavlinkVersion, header: MavHeader, msg: &MavMessage) -> V
     let _ = mavlink::write_versioned_msg(&mut out, version, header, msg);
     out
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mavlink::dialects::ardupilotmega::{ATTITUDE_DATA, MISSION_ITEM_REACHED_DATA};
+    use proptest::prelude::*;
+
+    fn msg(k: u8, x: f32) -> MavMessage {
+        match k % 2 {
+            0 => MavMessage::ATTITUDE(ATTITUDE_DATA {
+                time_boot_ms: 1,
+                roll: x,
+                ..Default::default()
+            }),
+            _ => MavMessage::MISSION_ITEM_REACHED(MISSION_ITEM_REACHED_DATA { seq: x as u16 }),
+        }
+    }
+
+    proptest! {
+        /// Frames between arbitrary bytes that hold no start byte, fed in arbitrary pieces:
+        /// every frame comes out once, in order, and every byte is accounted for.
+        #[test]
+        fn frames_survive_garbage_and_splitting(
+            items in proptest::collection::vec((any::<u8>(), -10.0f32..10.0, any::<bool>(),
+                proptest::collection::vec(0u8..0xFD, 0..20)), 1..12),
+            cut in 1usize..40,
+        ) {
+            let mut bytes = Vec::new();
+            let mut want = Vec::new();
+            for (i, (k, x, v2, junk)) in items.iter().enumerate() {
+                bytes.extend_from_slice(junk);
+                let version = if *v2 { MavlinkVersion::V2 } else { MavlinkVersion::V1 };
+                let m = msg(*k, *x);
+                let h = MavHeader { system_id: 1, component_id: 1, sequence: i as u8 };
+                bytes.extend(encode(version, h, &m));
+                want.push(m);
+            }
+            let mut r = FrameReader::new();
+            let mut got = Vec::new();
+            for piece in bytes.chunks(cut) {
+                r.push(piece);
+                while let Some(f) = r.next() {
+                    got.push(f.msg);
+                }
+            }
+            r.finish();
+            while let Some(f) = r.next() {
+                got.push(f.msg);
+            }
+            prop_assert_eq!(got, want);
+            prop_assert_eq!(r.frame_bytes + r.skips.count("garbage_bytes"), bytes.len() as u64);
+        }
+
+        #[test]
+        fn arbitrary_bytes_never_panic_and_are_accounted(b in proptest::collection::vec(any::<u8>(), 0..600)) {
+            let mut r = FrameReader::new();
+            r.push(&b);
+            while r.next().is_some() {}
+            r.finish();
+            while r.next().is_some() {}
+            prop_assert_eq!(
+                r.frame_bytes + r.skips.count("garbage_bytes") + r.skips.count("skipped_frame_bytes"),
+                b.len() as u64
+            );
+        }
+    }
+}

@@ -359,3 +359,108 @@ impl AutopilotState {
         ev
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mavlink::dialects::ardupilotmega::{MavState, HEARTBEAT_DATA, MISSION_CURRENT_DATA};
+    use mavlink::{MavHeader, MavlinkVersion};
+
+    fn frame(sys: u32, comp: u8, msg: MavMessage) -> Frame {
+        Frame {
+            version: MavlinkVersion::V2,
+            header: MavHeader {
+                system_id: sys,
+                component_id: comp,
+                sequence: 0,
+            },
+            msg,
+            signed: false,
+        }
+    }
+
+    fn hb(mode: u32, armed: bool, autopilot: MavAutopilot, mavtype: MavType) -> MavMessage {
+        let mut base = MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED;
+        if armed {
+            base |= MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED;
+        }
+        MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+            custom_mode: mode,
+            mavtype,
+            autopilot,
+            base_mode: base,
+            system_status: MavState::MAV_STATE_ACTIVE,
+            mavlink_version: 3,
+        })
+    }
+
+    #[test]
+    fn only_the_autopilot_counts_and_changes_are_events() {
+        let ap = MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA;
+        let rover = MavType::MAV_TYPE_GROUND_ROVER;
+        let now = Instant::now();
+        let mut s = AutopilotState::default();
+        // a ground station and a companion on the same link are not the autopilot
+        let gcs = hb(
+            0,
+            false,
+            MavAutopilot::MAV_AUTOPILOT_INVALID,
+            MavType::MAV_TYPE_GCS,
+        );
+        assert!(s.apply(&frame(255, 190, gcs), 1, 1, now).is_empty());
+        let companion = hb(
+            0,
+            false,
+            MavAutopilot::MAV_AUTOPILOT_INVALID,
+            MavType::MAV_TYPE_ONBOARD_CONTROLLER,
+        );
+        assert!(s
+            .apply(&frame(1, 191, companion.clone()), 1, 1, now)
+            .is_empty());
+        assert!(s.apply(&frame(1, 1, companion), 1, 1, now).is_empty());
+        assert!(s.heartbeat.is_none());
+        let ev = s.apply(&frame(1, 1, hb(0, false, ap, rover)), 1, 1, now);
+        assert!(
+            matches!(ev[..], [StateEvent::Connected(h)] if h.is_ardupilot_rover() && h.mode == RoverMode::Manual)
+        );
+        let ev = s.apply(&frame(1, 1, hb(15, true, ap, rover)), 1, 1, now);
+        assert_eq!(
+            ev,
+            vec![
+                StateEvent::ModeChanged {
+                    from: RoverMode::Manual,
+                    to: RoverMode::Guided
+                },
+                StateEvent::ArmedChanged(true)
+            ]
+        );
+        assert!(s.armed() && s.mode() == Some(RoverMode::Guided));
+        // the same mission again is no change; another count is
+        let mc = |total| {
+            MavMessage::MISSION_CURRENT(MISSION_CURRENT_DATA {
+                seq: 1,
+                total,
+                mission_id: 7,
+                ..Default::default()
+            })
+        };
+        assert_eq!(s.apply(&frame(1, 1, mc(2)), 1, 1, now).len(), 1);
+        assert!(s.apply(&frame(1, 1, mc(2)), 1, 1, now).is_empty());
+        assert_eq!(s.apply(&frame(1, 1, mc(3)), 1, 1, now).len(), 1);
+    }
+
+    #[test]
+    fn firmware_version_bytes() {
+        let v = FirmwareVersion::from_flight_sw_version(0x0406_01FF);
+        assert_eq!(
+            (v.major, v.minor, v.patch, v.kind),
+            (4, 6, 1, FirmwareType::Official)
+        );
+        assert_eq!(v.to_string(), "4.6.1");
+        assert_eq!(v.to_flight_sw_version(), 0x0406_01FF);
+        assert_eq!(
+            FirmwareVersion::from_flight_sw_version(0x0407_0040).to_string(),
+            "4.7.0 (Alpha)"
+        );
+    }
+}
