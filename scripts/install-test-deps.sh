@@ -11,3 +11,5 @@ python3 -m pip install --quiet "sbp==6.5.2" || echo "sbp not installed: check-sb
 python3 -m pip install --quiet "laspy[lazrs]==2.7.0" "mcap==1.6.0" zstandard lz4 numpy python-lzf || echo "laspy/mcap not installed: check-files.sh will skip"
 # collision: FCL 0.7.0 (and liboctomap) for scripts/check-collision.sh; planning benches also use libompl-dev
 (apt-get install -y libfcl-dev liboctomap-dev libeigen3-dev g++ >/dev/null 2>&1 || { apt-get update >/dev/null 2>&1 && apt-get install -y libfcl-dev liboctomap-dev libeigen3-dev g++ >/dev/null 2>&1; }) || echo "libfcl-dev not installed: check-collision.sh will skip"
+# autopilot: pymavlink (MAVProxy's library) as the ground station of scripts/check-autopilot.sh
+python3 -m pip install --quiet "pymavlink==2.4.50" || echo "pymavlink not installed: check-autopilot.sh will skip"
