@@ -406,4 +406,37 @@ mod tests {
         assert_eq!(client.read(&mut buf).unwrap(), ReadOutcome::Data(4));
         assert_eq!(&buf[..4], b"back");
     }
+
+    #[test]
+    fn tcp_in_serves_a_client_and_the_next_one_after_a_close() {
+        let server = Link::open(&"tcpin:127.0.0.1:0".parse().unwrap()).unwrap();
+        let port = server.local_addr().unwrap().port();
+        let mut buf = [0u8; 64];
+        assert_eq!(server.read(&mut buf).unwrap(), ReadOutcome::Idle);
+        assert!(!server.write(b"no client").unwrap());
+        for round in 0..2u8 {
+            let client = Link::open(&format!("tcp:127.0.0.1:{port}").parse().unwrap()).unwrap();
+            assert!(client.write(&[round; 3]).unwrap());
+            let mut got = Vec::new();
+            let t0 = std::time::Instant::now();
+            while got.len() < 3 && t0.elapsed() < Duration::from_secs(2) {
+                if let ReadOutcome::Data(n) = server.read(&mut buf).unwrap() {
+                    got.extend_from_slice(&buf[..n]);
+                }
+            }
+            assert_eq!(got, vec![round; 3]);
+            assert!(server.write(b"ok").unwrap());
+            let mut back = ReadOutcome::Idle;
+            while back == ReadOutcome::Idle {
+                back = client.read(&mut buf).unwrap();
+            }
+            assert_eq!(back, ReadOutcome::Data(2));
+            drop(client);
+            let mut r = ReadOutcome::Idle;
+            while r == ReadOutcome::Idle {
+                r = server.read(&mut buf).unwrap();
+            }
+            assert_eq!(r, ReadOutcome::Closed);
+        }
+    }
 }
