@@ -9,6 +9,7 @@
 //!   the rover and lidarnav changes nothing;
 //! - arming is the operator's unless [`ArmPolicy::WhenGuided`] is configured.
 use crate::frame::{encode, Frame, FrameReader};
+use crate::gcs::{GcsEvent, GcsLink};
 use crate::guided::drive_target;
 use crate::link::{lock, Link, LinkAddress, LinkError, ReadOutcome};
 use crate::mission::{Mission, MissionDownload, MissionError, MissionUpload, Step};
@@ -21,7 +22,7 @@ use mavlink::dialects::ardupilotmega::{
     MavAutopilot, MavCmd, MavMessage, MavModeFlag, MavResult, MavState, MavType, COMMAND_LONG_DATA,
     HEARTBEAT_DATA, MISSION_ITEM_REACHED_DATA, STATUSTEXT_DATA,
 };
-use mavlink::{MavHeader, MavlinkVersion};
+use mavlink::{MavHeader, MavlinkVersion, Message};
 use serde::Deserialize;
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicU8, Ordering};
 use std::sync::mpsc::{channel, Receiver, Sender};
@@ -74,6 +75,12 @@ pub struct AutopilotConfig {
     pub read_mission: bool,
     /// Distance between the axles, m (turns a steering angle into a turn rate).
     pub wheelbase_m: f64,
+    /// The ground station's link when it comes through lidarnav (then lidarnav routes
+    /// between it and the autopilot); `None` when the ground station talks to the autopilot
+    /// on a link of its own.
+    pub gcs_link: Option<String>,
+    /// The ground-station link counts as lost when no GCS heartbeat came for this long, s.
+    pub gcs_heartbeat_timeout_s: f64,
 }
 
 impl Default for AutopilotConfig {
@@ -91,6 +98,8 @@ impl Default for AutopilotConfig {
             stream_rate_hz: 10.0,
             read_mission: true,
             wheelbase_m: 0.5,
+            gcs_link: None,
+            gcs_heartbeat_timeout_s: 3.0,
         }
     }
 }
@@ -157,9 +166,14 @@ pub enum AutopilotEvent {
     State(StateEvent),
     LinkLost,
     LinkRestored,
+    /// The ground-station link routed through lidarnav (`gcs_link`).
+    Gcs(GcsEvent),
     MissionLoaded(Mission),
     MissionFailed(MissionError),
-    CommandAck { command: u16, result: MavResult },
+    CommandAck {
+        command: u16,
+        result: MavResult,
+    },
 }
 
 /// Counters of the link.
@@ -190,6 +204,7 @@ struct Shared {
     counters: LinkCounters,
     events: Mutex<Sender<AutopilotEvent>>,
     text_id: AtomicU8,
+    gcs: Option<GcsLink>,
 }
 
 impl Shared {
@@ -200,6 +215,12 @@ impl Shared {
             sequence: self.seq.fetch_add(1, Ordering::Relaxed),
         };
         let bytes = encode(MavlinkVersion::V2, header, msg);
+        if let Some(g) = &self.gcs {
+            // our broadcast frames reach the ground station through us
+            if msg.target_system_id().is_none() {
+                g.write(&bytes);
+            }
+        }
         match self.link.write(&bytes) {
             Ok(sent) => {
                 if sent {
@@ -420,6 +441,9 @@ fn run(shared: Arc<Shared>) {
                 reader.push(&buf[..n]);
                 let now = Instant::now();
                 while let Some(f) = reader.next() {
+                    if let Some(g) = &shared.gcs {
+                        g.forward(&f, (shared.cfg.system_id, shared.cfg.component_id));
+                    }
                     shared.handle(&f, now);
                 }
                 if !reader.skips.is_empty() {
@@ -441,6 +465,7 @@ fn run(shared: Arc<Shared>) {
 pub struct Autopilot {
     shared: Arc<Shared>,
     thread: Option<JoinHandle<()>>,
+    gcs_thread: Option<JoinHandle<()>>,
     events: Receiver<AutopilotEvent>,
 }
 
@@ -449,6 +474,14 @@ impl Autopilot {
     pub fn open(cfg: AutopilotConfig) -> Result<Autopilot, AutopilotError> {
         let addr: LinkAddress = cfg.link.parse()?;
         let link = Link::open(&addr)?;
+        let gcs = match &cfg.gcs_link {
+            Some(g) => {
+                let a: LinkAddress = g.parse()?;
+                let timeout = Duration::from_secs_f64(cfg.gcs_heartbeat_timeout_s.max(0.1));
+                Some(GcsLink::new(Link::open(&a)?, timeout))
+            }
+            None => None,
+        };
         let (tx, rx) = channel();
         let shared = Arc::new(Shared {
             cfg,
@@ -466,18 +499,35 @@ impl Autopilot {
             counters: LinkCounters::default(),
             events: Mutex::new(tx),
             text_id: AtomicU8::new(0),
+            gcs,
         });
+        let spawn_err = |source| LinkError::Open {
+            addr: addr.to_string(),
+            source,
+        };
         let s = shared.clone();
         let thread = std::thread::Builder::new()
             .name("autopilot-link".into())
             .spawn(move || run(s))
-            .map_err(|source| LinkError::Open {
-                addr: addr.to_string(),
-                source,
-            })?;
+            .map_err(spawn_err)?;
+        let gcs_thread = if shared.gcs.is_some() {
+            let s = shared.clone();
+            let t = std::thread::Builder::new()
+                .name("gcs-link".into())
+                .spawn(move || {
+                    if let Some(g) = &s.gcs {
+                        g.run(&s.link, &s.stop, |e| s.emit(AutopilotEvent::Gcs(e)));
+                    }
+                })
+                .map_err(spawn_err)?;
+            Some(t)
+        } else {
+            None
+        };
         Ok(Autopilot {
             shared,
             thread: Some(thread),
+            gcs_thread,
             events: rx,
         })
     }
@@ -532,6 +582,16 @@ impl Autopilot {
     /// A copy of the autopilot's state.
     pub fn state(&self) -> AutopilotState {
         lock(&self.shared.state).clone()
+    }
+
+    /// The routed ground-station link's state (`None` without `gcs_link`).
+    pub fn gcs_status(&self) -> Option<LinkStatus> {
+        self.shared.gcs.as_ref().map(|g| g.status())
+    }
+
+    /// The local address of the routed ground-station link.
+    pub fn gcs_local_addr(&self) -> Option<std::net::SocketAddr> {
+        self.shared.gcs.as_ref().and_then(|g| g.link.local_addr())
     }
 
     pub fn link_status(&self) -> LinkStatus {
@@ -757,7 +817,10 @@ impl Autopilot {
 impl Drop for Autopilot {
     fn drop(&mut self) {
         self.shared.stop.store(true, Ordering::Relaxed);
-        if let Some(t) = self.thread.take() {
+        for t in [self.thread.take(), self.gcs_thread.take()]
+            .into_iter()
+            .flatten()
+        {
             let _ = t.join();
         }
     }

@@ -4,6 +4,7 @@
 //! See ARCHITECTURE.md (`crates/autopilot`) and docs/autopilot.md.
 pub mod autopilot;
 pub mod frame;
+pub mod gcs;
 pub mod guided;
 pub mod link;
 pub mod mission;
