@@ -142,3 +142,63 @@ fn a_pseudo_terminal_works_as_the_serial_link() {
         t_hb.elapsed()
     );
 }
+
+/// Arming is the operator's: lidarnav sends no arm command on GUIDED unless configured to.
+#[test]
+fn arming_stays_the_operators_unless_configured() {
+    for policy in [
+        lidarnav_autopilot::ArmPolicy::Operator,
+        lidarnav_autopilot::ArmPolicy::WhenGuided,
+    ] {
+        let fake = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+        let ap = Autopilot::open(AutopilotConfig {
+            link: format!("udpout:{}", fake.local_addr().unwrap()),
+            arm: policy,
+            stream_rate_hz: 0.0,
+            read_mission: false,
+            ..Default::default()
+        })
+        .unwrap();
+        let mut buf = [0u8; 512];
+        let (_, lidarnav) = fake.recv_from(&mut buf).unwrap();
+        let hb = |mode: RoverMode, seq| {
+            let mut b = rover_heartbeat(mode, seq);
+            // disarmed: rebuild without the armed flag
+            let mut r = FrameReader::new();
+            r.push(&b);
+            if let Some(mut f) = r.next() {
+                if let MavMessage::HEARTBEAT(h) = &mut f.msg {
+                    h.base_mode = MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED;
+                }
+                b = encode(MavlinkVersion::V2, f.header, &f.msg);
+            }
+            b
+        };
+        fake.send_to(&hb(RoverMode::Manual, 0), lidarnav).unwrap();
+        ap.wait_heartbeat(Duration::from_secs(2)).unwrap();
+        fake.send_to(&hb(RoverMode::Guided, 1), lidarnav).unwrap();
+        fake.set_read_timeout(Some(Duration::from_millis(100)))
+            .unwrap();
+        let mut r = FrameReader::new();
+        let mut arm_sent = false;
+        let t0 = Instant::now();
+        while t0.elapsed() < Duration::from_millis(600) {
+            if let Ok(n) = fake.recv(&mut buf) {
+                r.push(&buf[..n]);
+                while let Some(f) = r.next() {
+                    if let MavMessage::COMMAND_LONG(c) = &f.msg {
+                        if c.command == lidarnav_autopilot::mavlink::dialects::ardupilotmega::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM && c.param1 == 1.0 {
+                            arm_sent = true;
+                        }
+                    }
+                }
+            }
+        }
+        assert_eq!(
+            arm_sent,
+            policy == lidarnav_autopilot::ArmPolicy::WhenGuided,
+            "{policy:?}"
+        );
+        assert_eq!(ap.may_drive(), Err(lidarnav_autopilot::Refusal::Disarmed));
+    }
+}
