@@ -185,6 +185,16 @@ pub struct LinkCounters {
     pub write_errors: AtomicU64,
 }
 
+/// How often a lasting stop repeats its STATUSTEXT and its HOLD command.
+pub const REPEAT_AFTER: Duration = Duration::from_secs(2);
+
+/// The last stop report and HOLD command (to repeat them at a bounded rate).
+#[derive(Debug, Default)]
+struct LastStop {
+    text: Option<(String, Instant)>,
+    hold: Option<Instant>,
+}
+
 /// An upload in progress and, once it ended, its result.
 type UploadSlot = (MissionUpload, Option<Result<Mission, MissionError>>);
 
@@ -205,6 +215,7 @@ struct Shared {
     events: Mutex<Sender<AutopilotEvent>>,
     text_id: AtomicU8,
     gcs: Option<GcsLink>,
+    last_stop: Mutex<LastStop>,
 }
 
 impl Shared {
@@ -339,6 +350,11 @@ impl Shared {
                 }
                 StateEvent::ModeChanged { from, to } => {
                     tracing::info!(%from, %to, "autopilot mode changed");
+                    if *to != RoverMode::Guided {
+                        // a HOLD command took effect (or the operator chose): the next stop
+                        // in GUIDED commands HOLD at once
+                        lock(&self.last_stop).hold = None;
+                    }
                     if *to == RoverMode::Guided && self.cfg.arm == ArmPolicy::WhenGuided {
                         let armed = lock(&self.state).armed();
                         if !armed {
@@ -500,6 +516,7 @@ impl Autopilot {
             events: Mutex::new(tx),
             text_id: AtomicU8::new(0),
             gcs,
+            last_stop: Mutex::new(LastStop::default()),
         });
         let spawn_err = |source| LinkError::Open {
             addr: addr.to_string(),
@@ -658,8 +675,26 @@ impl Autopilot {
 
     /// Stops the rover for `reason`: tells the ground station (STATUSTEXT) and, if lidarnav
     /// has the rover (GUIDED), sends a zero target and commands HOLD.
+    ///
+    /// The agent may call this every control tick while a fault lasts: the STATUSTEXT goes
+    /// out when the reason changes and then at most every [`REPEAT_AFTER`], and HOLD is
+    /// commanded again at most every [`REPEAT_AFTER`] while the heartbeat still says GUIDED.
     pub fn hold(&self, reason: &str) -> Result<(), Refusal> {
-        self.status_text(Severity::Warning, &format!("lidarnav stop: {reason}"));
+        let now = Instant::now();
+        let say = {
+            let mut last = lock(&self.shared.last_stop);
+            let again = match &last.text {
+                Some((r, t)) => r != reason || now.duration_since(*t) >= REPEAT_AFTER,
+                None => true,
+            };
+            if again {
+                last.text = Some((reason.to_string(), now));
+            }
+            again
+        };
+        if say {
+            self.status_text(Severity::Warning, &format!("lidarnav stop: {reason}"));
+        }
         let mode = lock(&self.shared.state).mode();
         if mode == Some(RoverMode::Guided) {
             let stop = drive_target(
@@ -670,7 +705,19 @@ impl Autopilot {
                 self.shared.cfg.target_component,
             );
             self.shared.send(&stop);
-            self.request_mode(RoverMode::Hold);
+            let command = {
+                let mut last = lock(&self.shared.last_stop);
+                let again = last
+                    .hold
+                    .is_none_or(|t| now.duration_since(t) >= REPEAT_AFTER);
+                if again {
+                    last.hold = Some(now);
+                }
+                again
+            };
+            if command {
+                self.request_mode(RoverMode::Hold);
+            }
         }
         if self.link_status() == LinkStatus::Lost {
             return Err(Refusal::LinkLost);

@@ -202,3 +202,70 @@ fn arming_stays_the_operators_unless_configured() {
         assert_eq!(ap.may_drive(), Err(lidarnav_autopilot::Refusal::Disarmed));
     }
 }
+
+/// A lasting fault makes the agent call `hold` every tick: the ground station gets one
+/// STATUSTEXT per reason, the autopilot one HOLD command per GUIDED spell, and a zero target
+/// every time.
+#[test]
+fn a_lasting_stop_is_reported_once_and_commands_hold_once_per_guided_spell() {
+    use lidarnav_autopilot::mavlink::dialects::ardupilotmega::MavCmd;
+    let fake = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    let ap = Autopilot::open(AutopilotConfig {
+        link: format!("udpout:{}", fake.local_addr().unwrap()),
+        stream_rate_hz: 0.0,
+        read_mission: false,
+        ..Default::default()
+    })
+    .unwrap();
+    let mut buf = [0u8; 512];
+    let (_, lidarnav) = fake.recv_from(&mut buf).unwrap();
+    fake.send_to(&rover_heartbeat(RoverMode::Guided, 0), lidarnav)
+        .unwrap();
+    ap.wait_heartbeat(Duration::from_secs(2)).unwrap();
+    fake.set_read_timeout(Some(Duration::from_millis(50)))
+        .unwrap();
+    let mut r = FrameReader::new();
+    let mut drain = |r: &mut FrameReader| {
+        let (mut texts, mut holds, mut targets) = (0, 0, 0);
+        let t0 = Instant::now();
+        while t0.elapsed() < Duration::from_millis(300) {
+            if let Ok(n) = fake.recv(&mut buf) {
+                r.push(&buf[..n]);
+                while let Some(f) = r.next() {
+                    match &f.msg {
+                        MavMessage::STATUSTEXT(_) => texts += 1,
+                        MavMessage::COMMAND_LONG(c) if c.command == MavCmd::MAV_CMD_DO_SET_MODE => {
+                            holds += 1
+                        }
+                        MavMessage::SET_POSITION_TARGET_LOCAL_NED(_) => targets += 1,
+                        _ => {}
+                    }
+                }
+            }
+        }
+        (texts, holds, targets)
+    };
+    for _ in 0..10 {
+        ap.hold("no path").unwrap();
+    }
+    assert_eq!(drain(&mut r), (1, 1, 10));
+    ap.hold("lidar stopped").unwrap();
+    assert_eq!(
+        drain(&mut r),
+        (1, 0, 1),
+        "a new reason is reported, HOLD is not repeated yet"
+    );
+    // HOLD took effect, the operator picks GUIDED again, the fault is still there
+    fake.send_to(&rover_heartbeat(RoverMode::Hold, 1), lidarnav)
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(100));
+    fake.send_to(&rover_heartbeat(RoverMode::Guided, 2), lidarnav)
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(100));
+    ap.hold("lidar stopped").unwrap();
+    assert_eq!(
+        drain(&mut r),
+        (0, 1, 1),
+        "HOLD again at once in the new GUIDED spell"
+    );
+}
