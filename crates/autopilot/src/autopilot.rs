@@ -14,7 +14,7 @@ use crate::guided::drive_target;
 use crate::link::{lock, Link, LinkAddress, LinkError, ReadOutcome};
 use crate::mission::{Mission, MissionDownload, MissionError, MissionUpload, Step};
 use crate::mode::RoverMode;
-use crate::state::{AutopilotState, Heartbeat, Severity, StateEvent};
+use crate::state::{AutopilotState, FirmwareVersion, Heartbeat, Severity, StateEvent};
 use lidarnav_autonomy::follow::DriveCommand;
 use lidarnav_autonomy::vehicle::{Vehicle, VehicleError};
 use lidarnav_core::SkipStats;
@@ -591,6 +591,21 @@ impl Autopilot {
                     waited_s: timeout.as_secs_f64(),
                     seen,
                 });
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    /// Waits up to `timeout` for the firmware version (AUTOPILOT_VERSION, asked for at the
+    /// first heartbeat); `None` when the autopilot did not answer.
+    pub fn wait_firmware(&self, timeout: Duration) -> Option<FirmwareVersion> {
+        let t0 = Instant::now();
+        loop {
+            if let Some(v) = lock(&self.shared.state).firmware {
+                return Some(v);
+            }
+            if t0.elapsed() >= timeout {
+                return None;
             }
             std::thread::sleep(Duration::from_millis(20));
         }

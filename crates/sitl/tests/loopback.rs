@@ -142,10 +142,10 @@ fn mission_from_the_ground_station_guided_drive_hold_and_link_loss() {
     // start-up: an ArduPilot rover with its firmware version
     let hb = ap.wait_heartbeat(Duration::from_secs(5)).unwrap();
     assert!(hb.is_ardupilot_rover());
-    wait_for("firmware version", Duration::from_secs(3), || {
-        ap.state().firmware.is_some()
-    });
-    assert_eq!(ap.state().firmware.unwrap().to_string(), "4.6.0");
+    let fw = ap
+        .wait_firmware(Duration::from_secs(3))
+        .expect("AUTOPILOT_VERSION");
+    assert_eq!(fw.to_string(), "4.6.0");
     gcs.wait_heartbeat(Duration::from_secs(5)).unwrap();
     wait_for("a position", Duration::from_secs(5), || {
         gcs.state().global.is_some() && ap.state().local.is_some()
