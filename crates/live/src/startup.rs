@@ -180,7 +180,9 @@ mod tests {
         r
     }
 
-    fn good() -> (Option<Vec<u8>>, Option<Vec<u8>>, Option<Vec<u8>>) {
+    type Bytes = Option<Vec<u8>>;
+
+    fn good() -> (Bytes, Bytes, Bytes) {
         (
             Some(vlp_packet(ReturnMode::Strongest, MODEL_VLP16, 10)),
             Some(mip_attitude(2, true)),
