@@ -53,6 +53,8 @@ enum Command {
     Plan(cmd::plan::Args),
     /// Run the experiments of the original work in simulation.
     Experiment(cmd::experiment::Args),
+    /// The onboard process: live sensors, start-up checks, raw recording, survey mapping.
+    Run(cmd::run::Args),
 }
 
 fn main() -> std::process::ExitCode {
@@ -72,6 +74,7 @@ fn main() -> std::process::ExitCode {
         Command::Collide(a) => cmd::collide::run(&ctx, a),
         Command::Plan(a) => cmd::plan::run(&ctx, a),
         Command::Experiment(a) => cmd::experiment::run(&ctx, a),
+        Command::Run(a) => cmd::run::run(&ctx, a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -43,6 +43,21 @@ struct Shared {
     last_error: Mutex<Option<String>>,
 }
 
+/// An error and its causes, each once (a cause already in its parent's text is left out).
+fn chain(e: &dyn std::error::Error) -> String {
+    let mut s = e.to_string();
+    let mut src = e.source();
+    while let Some(c) = src {
+        let t = c.to_string();
+        if !s.contains(&t) {
+            s.push_str(": ");
+            s.push_str(&t);
+        }
+        src = c.source();
+    }
+    s
+}
+
 /// The recording's counts.
 #[derive(Clone, Debug, Default, PartialEq, Eq, serde::Serialize)]
 pub struct RecorderReport {
@@ -88,7 +103,7 @@ impl Recorder {
                         tracing::error!(error = %e, "the recording failed; going on without it");
                     }
                     if let Ok(mut l) = sh.last_error.lock() {
-                        *l = Some(e.to_string());
+                        *l = Some(chain(e));
                     }
                     // leave the file as it is: every closed chunk stays readable
                     *w = None;

@@ -51,6 +51,19 @@ pub struct RoverFile {
     pub sync: SyncConfig,
     pub georef: GeorefConfig,
     pub filters: Option<toml::Table>,
+    // the sections of the onboard process, read by `lidarnav run` (cmd/run.rs), opaque here
+    pub map: Option<toml::Table>,
+    pub planner: Option<toml::Table>,
+    pub safety: Option<toml::Table>,
+    pub follower: Option<toml::Table>,
+    pub agent: Option<toml::Table>,
+    pub lidar: Option<toml::Table>,
+    pub imu: Option<toml::Table>,
+    pub rtk: Option<toml::Table>,
+    pub autopilot: Option<toml::Table>,
+    pub gcs: Option<toml::Table>,
+    pub startup: Option<toml::Table>,
+    pub record: Option<toml::Table>,
 }
 
 impl RoverFile {

@@ -11,5 +11,6 @@ pub mod inspect;
 pub mod map;
 pub mod map_info;
 pub mod plan;
+pub mod run;
 pub mod scenario;
 pub mod simulate;

@@ -29,9 +29,9 @@ pub struct Args {
     /// Seed of every random process (noise, faults, generated scenarios).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// The recording to write (MCAP).
-    #[arg(short, long)]
-    pub output: PathBuf,
+    /// The recording to write (MCAP); optional with --live.
+    #[arg(short, long, required_unless_present = "live")]
+    pub output: Option<PathBuf>,
     /// Also write the LiDAR stream as a pcap (for Velodyne tools).
     #[arg(long)]
     pub pcap: Option<PathBuf>,
@@ -54,6 +54,128 @@ pub struct Args {
     /// Leave out the ground-truth channels.
     #[arg(long)]
     pub no_truth: bool,
+    /// Send the sensors on the wire in real time, as the hardware does: VLP-16 data and
+    /// position packets as UDP datagrams to --lidar-host at the rover file's `[lidar]` ports,
+    /// MIP and SBP bytes through pseudo-terminals (their paths are printed) at the `[imu]` and
+    /// `[rtk]` baud rates, so `lidarnav run` can be pointed at them.
+    #[arg(long)]
+    pub live: bool,
+    /// The rover configuration whose ports and baud rates the wire uses (default: the
+    /// factory ports 2368/8308 and the scenario's baud rates).
+    #[arg(long, requires = "live")]
+    pub config: Option<PathBuf>,
+    /// Where the VLP-16 packets go.
+    #[arg(long, default_value = "127.0.0.1", requires = "live")]
+    pub lidar_host: std::net::IpAddr,
+    /// Also make a symbolic link to the IMU's pseudo-terminal here (the `[imu] device`).
+    #[arg(long, requires = "live")]
+    pub imu_link: Option<PathBuf>,
+    /// Also make a symbolic link to the RTK receiver's pseudo-terminal here.
+    #[arg(long, requires = "live")]
+    pub rtk_link: Option<PathBuf>,
+    /// Speed factor of the wire (1 = real time; 2 sends twice as fast, for soaks).
+    #[arg(long, default_value_t = 1.0, requires = "live")]
+    pub speed: f64,
+    /// Seconds to wait between creating the pseudo-terminals and sending the first byte.
+    #[arg(long, default_value_t = 0.0, requires = "live")]
+    pub start_delay: f64,
+}
+
+/// Hands the simulator's wire bytes to the paced emitter.
+struct LiveSink {
+    em: lidarnav_live::emit::Emitter,
+}
+
+impl Sink for LiveSink {
+    fn write(&mut self, o: &lidarnav_sim::SensorOutput) -> lidarnav_sim::Result<()> {
+        use lidarnav_record::Stream;
+        use lidarnav_sim::{Channel, Payload};
+        let stream = match o.channel {
+            Channel::LidarData => Stream::VlpData,
+            Channel::LidarPosition => Stream::VlpPosition,
+            Channel::ImuSerial => Stream::Mip,
+            Channel::GnssSerial => Stream::Sbp,
+            _ => return Ok(()),
+        };
+        if let Payload::Raw(b) = &o.payload {
+            self.em.emit(o.log_time, &stream, b);
+        }
+        Ok(())
+    }
+}
+
+/// A sink that drops everything (no recording asked for).
+struct NoSink;
+impl Sink for NoSink {
+    fn write(&mut self, _: &lidarnav_sim::SensorOutput) -> lidarnav_sim::Result<()> {
+        Ok(())
+    }
+}
+
+/// Sets up the wire: the scenario's clock starts now (after the start delay), its serial lines
+/// run at the configured rates; returns the emitter (pseudo-terminals made and announced).
+fn live_sink(ctx: &Ctx, args: &Args, sc: &mut lidarnav_sim::Scenario) -> anyhow::Result<LiveSink> {
+    use lidarnav_live::emit::{Emitter, PtyLine, Routes};
+    let file = match &args.config {
+        Some(p) => Some(super::run::RunFile::load(p)?),
+        None => None,
+    };
+    let lidar = file
+        .as_ref()
+        .and_then(|f| f.lidar.clone())
+        .unwrap_or_default();
+    if let Some(b) = file.as_ref().and_then(|f| f.imu.as_ref()).map(|s| s.baud) {
+        sc.transport.imu_baud = b;
+    }
+    if let Some(b) = file.as_ref().and_then(|f| f.rtk.as_ref()).map(|s| s.baud) {
+        sc.transport.rtk_baud = b;
+    }
+    anyhow::ensure!(
+        args.speed.is_finite() && args.speed > 0.0,
+        "--speed must be > 0"
+    );
+    anyhow::ensure!(
+        args.start_delay.is_finite() && args.start_delay >= 0.0,
+        "--start-delay must be ≥ 0"
+    );
+    // like the hardware: GPS and the sensors' clocks run at the wall-clock time
+    sc.transport.start_unix_s = lidarnav_core::HostTime::now().as_secs_f64() + args.start_delay;
+    let imu = PtyLine::open(args.imu_link.as_deref()).context("the IMU's line")?;
+    let rtk = PtyLine::open(args.rtk_link.as_deref()).context("the RTK receiver's line")?;
+    let host = args.lidar_host;
+    let routes = Routes {
+        lidar_data: Some(std::net::SocketAddr::new(host, lidar.data_port)),
+        lidar_position: (lidar.position_port != 0)
+            .then(|| std::net::SocketAddr::new(host, lidar.position_port)),
+        imu: Some(imu),
+        rtk: Some(rtk),
+    };
+    let info = serde_json::json!({
+        "lidar_data": routes.lidar_data,
+        "lidar_position": routes.lidar_position,
+        "imu": routes.imu.as_ref().map(PtyLine::path),
+        "imu_pty": routes.imu.as_ref().map(|l| l.slave_path().to_string()),
+        "rtk": routes.rtk.as_ref().map(PtyLine::path),
+        "rtk_pty": routes.rtk.as_ref().map(|l| l.slave_path().to_string()),
+    });
+    if !ctx.quiet {
+        eprintln!(
+            "simulate --live: VLP-16 → udp {}:{} (position {}), IMU (MIP, {} Bd) on {}, RTK (SBP, {} Bd) on {}",
+            host,
+            lidar.data_port,
+            lidar.position_port,
+            sc.transport.imu_baud,
+            info["imu"].as_str().unwrap_or("?"),
+            sc.transport.rtk_baud,
+            info["rtk"].as_str().unwrap_or("?"),
+        );
+    }
+    if args.start_delay > 0.0 {
+        std::thread::sleep(std::time::Duration::from_secs_f64(args.start_delay));
+    }
+    Ok(LiveSink {
+        em: Emitter::new(routes, args.speed)?,
+    })
 }
 
 fn parse_waypoints(v: &[String]) -> anyhow::Result<Vec<[f64; 2]>> {
@@ -83,6 +205,11 @@ pub fn run(ctx: &Ctx, args: Args) -> anyhow::Result<()> {
             _ => ReturnMode::Strongest,
         };
     }
+    let mut live = if args.live {
+        Some(live_sink(ctx, &args, &mut sc)?)
+    } else {
+        None
+    };
     sc.validate()?;
     let opts = SimOptions {
         seed: args.seed,
@@ -106,9 +233,14 @@ pub fn run(ctx: &Ctx, args: Args) -> anyhow::Result<()> {
     if let Some(d) = args.duration {
         anyhow::ensure!(d.is_finite() && d > 0.0, "--duration must be > 0");
     }
-    let writer = lidarnav_record::RecordWriter::create(&args.output)
-        .with_context(|| format!("creating {}", args.output.display()))?;
-    let mut mcap = McapSink { writer };
+    let mut mcap = match &args.output {
+        Some(o) => Some(McapSink {
+            writer: lidarnav_record::RecordWriter::create(o)
+                .with_context(|| format!("creating {}", o.display()))?,
+        }),
+        None => None,
+    };
+    let mut no_sink = NoSink;
     let create = |p: &Option<PathBuf>| -> anyhow::Result<Option<BufWriter<File>>> {
         p.as_ref()
             .map(|p| {
@@ -135,7 +267,14 @@ pub fn run(ctx: &Ctx, args: Args) -> anyhow::Result<()> {
     let pb = ctx.progress((end * 100.0) as u64, "simulating");
     let started = std::time::Instant::now();
     let stats = {
-        let mut sinks: Vec<&mut dyn Sink> = vec![&mut mcap, &mut raw];
+        let mut sinks: Vec<&mut dyn Sink> = vec![&mut raw];
+        match mcap.as_mut() {
+            Some(m) => sinks.push(m),
+            None => sinks.push(&mut no_sink),
+        }
+        if let Some(l) = live.as_mut() {
+            sinks.push(l);
+        }
         lidarnav_sim::run(
             &mut sim,
             args.duration,
@@ -159,7 +298,16 @@ pub fn run(ctx: &Ctx, args: Args) -> anyhow::Result<()> {
         )?
     };
     pb.finish_and_clear();
-    let messages = mcap.writer.finish()?;
+    let messages = match mcap.as_mut() {
+        Some(m) => m.writer.finish()?,
+        None => 0,
+    };
+    let wire = live.as_ref().map(|l| {
+        serde_json::json!({
+            "counts": l.em.counts(),
+            "max_late_s": l.em.max_late_s(),
+        })
+    });
     if let Some(p) = raw.pcap.take() {
         use std::io::Write;
         p.into_inner().flush()?;
@@ -182,12 +330,13 @@ pub fn run(ctx: &Ctx, args: Args) -> anyhow::Result<()> {
         "wall_seconds": wall,
         "real_time_factor": if wall > 0.0 { stats.sim_seconds / wall } else { 0.0 },
         "stats": stats,
+        "wire": wire,
     });
     ctx.summary(&summary, || {
         format!(
             "{}: {:.1} s simulated in {:.1} s ({:.1}× real time), {:.1} m driven\n  \
              {} LiDAR data + {} position packets ({} returns, {} lost, {} duplicated), \
-             {} MIP packets, {} SBP frames in {} serial reads\n  wrote {} ({} messages)",
+             {} MIP packets, {} SBP frames in {} serial reads\n  wrote {} ({} messages){}",
             sc.name,
             stats.sim_seconds,
             wall,
@@ -205,8 +354,22 @@ pub fn run(ctx: &Ctx, args: Args) -> anyhow::Result<()> {
             stats.imu_packets,
             stats.sbp_frames,
             stats.serial_reads,
-            args.output.display(),
-            messages
+            args.output
+                .as_ref()
+                .map_or("no recording".into(), |o| o.display().to_string()),
+            messages,
+            live.as_ref().map_or(String::new(), |l| format!(
+                "\n  on the wire (at most {:.3} s late): {}",
+                l.em.max_late_s(),
+                l.em.counts()
+                    .iter()
+                    .map(|(t, c)| format!(
+                        "{t} {} messages ({} dropped)",
+                        c.messages, c.dropped_messages
+                    ))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ))
         )
     });
     Ok(())

@@ -1,0 +1,634 @@
+//! `lidarnav run`: the onboard process. Start-up checks, the clock-synchronisation window,
+//! then the pipeline; without an autopilot a survey (map, cloud and recording while a person
+//! drives the rover). `--replay REC.mcap` runs the same pipeline on a recording, which is how
+//! a live run's map and cloud are reproduced offline.
+mod pipeline;
+
+use crate::ui::Ctx;
+use anyhow::{bail, Context};
+use lidarnav_autonomy::{AgentConfig, FollowerConfig, LoopPlannerConfig, MapConfig, SafetyConfig};
+use lidarnav_core::{HostTime, Mounts, VehicleParams};
+use lidarnav_filters::ChainConfig;
+use lidarnav_georef::{BaseConfig, GeorefConfig, Settings};
+use lidarnav_live::config::{
+    AutopilotSection, GcsSection, LidarSection, LiveConfig, RecordSection, SerialSection,
+    StartupSection,
+};
+use lidarnav_live::liveness::Monitor;
+use lidarnav_live::{startup, udp, Inbox, OnError, Readers, Recorder, Sensor, Stream};
+use lidarnav_record::{McapReader, RecordWriter};
+use lidarnav_sync::SyncConfig;
+use pipeline::Pipeline;
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// The rover configuration (configs/rover.toml; docs/rover-config.md).
+    pub config: PathBuf,
+    /// A mission file (`x y` per line). Driving it needs the autopilot link.
+    #[arg(long)]
+    pub mission: Option<PathBuf>,
+    /// The directory this run writes (recording run.mcap, map.bt, cloud.las, summary.json);
+    /// default: `[record] dir`/run-<UTC time>.
+    #[arg(long)]
+    pub record: Option<PathBuf>,
+    /// Stop after this many seconds of survey (after start-up).
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// Run the pipeline on a recording instead of the sensors (no start-up check, no new
+    /// recording): a live run's own run.mcap gives the same map.bt and cloud.las.
+    #[arg(long, value_name = "REC.mcap", conflicts_with = "mission")]
+    pub replay: Option<PathBuf>,
+}
+
+/// `[agent]`: what the onboard loop needs beyond the other sections.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AgentSection {
+    /// Map update cadence, VLP-16 data packets (10 ≈ an eighth of a revolution at 10 Hz).
+    pub update_every_packets: usize,
+    /// The mapped and planned area in the output frame, m: south-west corner …
+    pub area_min_m: [f64; 2],
+    /// … and north-east corner.
+    pub area_max_m: [f64; 2],
+    /// RTK extrapolation of the loop, ms (see `georef.max_rtk_extrapolation_ms`; the file
+    /// outputs of `lidarnav cloud` keep `[georef]`'s value).
+    pub rtk_extrapolation_ms: f64,
+    /// The loop's filter chain (the `[filters]` table's format); default: 0.5–30 m crop,
+    /// 10 cm voxels, outliers k = 10 / 1 σ, the local ground model.
+    pub filters: Option<ChainConfig>,
+}
+
+impl Default for AgentSection {
+    fn default() -> Self {
+        AgentSection {
+            update_every_packets: 10,
+            area_min_m: [-50.0, -50.0],
+            area_max_m: [50.0, 50.0],
+            rtk_extrapolation_ms: 200.0,
+            filters: None,
+        }
+    }
+}
+
+/// The whole rover file as `run` reads it. Unknown sections and keys are errors.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RunFile {
+    pub mounts: Mounts,
+    pub vehicle: VehicleParams,
+    pub base: BaseConfig,
+    pub sync: SyncConfig,
+    pub georef: GeorefConfig,
+    /// `lidarnav filter`'s chain (not the loop's: see `[agent] filters`).
+    pub filters: Option<toml::Table>,
+    pub map: MapConfig,
+    pub planner: LoopPlannerConfig,
+    pub safety: SafetyConfig,
+    pub follower: FollowerConfig,
+    pub agent: AgentSection,
+    pub lidar: Option<LidarSection>,
+    pub imu: Option<SerialSection>,
+    pub rtk: Option<SerialSection>,
+    pub autopilot: Option<AutopilotSection>,
+    pub gcs: Option<GcsSection>,
+    pub startup: StartupSection,
+    pub record: RecordSection,
+}
+
+impl RunFile {
+    pub fn load(path: &Path) -> anyhow::Result<Self> {
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("reading the rover configuration {}", path.display()))?;
+        let f: RunFile = toml::from_str(&text)
+            .with_context(|| format!("parsing the rover configuration {}", path.display()))?;
+        f.settings()
+            .validate()
+            .with_context(|| format!("checking the rover configuration {}", path.display()))?;
+        f.live()
+            .validate()
+            .with_context(|| format!("checking the rover configuration {}", path.display()))?;
+        let a = &f.agent;
+        if a.update_every_packets == 0
+            || !(a.area_min_m[0] < a.area_max_m[0] && a.area_min_m[1] < a.area_max_m[1])
+        {
+            bail!(
+                "checking the rover configuration {}: agent: update_every_packets must be ≥ 1 \
+                 and area_min_m south-west of area_max_m",
+                path.display()
+            );
+        }
+        Ok(f)
+    }
+
+    pub fn settings(&self) -> Settings {
+        Settings {
+            mounts: self.mounts,
+            base: self.base,
+            sync: self.sync.clone(),
+            georef: self.georef.clone(),
+        }
+    }
+
+    pub fn live(&self) -> LiveConfig {
+        LiveConfig {
+            lidar: self.lidar.clone(),
+            imu: self.imu.clone(),
+            rtk: self.rtk.clone(),
+            autopilot: self.autopilot.clone(),
+            gcs: self.gcs.clone(),
+            startup: self.startup.clone(),
+            record: self.record.clone(),
+        }
+    }
+
+    /// The agent's configuration for this rover (the map frame is the output frame of
+    /// georeferencing: no offset).
+    pub fn agent_config(&self) -> AgentConfig {
+        let mut settings = self.settings();
+        settings.georef.max_rtk_extrapolation_ms = self
+            .agent
+            .rtk_extrapolation_ms
+            .min(settings.georef.max_rtk_gap_ms);
+        let a = &self.agent;
+        AgentConfig {
+            settings,
+            vehicle: self.vehicle,
+            map: self.map,
+            filters: a.filters.clone().unwrap_or_else(loop_filters),
+            follower: self.follower,
+            planner: self.planner,
+            safety: self.safety,
+            update_every_packets: a.update_every_packets,
+            area: lidarnav_planning::Bounds {
+                xmin: a.area_min_m[0],
+                xmax: a.area_max_m[0],
+                ymin: a.area_min_m[1],
+                ymax: a.area_max_m[1],
+            },
+            frame_offset: [0.0; 3],
+        }
+    }
+}
+
+/// The loop's filter chain (the same settings as the experiments' loop).
+fn loop_filters() -> ChainConfig {
+    let mut c = ChainConfig::default();
+    if let Some(crop) = c.crop.as_mut() {
+        crop.min_range = 0.5;
+        crop.max_range = 30.0;
+    }
+    c.voxel = Some(lidarnav_filters::VoxelParams::cubic(0.1));
+    c.outliers = Some(lidarnav_filters::SorParams::new(10, 1.0));
+    c
+}
+
+static STOP: AtomicBool = AtomicBool::new(false);
+
+extern "C" fn on_signal(_: libc::c_int) {
+    // a second signal ends the process at once
+    if STOP.swap(true, Ordering::SeqCst) {
+        // SAFETY: _exit is async-signal-safe
+        unsafe { libc::_exit(130) };
+    }
+}
+
+fn install_signals() {
+    let h = on_signal as extern "C" fn(libc::c_int) as libc::sighandler_t;
+    // SAFETY: the handler only touches an atomic (and calls _exit)
+    unsafe {
+        libc::signal(libc::SIGINT, h);
+        libc::signal(libc::SIGTERM, h);
+    }
+}
+
+fn stopping() -> bool {
+    STOP.load(Ordering::SeqCst)
+}
+
+/// `YYYYmmddTHHMMSSZ` of a Unix time.
+fn utc_stamp(unix_s: i64) -> String {
+    let days = unix_s.div_euclid(86_400);
+    let secs = unix_s.rem_euclid(86_400);
+    // civil from days (H. Hinnant)
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!(
+        "{y:04}{m:02}{d:02}T{:02}{:02}{:02}Z",
+        secs / 3600,
+        secs / 60 % 60,
+        secs % 60
+    )
+}
+
+pub fn run(ctx: &Ctx, args: Args) -> anyhow::Result<()> {
+    let file = RunFile::load(&args.config)?;
+    if let Some(d) = args.duration {
+        anyhow::ensure!(d.is_finite() && d > 0.0, "--duration must be > 0 s");
+    }
+    let out = match &args.record {
+        Some(d) => d.clone(),
+        None => file.record.dir.join(format!(
+            "run-{}",
+            utc_stamp(HostTime::now().0 / 1_000_000_000)
+        )),
+    };
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    install_signals();
+    if let Some(rec) = &args.replay {
+        return replay(ctx, &file, rec, &out);
+    }
+    if let Some(a) = &file.autopilot {
+        let link = a.link()?;
+        bail!(
+            "[autopilot] is configured ({link}), but this build has no MAVLink link yet \
+             (issue #16); remove the section to run a survey"
+        );
+    }
+    if let Some(m) = &args.mission {
+        bail!(
+            "--mission {}: driving a mission needs the autopilot link ([autopilot]); without \
+             it `run` is a survey",
+            m.display()
+        );
+    }
+    live(ctx, &file, &out, args.duration)
+}
+
+fn replay(ctx: &Ctx, file: &RunFile, rec: &Path, out: &Path) -> anyhow::Result<()> {
+    let started = Instant::now();
+    let mut p = Pipeline::new(file.agent_config(), out, None)?;
+    let mut r = McapReader::open(rec).with_context(|| format!("opening {}", rec.display()))?;
+    while let Some(m) = r.next_message() {
+        let m = m.with_context(|| format!("reading {}", rec.display()))?;
+        let raw = lidarnav_live::RawMessage {
+            stream: m.stream(),
+            log_time: m.log_time,
+            data: m.data,
+        };
+        p.process(&raw)?;
+        if stopping() {
+            break;
+        }
+    }
+    let loss = r.report().loss.clone();
+    if let Some(l) = &loss {
+        tracing::warn!(recording = %rec.display(), ?l, "the recording ends early; replayed its complete part");
+    }
+    let (points, leaves) = p.finish(out)?;
+    let summary = serde_json::json!({
+        "mode": "replay",
+        "recording": rec,
+        "output": out,
+        "processed": p.counts,
+        "cloud_points": points,
+        "map_leaves": leaves,
+        "recording_loss": loss.map(|l| format!("{l:?}")),
+        "wall_seconds": started.elapsed().as_secs_f64(),
+    });
+    write_summary(out, &summary)?;
+    ctx.summary(&summary, || {
+        format!(
+            "replayed {}: {} LiDAR packets, {} IMU and {} RTK reads → {} cloud points, {} map \
+             leaves\n  outputs in {}: map.bt, cloud.las, summary.json",
+            rec.display(),
+            p.counts.lidar_packets,
+            p.counts.imu_reads,
+            p.counts.gnss_reads,
+            points,
+            leaves,
+            out.display()
+        )
+    });
+    Ok(())
+}
+
+fn write_summary(out: &Path, v: &serde_json::Value) -> anyhow::Result<()> {
+    let p = out.join("summary.json");
+    std::fs::write(&p, serde_json::to_string_pretty(v)?)
+        .with_context(|| format!("writing {}", p.display()))
+}
+
+/// Prints a line on the console (standard error) unless quiet or JSON.
+fn say(ctx: &Ctx, s: impl AsRef<str>) {
+    if !ctx.quiet && !ctx.json {
+        eprintln!("{}", s.as_ref());
+    }
+}
+
+fn live(ctx: &Ctx, file: &RunFile, out: &Path, duration: Option<f64>) -> anyhow::Result<()> {
+    let (Some(lidar), Some(imu), Some(rtk)) = (&file.lidar, &file.imu, &file.rtk) else {
+        let missing: Vec<&str> = [
+            ("[lidar]", file.lidar.is_none()),
+            ("[imu]", file.imu.is_none()),
+            ("[rtk]", file.rtk.is_none()),
+        ]
+        .into_iter()
+        .filter(|(_, m)| *m)
+        .map(|(s, _)| s)
+        .collect();
+        bail!(
+            "a survey needs the LiDAR, the IMU and the RTK receiver: the configuration has no {}",
+            missing.join(", ")
+        );
+    };
+    // the sources
+    let mut inbox = Inbox::new(8192);
+    let mut readers = Readers::new();
+    let data = udp::spawn_udp(
+        &mut readers,
+        &mut inbox,
+        lidar.bind,
+        lidar.data_port,
+        Stream::VlpData,
+    )?;
+    let mut lidar_port = format!("udp {data}");
+    if lidar.position_port != 0 {
+        let pos = udp::spawn_udp(
+            &mut readers,
+            &mut inbox,
+            lidar.bind,
+            lidar.position_port,
+            Stream::VlpPosition,
+        )?;
+        lidar_port.push_str(&format!(" (position {})", pos.port()));
+    }
+    lidarnav_live::serial::spawn_serial(
+        &mut readers,
+        &mut inbox,
+        &imu.device,
+        imu.baud,
+        Stream::Mip,
+    )?;
+    lidarnav_live::serial::spawn_serial(
+        &mut readers,
+        &mut inbox,
+        &rtk.device,
+        rtk.baud,
+        Stream::Sbp,
+    )?;
+    // the recording
+    let rec_path = out.join("run.mcap");
+    let writer = RecordWriter::create(&rec_path)
+        .with_context(|| format!("creating {}", rec_path.display()))?;
+    let recorder = Recorder::start(writer, file.record.queue);
+    let mut p = Pipeline::new(file.agent_config(), out, Some(recorder))?;
+    say(
+        ctx,
+        format!(
+            "lidarnav run: recording to {}; waiting up to {:.0} s for the sensors (LiDAR {}, IMU {}, RTK {})",
+            rec_path.display(),
+            file.startup.timeout_s,
+            lidar_port,
+            imu.port(),
+            rtk.port()
+        ),
+    );
+    let started = Instant::now();
+    let mut monitor = Monitor::new(
+        Some(lidar.expect()),
+        true,
+        true,
+        file.startup.silence_ms / 1000.0,
+    );
+    let ports = vec![
+        (Sensor::Lidar, lidar_port.clone()),
+        (Sensor::Imu, imu.port()),
+        (Sensor::Rtk, rtk.port()),
+    ];
+    let mut err = None;
+    let st = startup::wait_for_sensors(
+        &mut inbox,
+        &mut monitor,
+        &ports,
+        Duration::from_secs_f64(file.startup.timeout_s),
+        stopping,
+        |m| {
+            if err.is_none() {
+                err = p.process(m).err();
+            }
+        },
+    );
+    if let Some(e) = err {
+        return Err(e);
+    }
+    let st = match st {
+        Ok(s) => s,
+        Err(e) => {
+            readers.stop();
+            let rep = p.take_recorder().map(Recorder::finish);
+            tracing::info!(?rep, "start-up recording closed");
+            return Err(e).context(format!(
+                "the sensors' bytes of the failed start-up are in {}",
+                rec_path.display()
+            ));
+        }
+    };
+    say(
+        ctx,
+        format!(
+            "start-up: every sensor sends valid data after {:.1} s (RTK fix: {})",
+            st.waited_s,
+            st.fix.map_or("none".into(), |f| format!("{f:?}"))
+        ),
+    );
+    let window = if file.startup.sync_window_s > 0.0 {
+        file.startup.sync_window_s
+    } else {
+        file.sync.window_s
+    };
+    say(
+        ctx,
+        format!("synchronising the sensor clocks ({window:.0} s window); mapping meanwhile"),
+    );
+    let survey_start = Instant::now();
+    let mut synced = false;
+    let mut events = Vec::new();
+    let mut last_progress = Instant::now();
+    let mut last_counts = p.counts.clone();
+    let mut held = None;
+    loop {
+        if stopping() {
+            say(ctx, "stopping (signal): writing the outputs");
+            break;
+        }
+        if duration.is_some_and(|d| survey_start.elapsed().as_secs_f64() >= d) {
+            break;
+        }
+        if let Some(m) = inbox.recv_timeout(Duration::from_millis(20)) {
+            for e in monitor.push(&m) {
+                tracing::warn!("{e}");
+                events.push(e);
+            }
+            p.process(&m)?;
+        }
+        for e in monitor.liveness.check(HostTime::now()) {
+            tracing::warn!("{e}");
+            events.push(e);
+        }
+        if !synced && survey_start.elapsed().as_secs_f64() >= window {
+            synced = true;
+            say(
+                ctx,
+                "clocks synchronised: the rover may move (survey: drive it by hand)",
+            );
+        }
+        if let Some(r) = p.recorder() {
+            let h = r.health();
+            if h.failed && held.is_none() {
+                held = h.last_error.clone();
+                say(
+                    ctx,
+                    format!(
+                        "recording failed: {}; {}",
+                        h.last_error.as_deref().unwrap_or("?"),
+                        match file.record.on_error {
+                            OnError::Continue => "going on without it",
+                            OnError::Hold => "holding: the survey ends",
+                        }
+                    ),
+                );
+                if file.record.on_error == OnError::Hold {
+                    break;
+                }
+            }
+        }
+        if last_progress.elapsed() >= Duration::from_secs(1) {
+            let dt = last_progress.elapsed().as_secs_f64();
+            last_progress = Instant::now();
+            let c = &p.counts;
+            let drops: u64 = inbox.sources().iter().map(|s| s.dropped_messages).sum();
+            let rec = p.recorder().map(Recorder::health).unwrap_or_default();
+            say(
+                ctx,
+                format!(
+                    "{:6.1} s  LiDAR {:4.0} pkt/s  IMU {:4.0} reads/s  RTK {:3.0} reads/s  fix {}  \
+                     points {}  map {} leaves  drops {} (recording {})",
+                    survey_start.elapsed().as_secs_f64(),
+                    (c.lidar_packets - last_counts.lidar_packets) as f64 / dt,
+                    (c.imu_reads - last_counts.imu_reads) as f64 / dt,
+                    (c.gnss_reads - last_counts.gnss_reads) as f64 / dt,
+                    monitor
+                        .liveness
+                        .rtk()
+                        .1
+                        .map_or("none".into(), |f| format!("{f:?}")),
+                    c.cloud_points,
+                    p.agent.tree().num_leaf_nodes(),
+                    drops,
+                    rec.dropped + rec.lost
+                ),
+            );
+            last_counts = c.clone();
+        }
+    }
+    // stop reading; what was read is processed and recorded
+    readers.stop();
+    while let Some(m) = inbox.recv_timeout(Duration::from_millis(1)) {
+        monitor.push(&m);
+        p.process(&m)?;
+    }
+    let rec = p.take_recorder().map(Recorder::finish).unwrap_or_default();
+    let (points, leaves) = p.finish(out)?;
+    let (raised, max_raise_ns) = inbox.raised();
+    let summary = serde_json::json!({
+        "mode": "survey",
+        "output": out,
+        "startup": st,
+        "survey_seconds": survey_start.elapsed().as_secs_f64(),
+        "wall_seconds": started.elapsed().as_secs_f64(),
+        "processed": p.counts,
+        "cloud_points": points,
+        "map_leaves": leaves,
+        "sources": inbox.sources(),
+        "receive_times_raised": { "messages": raised, "max_ns": max_raise_ns },
+        "recording": rec,
+        "liveness": monitor.liveness.counts(),
+        "rtk_degradations": monitor.liveness.rtk().0,
+        "health_events": events,
+        "georef": p.agent.georef().summary(),
+    });
+    write_summary(out, &summary)?;
+    let drops: u64 = inbox.sources().iter().map(|s| s.dropped_messages).sum();
+    ctx.summary(&summary, || {
+        format!(
+            "survey: {:.1} s, {} LiDAR packets, {} IMU and {} RTK reads ({} dropped by the \
+             queue), {} health events\n  recording {}: {} messages written, {} dropped, {} lost{}\n  \
+             {} cloud points, {} map leaves; outputs in {}: run.mcap, map.bt, cloud.las, summary.json",
+            survey_start.elapsed().as_secs_f64(),
+            p.counts.lidar_packets,
+            p.counts.imu_reads,
+            p.counts.gnss_reads,
+            drops,
+            events.len(),
+            rec_path.display(),
+            rec.written,
+            rec.dropped,
+            rec.lost,
+            rec.last_error
+                .as_ref()
+                .map_or(String::new(), |e| format!(" (error: {e})")),
+            points,
+            leaves,
+            out.display()
+        )
+    });
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn utc_stamps() {
+        assert_eq!(utc_stamp(0), "19700101T000000Z");
+        assert_eq!(utc_stamp(1_781_517_600), "20260615T100000Z");
+        assert_eq!(utc_stamp(951_782_400), "20000229T000000Z");
+    }
+
+    #[test]
+    fn the_reference_rover_file_parses_and_builds_an_agent() {
+        let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/rover.toml");
+        let f = RunFile::load(&p).unwrap();
+        assert!(f.lidar.is_some() && f.imu.is_some() && f.rtk.is_some());
+        let cfg = f.agent_config();
+        assert_eq!(cfg.settings.georef.max_rtk_extrapolation_ms, 200.0);
+        lidarnav_autonomy::Agent::new(
+            cfg,
+            lidarnav_autonomy::Mission::new(vec![[1.0, 1.0]], 0.3).unwrap(),
+        )
+        .unwrap();
+    }
+
+    #[test]
+    fn unknown_keys_in_live_sections_are_errors() {
+        let dir = std::env::temp_dir().join(format!("lidarnav-runcfg-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        for (text, needle) in [
+            ("[lidar]\nport = 2368\n", "port"),
+            ("[record]\non_error = \"retry\"\n", "retry"),
+            ("[startup]\ntimeout_s = -1\n", "startup.timeout_s"),
+            (
+                "[autopilot]\naddress = \"serial:/dev/x\"\n",
+                "autopilot.address",
+            ),
+        ] {
+            let p = dir.join("r.toml");
+            std::fs::write(&p, text).unwrap();
+            let e = format!("{:#}", RunFile::load(&p).unwrap_err());
+            assert!(e.contains(needle), "{text}: {e}");
+        }
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
