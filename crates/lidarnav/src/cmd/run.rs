@@ -294,6 +294,9 @@ fn replay(ctx: &Ctx, file: &RunFile, rec: &Path, out: &Path) -> anyhow::Result<(
         "cloud_points": points,
         "map_leaves": leaves,
         "recording_loss": loss.map(|l| format!("{l:?}")),
+        "agent": agent_timing(&p),
+        "cpu_s": super::experiment::cpu_time_s(),
+        "peak_rss_mb": peak_rss_mb(),
         "wall_seconds": started.elapsed().as_secs_f64(),
     });
     write_summary(out, &summary)?;
@@ -311,6 +314,25 @@ fn replay(ctx: &Ctx, file: &RunFile, rec: &Path, out: &Path) -> anyhow::Result<(
         )
     });
     Ok(())
+}
+
+/// The agent's own timing of its map updates and revalidations.
+fn agent_timing(p: &Pipeline) -> serde_json::Value {
+    let m = p.agent.metrics();
+    serde_json::json!({
+        "map_updates": m.map_updates,
+        "map_update_ms": m.map_update.summary(),
+        "revalidation_ms": m.revalidation.summary(),
+        "points_in": m.points_in,
+    })
+}
+
+/// Peak resident memory of this process (VmHWM), MB; Linux only.
+fn peak_rss_mb() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = s.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb / 1024.0)
 }
 
 fn write_summary(out: &Path, v: &serde_json::Value) -> anyhow::Result<()> {
@@ -557,6 +579,9 @@ fn live(ctx: &Ctx, file: &RunFile, out: &Path, duration: Option<f64>) -> anyhow:
         "rtk_degradations": monitor.liveness.rtk().0,
         "health_events": events,
         "georef": p.agent.georef().summary(),
+        "agent": agent_timing(&p),
+        "cpu_s": super::experiment::cpu_time_s(),
+        "peak_rss_mb": peak_rss_mb(),
     });
     write_summary(out, &summary)?;
     let drops: u64 = inbox.sources().iter().map(|s| s.dropped_messages).sum();
