@@ -317,4 +317,34 @@ mod tests {
         drop(inbox);
         assert!(!feed.push(HostTime(1), vec![1]));
     }
+
+    proptest::proptest! {
+        /// Whatever order two readers queue in, the processing order has non-decreasing
+        /// times, no message is lost, and each time is raised only to its predecessor's.
+        #[test]
+        fn processing_times_never_decrease(times in proptest::collection::vec(0i64..1000, 1..200)) {
+            let mut inbox = Inbox::new(1000);
+            let a = inbox.feed(Stream::Mip, "a");
+            let b = inbox.feed(Stream::Sbp, "b");
+            for (k, t) in times.iter().enumerate() {
+                let f = if k % 2 == 0 { &a } else { &b };
+                f.push(HostTime(*t), vec![k as u8]);
+            }
+            let mut prev = i64::MIN;
+            let mut n = 0;
+            let mut raised = 0;
+            while let Some(m) = inbox.recv_timeout(Duration::from_millis(1)) {
+                let orig = times[n];
+                proptest::prop_assert!(m.log_time.0 >= prev);
+                proptest::prop_assert_eq!(m.log_time.0, orig.max(prev));
+                if orig < prev {
+                    raised += 1;
+                }
+                prev = m.log_time.0;
+                n += 1;
+            }
+            proptest::prop_assert_eq!(n, times.len());
+            proptest::prop_assert_eq!(inbox.raised().0, raised);
+        }
+    }
 }

@@ -469,4 +469,35 @@ pub(crate) mod tests {
         assert_eq!(p.push(&sbp_pos(4)), vec![FixMode::FixedRtk]);
         assert_eq!(p.fix(), Some(FixMode::FixedRtk));
     }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
+        /// Arbitrary bytes, split anyhow: no panic, every byte counted, and nothing but a
+        /// real packet counts as valid.
+        #[test]
+        fn probes_take_any_bytes(
+            data in proptest::collection::vec(proptest::prelude::any::<u8>(), 0..3000),
+            cut in 0usize..3000,
+        ) {
+            let cut = cut.min(data.len());
+            let mut l = LidarProbe::new(LidarExpect { model: MODEL_VLP16, return_mode: ReturnMode::Strongest });
+            let mut i = ImuProbe::new();
+            let mut r = RtkProbe::new();
+            for part in [&data[..cut], &data[cut..]] {
+                l.push(part);
+                i.push(part);
+                r.push(part);
+            }
+            proptest::prop_assert_eq!(l.valid(), 0);
+            if data.is_empty() {
+                proptest::prop_assert_eq!(l.seen(), Seen::Nothing);
+                proptest::prop_assert_eq!(i.seen(), Seen::Nothing);
+                proptest::prop_assert_eq!(r.seen(), Seen::Nothing);
+            }
+            // a real attitude packet after the garbage is still found
+            let before = i.valid();
+            i.push(&mip_attitude(2, true));
+            proptest::prop_assert_eq!(i.valid(), before + 1);
+        }
+    }
 }

@@ -255,6 +255,13 @@ pub fn run(ctx: &Ctx, args: Args) -> anyhow::Result<()> {
              (issue #16); remove the section to run a survey"
         );
     }
+    if let Some(g) = &file.gcs {
+        tracing::warn!(
+            "[gcs] is configured ({}), but this build has no ground-station server yet \
+             (issue #17): running without it",
+            g.address
+        );
+    }
     if let Some(m) = &args.mission {
         bail!(
             "--mission {}: driving a mission needs the autopilot link ([autopilot]); without \
