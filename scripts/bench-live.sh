@@ -65,15 +65,15 @@ s = json.load(open(f"{d}/live/summary.json"))
 sim = json.load(open(f"{d}/sim.json"))
 wall = s["survey_seconds"]
 p = s["processed"]
-st = p["stage_s"]
+st = p["stage_cpu_s"]
 print(f"streamed {secs:.0f} s of sensors at {speed}× real time; run surveyed {wall:.1f} s wall")
 print(f"  processed: {p['lidar_packets']} VLP-16 packets ({p['lidar_packets']/wall:.0f}/s), "
       f"{p['imu_reads']} IMU reads, {p['gnss_reads']} RTK reads, {s['agent']['points_in']} points into the map updates")
 tot = 0.0
 for k in ["decode_sync_georef", "map", "cloud", "record"]:
     tot += st[k]
-    print(f"  {k:20s} {st[k]:8.2f} s  = {100*st[k]/wall:5.1f} % of one core")
-print(f"  {'pipeline thread':20s} {tot:8.2f} s  = {100*tot/wall:5.1f} % of one core")
+    print(f"  {k:20s} {st[k]:8.2f} CPU-s = {100*st[k]/wall:5.1f} % of one core")
+print(f"  {'pipeline thread':20s} {tot:8.2f} CPU-s = {100*tot/wall:5.1f} % of one core")
 cpu = s.get("cpu_s")
 if cpu:
     print(f"  process CPU (all threads, incl. start-up): {cpu:.1f} s = {100*cpu/s['wall_seconds']:.1f} % of one core")

@@ -494,14 +494,21 @@ fn live(ctx: &Ctx, file: &RunFile, out: &Path, duration: Option<f64>) -> anyhow:
         if duration.is_some_and(|d| survey_start.elapsed().as_secs_f64() >= d) {
             break;
         }
-        if let Some(m) = inbox.recv_timeout(Duration::from_millis(20)) {
-            for e in monitor.push(&m) {
-                tracing::warn!("{e}");
-                events.push(e);
+        // silence is judged on the receive timeline: while messages are queued, "now" is the
+        // receive time of the one just processed (a pipeline that lags behind its queue does
+        // not make the sensors look silent); when the queue is empty, the clock
+        let now = match inbox.recv_timeout(Duration::from_millis(20)) {
+            Some(m) => {
+                for e in monitor.push(&m) {
+                    tracing::warn!("{e}");
+                    events.push(e);
+                }
+                p.process(&m)?;
+                m.log_time
             }
-            p.process(&m)?;
-        }
-        for e in monitor.liveness.check(HostTime::now()) {
+            None => HostTime::now(),
+        };
+        for e in monitor.liveness.check(now) {
             tracing::warn!("{e}");
             events.push(e);
         }

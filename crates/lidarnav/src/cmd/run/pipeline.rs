@@ -6,7 +6,6 @@ use lidarnav_autonomy::{Agent, AgentConfig, Mission};
 use lidarnav_cloudio::{create_writer, CloudWriter, Fields, WriteOptions};
 use lidarnav_live::{RawMessage, Recorder, Stream};
 use std::path::{Path, PathBuf};
-use std::time::Instant;
 
 /// Counts of what the pipeline processed.
 #[derive(Clone, Debug, Default, serde::Serialize)]
@@ -19,16 +18,31 @@ pub struct PipelineCounts {
     pub cloud_points: u64,
     /// Host time of the last message that brought cloud points, s.
     pub last_cloud_s: Option<f64>,
-    /// Wall time spent per stage, s: decode + clock sync + georeferencing (the agent's
-    /// `on_*` calls), mapping (`ingest`: pose, filters, octree, collision grids,
+    /// CPU time of the pipeline thread per stage, s: decode + clock sync + georeferencing
+    /// (the agent's `on_*` calls), mapping (`ingest`: pose, filters, octree, collision grids,
     /// revalidation), writing the cloud, handing messages to the recorder.
-    pub stage_s: StageTimes,
+    pub stage_cpu_s: StageTimes,
     /// Host time of the first and last message, s.
     pub first_s: Option<f64>,
     pub last_s: Option<f64>,
 }
 
-/// Wall time per stage, s.
+/// CPU time of the calling thread, s (0 where the clock is not available).
+fn thread_cpu_s() -> f64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime writes into the timespec we own
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    if rc == 0 {
+        ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
+    } else {
+        0.0
+    }
+}
+
+/// CPU time per stage, s.
 #[derive(Clone, Debug, Default, serde::Serialize)]
 pub struct StageTimes {
     pub decode_sync_georef: f64,
@@ -69,12 +83,12 @@ impl Pipeline {
 
     /// One message, in processing order: recorded first (live), then mapped.
     pub fn process(&mut self, m: &RawMessage) -> anyhow::Result<()> {
-        let w0 = Instant::now();
+        let w0 = thread_cpu_s();
         if let Some(r) = &self.recorder {
             r.record(&m.stream, m.log_time, &m.data);
         }
-        let w1 = Instant::now();
-        self.counts.stage_s.record += (w1 - w0).as_secs_f64();
+        let w1 = thread_cpu_s();
+        self.counts.stage_cpu_s.record += w1 - w0;
         let t = m.log_time;
         let c = &mut self.counts;
         c.first_s.get_or_insert(t.as_secs_f64());
@@ -102,12 +116,12 @@ impl Pipeline {
                 return Ok(());
             }
         }
-        let w2 = Instant::now();
+        let w2 = thread_cpu_s();
         self.agent.ingest(t);
-        let w3 = Instant::now();
-        let st = &mut self.counts.stage_s;
-        st.decode_sync_georef += (w2 - w1).as_secs_f64();
-        st.map += (w3 - w2).as_secs_f64();
+        let w3 = thread_cpu_s();
+        let st = &mut self.counts.stage_cpu_s;
+        st.decode_sync_georef += w2 - w1;
+        st.map += w3 - w2;
         let pts = self.agent.take_points();
         if !pts.is_empty() {
             self.counts.cloud_points += pts.len() as u64;
@@ -115,7 +129,7 @@ impl Pipeline {
             self.cloud
                 .write_points(&pts)
                 .with_context(|| format!("writing {}", self.cloud_path.display()))?;
-            self.counts.stage_s.cloud += w3.elapsed().as_secs_f64();
+            self.counts.stage_cpu_s.cloud += thread_cpu_s() - w3;
         }
         Ok(())
     }
