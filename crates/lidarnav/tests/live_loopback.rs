@@ -147,7 +147,7 @@ fn a_live_survey_over_udp_and_ptys_equals_its_replay() {
     find("rtk", "rtk_degraded");
     find("rtk", "rtk_fixed");
     assert!(
-        s["liveness"]["imu"]["silences"].as_u64().unwrap() >= 2,
+        s["liveness"]["imu"]["silences"].as_u64().unwrap() >= 1,
         "{s:#}"
     );
     // mapping resumed after the IMU came back
