@@ -55,6 +55,8 @@ enum Command {
     Plan(cmd::plan::Args),
     /// Run the experiments of the original work in simulation.
     Experiment(cmd::experiment::Args),
+    /// The onboard process: live sensors, start-up checks, raw recording, survey mapping.
+    Run(cmd::run::Args),
 }
 
 fn main() -> std::process::ExitCode {
@@ -74,6 +76,7 @@ fn main() -> std::process::ExitCode {
         Command::Collide(a) => cmd::collide::run(&ctx, a),
         Command::Plan(a) => cmd::plan::run(&ctx, a),
         Command::Experiment(a) => cmd::experiment::run(&ctx, a),
+        Command::Run(a) => cmd::run::run(&ctx, a),
     };
     let result = result.and_then(|()| ctx.take_summary_error().map_or(Ok(()), Err));
     match result {
