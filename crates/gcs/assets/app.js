@@ -380,7 +380,8 @@
     draft.forEach((w, n) => marker(w[0], w[1], 8, "#b86a10", "#ffb14a", String(n + 1)));
     // the rover: its footprint and heading
     if (S.pose) {
-      const [sx, sy] = toScreen(S.pose.x, S.pose.y), L = Math.max(10, 0.5 * view.scale), W = Math.max(7, 0.3 * view.scale);
+      const [sx, sy] = toScreen(S.pose.x, S.pose.y), dpr = window.devicePixelRatio || 1;
+      const L = Math.max(20 * dpr, 0.5 * view.scale), W = Math.max(13 * dpr, 0.3 * view.scale);
       ctx.save(); ctx.translate(sx, sy); ctx.rotate(-S.pose.yaw);
       ctx.fillStyle = "#ffe14a"; ctx.strokeStyle = "#111"; ctx.lineWidth = 1.5;
       ctx.beginPath(); ctx.moveTo(L * 0.7, 0); ctx.lineTo(-L * 0.3, W / 2); ctx.lineTo(-L * 0.3, -W / 2); ctx.closePath();
@@ -397,6 +398,13 @@
     if (dirty) { dirty = false; draw(); }
     requestAnimationFrame(frame);
   }
+  // for browser tests: read-only views of the page's state and its view transform
+  window.gcsDebug = {
+    state: () => S, draft: () => draft.map((w) => w.slice()), columns: () => columns.size,
+    toScreen: (x, y) => { const dpr = window.devicePixelRatio || 1, [sx, sy] = toScreen(x, y); return [sx / dpr, sy / dpr]; },
+    view: () => ({ x: view.x, y: view.y, scale: view.scale, follow: view.follow }),
+    redraw: () => { dirty = true; },
+  };
   window.addEventListener("resize", resize);
   resize(); renderDraft(); renderStatus(); connect(); requestAnimationFrame(frame);
 })();
