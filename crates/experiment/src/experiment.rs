@@ -5,6 +5,7 @@
 //! ground truth (true poses, true obstacles, per-return labels) to judge the run: collisions
 //! are decided by the world, never by the map.
 use crate::map_quality::{self, MapQuality, QualityParams};
+use crate::operator::{Control, Operator, OperatorHold, OperatorState};
 use crate::truth::TrueBox;
 use lidarnav_autonomy::{
     loop_settings, Agent, AgentConfig, AgentError, AgentState, DriveCommand, Event, Latency,
@@ -189,6 +190,12 @@ pub struct TickView<'a> {
     pub plan_changed: bool,
     /// The rover's true body pose.
     pub true_pose: lidarnav_core::Pose3,
+    /// The command sent to the vehicle in this tick.
+    pub command: DriveCommand,
+    /// The operator's hold in force (see [`crate::Operator`]).
+    pub hold: Option<OperatorHold>,
+    /// The operator's orders applied in this tick.
+    pub applied: &'a [Control],
 }
 
 /// Runs the on-the-fly experiment on a scenario: mapping runs while the rover drives.
@@ -212,12 +219,27 @@ pub fn run_on_the_fly(
 /// simulator; see [`run_on_the_fly`].
 pub fn run_agent(
     sc: &Scenario,
-    mut agent: Agent,
+    agent: Agent,
     opts: &RunOptions,
     sink: &mut dyn FnMut(&SensorOutput) -> Result<(), ExperimentError>,
     observe: &mut dyn FnMut(&TickView) -> Result<(), ExperimentError>,
     progress: &mut dyn FnMut(f64, &AgentState),
 ) -> Result<RunResult, ExperimentError> {
+    run_agent_with(sc, agent, opts, sink, observe, progress, None)
+}
+
+/// [`run_agent`] with an operator in the loop (a ground station): asked every control cycle
+/// before the agent's tick, so a stop applies to that very cycle's command.
+pub fn run_agent_with(
+    sc: &Scenario,
+    mut agent: Agent,
+    opts: &RunOptions,
+    sink: &mut dyn FnMut(&SensorOutput) -> Result<(), ExperimentError>,
+    observe: &mut dyn FnMut(&TickView) -> Result<(), ExperimentError>,
+    progress: &mut dyn FnMut(f64, &AgentState),
+    mut operator: Option<&mut dyn Operator>,
+) -> Result<RunResult, ExperimentError> {
+    let mut ops = OperatorState::default();
     let wall0 = Instant::now();
     let waypoints_total = agent.mission().waypoints.len();
     let size = agent.config().vehicle.box_size_m;
@@ -262,7 +284,7 @@ pub fn run_agent(
             }
         }
         let now = sim.host_time(t);
-        let c = agent.tick(now);
+        let c = ops.cycle(operator.as_deref_mut(), t, now, &mut agent);
         if let Err(e) = vehicle.command(c) {
             tracing::error!(error = %e, "the vehicle refused a command; stopping");
             let _ = vehicle.stop(&StopReason::Vehicle(e.to_string()));
@@ -277,6 +299,9 @@ pub fn run_agent(
             new_points: &new_pts,
             plan_changed,
             true_pose: sim.true_pose(),
+            command: cmd,
+            hold: ops.hold,
+            applied: &ops.applied,
         })?;
         if !new_pts.is_empty() {
             // newly occupied columns in the vehicle's height range, for the figure
@@ -345,7 +370,8 @@ pub fn run_agent(
         }
         progress(t, agent.state());
         end_time = t;
-        if *agent.state() == AgentState::Done {
+        if *agent.state() == AgentState::Done && !operator.as_ref().is_some_and(|o| o.keep_alive())
+        {
             break;
         }
     }
@@ -358,11 +384,16 @@ pub fn run_agent(
             new_points: &rest,
             plan_changed: false,
             true_pose: sim.true_pose(),
+            command: cmd,
+            hold: ops.hold,
+            applied: &[],
         })?;
     }
     let m = agent.metrics();
     let reaction = m.reaction.clone();
     let waypoints_reached = m.waypoints_reached;
+    // the operator's missions count too (a replaced mission's unreached waypoints stay counted)
+    let waypoints_total = waypoints_total + ops.waypoints_added;
     let metrics = RunMetrics {
         scenario: sc.name.clone(),
         seed: opts.seed,

@@ -10,9 +10,11 @@
 pub mod batch;
 pub mod experiment;
 pub mod map_quality;
+pub mod operator;
 pub mod truth;
 
 pub use experiment::{
-    agent_config_for, figure, record_survey_part, run_agent, run_on_the_fly, survey_stations,
-    ExperimentError, RunMetrics, RunOptions, RunResult, SimVehicle, TickView,
+    agent_config_for, figure, record_survey_part, run_agent, run_agent_with, run_on_the_fly,
+    survey_stations, ExperimentError, RunMetrics, RunOptions, RunResult, SimVehicle, TickView,
 };
+pub use operator::{Control, Operator, OperatorHold};

@@ -470,6 +470,30 @@ impl Agent {
         Ok(())
     }
 
+    /// Replaces the mission while the agent runs (an operator's new waypoints), keeping
+    /// everything else: georeferencing, map, metrics. The rover plans to the new first
+    /// waypoint at once (once ready, when it is still initialising); when that fails it is
+    /// stopped with the reason and retries as after any failed plan.
+    pub fn set_mission(&mut self, now: HostTime, mission: Mission) {
+        self.mission = mission;
+        self.wp = 0;
+        self.plan = None;
+        self.seg = 0;
+        self.follower = PurePursuit::new(self.cfg.follower, self.cfg.vehicle);
+        self.failed_retries = 0;
+        self.last_retry = None;
+        self.safety_replans = 0;
+        self.hold_since = None;
+        if self.state == AgentState::Initialising {
+            return;
+        }
+        self.replan(now, false, false);
+        if self.plan.is_none() && !matches!(self.state, AgentState::Stopped(_)) {
+            // no pose to plan from: stopped until there is one (the retries plan then)
+            self.stop(now, StopReason::NoFreshPose);
+        }
+    }
+
     fn update_pose(&mut self, now: HostTime) {
         if let Some(p) = self.estimate_pose(now) {
             if let Some((t0, p0)) = self.pose {
