@@ -56,6 +56,13 @@ class Check:
         print(f"  ok: {msg}")
 
 
+def wait_sim(c, seconds, what):
+    """Waits until the run's clock (simulated time, which may run slower than the wall
+    clock on a loaded machine) has advanced by `seconds`."""
+    t0 = c.state()["t"]
+    return c.wait(what, lambda s: s["t"] >= t0 + seconds, timeout=30 + 20 * seconds)[0]
+
+
 def dist(a, b):
     return math.hypot(a[0] - b[0], a[1] - b[1])
 
@@ -63,6 +70,14 @@ def dist(a, b):
 def pose_xy(s):
     p = s.get("pose")
     return None if p is None else (p["x"], p["y"])
+
+
+def true_xy(s):
+    """The simulator's true position (the estimate jitters by centimetres while standing)."""
+    p = s.get("truePose")
+    if p is None:
+        raise SystemExit("FAIL: no true pose in the stream of a simulated run")
+    return (p["x"], p["y"])
 
 
 def click_world(c, x, y):
@@ -132,24 +147,21 @@ def demo(url, out):
             raise SystemExit("FAIL: the map did not grow on screen")
         c.shot("driving")
         # pause holds, resume continues
-        c.wait("driving before the pause", lambda s: s["state"] == "driving" and s["speed"] > 0.1, timeout=60)
+        c.wait("driving before the pause", lambda s: s["state"] == "driving" and s["command"] > 0.1, timeout=60)
         page.get_by_test_id("pause").click()
         s, dt = c.wait("paused", lambda s: s["state"] == "paused", timeout=5)
         c.ok(f"pause shown after {dt:.2f} s")
-        time.sleep(1.0)
-        held = pose_xy(c.state())
-        time.sleep(2.0)
-        s = c.state()
-        if dist(pose_xy(s), held) > 0.02 or s["state"] != "paused":
-            raise SystemExit(f"FAIL: the rover moved {dist(pose_xy(s), held):.3f} m while paused")
+        held = true_xy(wait_sim(c, 1.0, "1 s of simulated time (braking)"))
+        s = wait_sim(c, 2.0, "2 s of simulated time")
+        if dist(true_xy(s), held) > 0.01 or s["state"] != "paused" or s["command"] != 0:
+            raise SystemExit(f"FAIL: the rover moved {dist(true_xy(s), held):.3f} m while paused")
         c.ok("paused rover held its pose for 2 s")
         c.shot("paused")
         page.get_by_test_id("resume").click()
-        s, dt = c.wait("moving again after resume", lambda s: dist(pose_xy(s), held) > 0.3, timeout=30)
+        s, dt = c.wait("moving again after resume", lambda s: dist(true_xy(s), held) > 0.3, timeout=30)
         c.ok(f"resumed: moved 0.3 m {dt:.1f} s after the click")
         # a waypoint added by a click reaches the agent, the rover drives to it
-        time.sleep(2.0)
-        s = c.state()
+        s = wait_sim(c, 2.0, "2 s of driving after the resume")
         target = trail_point_behind(s, 2.0, 4.0)
         if target is None:
             raise SystemExit("FAIL: no trail point 2-4 m behind the rover to send it back to")
@@ -165,20 +177,24 @@ def demo(url, out):
         if target is None:
             raise SystemExit("FAIL: no trail point 2.5-5 m from the rover")
         wp2 = send_waypoint(c, target)
-        c.wait("driving to the second waypoint", lambda s: s["state"] == "driving" and s["speed"] > 0.15, timeout=60)
+        c.wait("driving to the second waypoint", lambda s: s["state"] == "driving" and s["command"] > 0.15, timeout=60)
         page.get_by_test_id("stop").click()
         t_click = time.time()
-        s, dt = c.wait("stopped", lambda s: s["state"] == "stopped", timeout=5, step=0.02)
+        s, dt = c.wait("stopped by the operator",
+                       lambda s: s["state"] == "stopped" and "operator" in (s["reason"] or ""),
+                       timeout=5, step=0.02)
         ev = [e for e in s["events"] if e["kind"] == "operator" and "stop" in e["detail"]]
         if not ev:
             raise SystemExit("FAIL: no operator stop event")
+        # the loop applies the order in the control cycle it takes it: that cycle's command
+        # to the vehicle is already zero
+        if "(command 0.00 m/s)" not in ev[-1]["detail"]:
+            raise SystemExit(f"FAIL: the stop's control cycle still commanded motion: {ev[-1]['detail']}")
         c.ok(f"stop shown {time.time() - t_click:.2f} s after the click: {ev[-1]['detail']}")
-        time.sleep(1.5)
-        held = pose_xy(c.state())
-        time.sleep(2.0)
-        s = c.state()
-        if dist(pose_xy(s), held) > 0.02 or s["state"] != "stopped" or s["speed"] > 0.01:
-            raise SystemExit(f"FAIL: the rover moved {dist(pose_xy(s), held):.3f} m after stop")
+        held = true_xy(wait_sim(c, 1.0, "1 s of simulated time (braking)"))
+        s = wait_sim(c, 2.0, "2 s of simulated time")
+        if dist(true_xy(s), held) > 0.01 or s["state"] != "stopped" or s["command"] != 0:
+            raise SystemExit(f"FAIL: the rover moved {dist(true_xy(s), held):.3f} m after stop")
         c.ok(f"stopped rover stays put ({dist(pose_xy(s), wp2):.2f} m short of its waypoint)")
         c.shot("stopped")
         if errors:

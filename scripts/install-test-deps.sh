@@ -11,3 +11,7 @@ python3 -m pip install --quiet "sbp==6.5.2" || echo "sbp not installed: check-sb
 python3 -m pip install --quiet "laspy[lazrs]==2.7.0" "mcap==1.6.0" zstandard lz4 numpy python-lzf || echo "laspy/mcap not installed: check-files.sh will skip"
 # collision: FCL 0.7.0 (and liboctomap) for scripts/check-collision.sh; planning benches also use libompl-dev
 (apt-get install -y libfcl-dev liboctomap-dev libeigen3-dev g++ >/dev/null 2>&1 || { apt-get update >/dev/null 2>&1 && apt-get install -y libfcl-dev liboctomap-dev libeigen3-dev g++ >/dev/null 2>&1; }) || echo "libfcl-dev not installed: check-collision.sh will skip"
+# gcs: headless Chromium (Debian's package) and Playwright for Python, driving the system browser
+# (never `playwright install`), for scripts/check-gcs.sh
+(apt-get install -y chromium >/dev/null 2>&1 || { apt-get update >/dev/null 2>&1 && apt-get install -y chromium >/dev/null 2>&1; }) || echo "chromium not installed: check-gcs.sh will skip"
+python3 -m pip install --quiet "playwright==1.66.1" || echo "playwright not installed: check-gcs.sh will skip"

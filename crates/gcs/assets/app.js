@@ -10,7 +10,7 @@
 
   // ---- state received from the rover ----
   const S = {
-    t: 0, state: "connecting", reason: null, pose: null, heading: null, speed: 0,
+    t: 0, state: "connecting", reason: null, pose: null, heading: null, speed: 0, command: 0, truePose: null,
     waypoints: [], current: 0, plan: [], sensors: [], events: [], trail: [],
     occupied: 0, points: new Float32Array(0),
     cfg: { voxel_size_m: 0.1, height_range_m: [-0.5, 2.0], area: [[-500, -500], [500, 500]], max_waypoints: 200 },
@@ -106,6 +106,7 @@
     }
     S.t = m.t; S.state = m.state; S.reason = m.reason || null; S.pose = m.pose;
     S.heading = m.heading_deg; S.speed = m.speed_mps; S.waypoints = m.waypoints;
+    S.command = m.command_speed_mps; S.truePose = m.true_pose || null;
     S.current = m.current_waypoint; S.sensors = m.sensors; S.occupied = m.occupied;
     if (m.plan) S.plan = m.plan;
     for (const e of m.events || []) S.events.push(e);
@@ -209,7 +210,7 @@
     $("reason").title = S.reason || "";
     $("s-pose").textContent = S.pose ? S.pose.x.toFixed(2) + ", " + S.pose.y.toFixed(2) + " m" : "–";
     $("s-heading").textContent = S.heading == null ? "–" : S.heading.toFixed(0) + "°";
-    $("s-speed").textContent = S.speed.toFixed(2) + " m/s";
+    $("s-speed").textContent = S.speed.toFixed(2) + " m/s (command " + (S.command || 0).toFixed(2) + ")";
     $("s-wp").textContent = S.waypoints.length ? Math.min(S.current + 1, S.waypoints.length) + " / " + S.waypoints.length : "–";
     $("s-map").textContent = S.occupied + " voxels";
     $("s-time").textContent = S.t.toFixed(1) + " s";
@@ -378,6 +379,15 @@
     // the draft
     polyline(draft, "rgba(255, 170, 60, 0.8)", 1.5, [6, 4]);
     draft.forEach((w, n) => marker(w[0], w[1], 8, "#b86a10", "#ffb14a", String(n + 1)));
+    // the simulator's true pose (simulated runs), as an outline
+    if (S.truePose) {
+      const [sx, sy] = toScreen(S.truePose.x, S.truePose.y), dpr = window.devicePixelRatio || 1;
+      const L = Math.max(20 * dpr, 0.5 * view.scale), W = Math.max(13 * dpr, 0.3 * view.scale);
+      ctx.save(); ctx.translate(sx, sy); ctx.rotate(-S.truePose.yaw);
+      ctx.strokeStyle = "rgba(255, 255, 255, 0.6)"; ctx.lineWidth = 1; ctx.setLineDash([3, 3]);
+      ctx.beginPath(); ctx.moveTo(L * 0.7, 0); ctx.lineTo(-L * 0.3, W / 2); ctx.lineTo(-L * 0.3, -W / 2); ctx.closePath();
+      ctx.stroke(); ctx.restore();
+    }
     // the rover: its footprint and heading
     if (S.pose) {
       const [sx, sy] = toScreen(S.pose.x, S.pose.y), dpr = window.devicePixelRatio || 1;

@@ -39,7 +39,9 @@ pub enum AgentStateKind {
     Holding,
     /// Held by the operator (`pause`); goes on after `resume`.
     Paused,
-    /// Stopped by the operator (`stop`) or for good; only a new mission (or `resume`) moves it.
+    /// Standing: stopped by the operator (`stop`: only `resume` or a new mission moves it
+    /// again), or by the agent with its reason (no path, no fresh pose…: it retries by
+    /// itself).
     Stopped,
     /// Every waypoint reached.
     Done,
@@ -73,7 +75,8 @@ pub struct SensorStatus {
     /// Messages (packets, samples, fixes) per second over the last seconds.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub rate_hz: Option<f64>,
-    /// Offset of the sensor clock to the host clock, ms (after synchronisation).
+    /// How far the sensor clock's offset to the host clock moved since synchronisation locked
+    /// it, ms (drift and corrections).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub sync_offset_ms: Option<f64>,
     /// GNSS fix mode.
@@ -132,6 +135,10 @@ pub struct Update {
     pub pose: Option<RoverPose>,
     /// Speed over ground, m/s.
     pub speed_mps: f64,
+    /// The speed the loop commanded the vehicle in this cycle, m/s (0 while stopped or held).
+    pub command_speed_mps: f64,
+    /// The simulator's true pose (simulated runs only), to compare with the estimate.
+    pub true_pose: Option<RoverPose>,
     pub agent: AgentStatus,
     /// The mission's waypoints (map frame).
     pub waypoints: Vec<[f64; 2]>,
@@ -195,6 +202,11 @@ pub struct StateView {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub heading_deg: Option<f64>,
     pub speed_mps: f64,
+    /// The speed commanded to the vehicle in the last control cycle, m/s.
+    pub command_speed_mps: f64,
+    /// The simulator's true pose (simulated runs only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub true_pose: Option<RoverPose>,
     pub waypoints: Vec<[f64; 2]>,
     pub current_waypoint: usize,
     pub plan: Vec<[f64; 2]>,

@@ -31,6 +31,9 @@ pub(crate) struct StateFrame<'a> {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub heading_deg: Option<f64>,
     pub speed_mps: f64,
+    pub command_speed_mps: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub true_pose: Option<RoverPose>,
     pub waypoints: &'a [[f64; 2]],
     pub current_waypoint: usize,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -64,6 +67,8 @@ impl<'a> StateFrame<'a> {
             pose: small.pose,
             heading_deg: small.pose.map(|p| p.heading_deg()),
             speed_mps: small.speed_mps,
+            command_speed_mps: small.command_speed_mps,
+            true_pose: small.true_pose,
             waypoints: &small.waypoints,
             current_waypoint: small.current_waypoint,
             plan: None,

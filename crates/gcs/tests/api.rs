@@ -14,6 +14,12 @@ fn running_update() -> Update {
             yaw: 0.5,
         }),
         speed_mps: 0.8,
+        command_speed_mps: 0.75,
+        true_pose: Some(RoverPose {
+            x: 1.01,
+            y: 2.0,
+            yaw: 0.5,
+        }),
         agent: AgentStatus {
             state: AgentStateKind::Driving,
             reason: None,
@@ -34,6 +40,8 @@ async fn state_reflects_what_the_loop_published() {
     assert_eq!(s.state, AgentStateKind::Driving);
     assert_eq!(s.pose, running_update().pose);
     assert_eq!(s.speed_mps, 0.8);
+    assert_eq!(s.command_speed_mps, 0.75);
+    assert_eq!(s.true_pose.map(|p| p.x), Some(1.01));
     assert_eq!(s.waypoints, vec![[5.0, 5.0], [10.0, 0.0]]);
     assert_eq!(s.current_waypoint, 1);
     assert_eq!(s.plan.len(), 3);

@@ -6,6 +6,7 @@
 
 mod acquire;
 mod cmd;
+mod gcs;
 mod records;
 mod ui;
 

@@ -11,6 +11,11 @@ pub struct Args {
     /// Seed of the simulation and the planner.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Give up after this much simulated time, s.
+    #[arg(long, default_value_t = 180.0)]
+    pub max_time: f64,
+    #[command(flatten)]
+    pub gcs: crate::gcs::GcsArgs,
 }
 
 pub fn run(ctx: &Ctx, args: Args) -> anyhow::Result<()> {
@@ -25,8 +30,9 @@ pub fn run(ctx: &Ctx, args: Args) -> anyhow::Result<()> {
         scenario: "benches".into(),
         out: args.out,
         seed: args.seed,
-        max_time: 180.0,
+        max_time: args.max_time,
         no_recording: false,
+        gcs: args.gcs,
     };
     let r = on_the_fly(ctx, &a)?;
     print_summary(ctx, &r, &a.out);

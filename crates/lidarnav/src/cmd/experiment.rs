@@ -5,7 +5,7 @@ use lidarnav_autonomy::{Agent, Mission};
 use lidarnav_cloudio::{create_writer, CloudWriter, Fields, WriteOptions};
 use lidarnav_core::{CloudPoint, DQuat, DVec3, Pose3};
 use lidarnav_experiment::{
-    agent_config_for, figure, record_survey_part, run_agent, survey_stations, ExperimentError,
+    agent_config_for, figure, record_survey_part, run_agent_with, survey_stations, ExperimentError,
     RunOptions, RunResult, TickView,
 };
 use lidarnav_record::McapReader;
@@ -48,6 +48,8 @@ pub struct OnTheFlyArgs {
     /// Do not write run.mcap (the recording of every sensor byte).
     #[arg(long)]
     pub no_recording: bool,
+    #[command(flatten)]
+    pub gcs: crate::gcs::GcsArgs,
 }
 
 #[derive(clap::Args, Debug, Clone)]
@@ -244,13 +246,29 @@ fn drive(
         seed: a.seed,
         max_time_s: a.max_time,
     };
-    let result = run_agent(
+    let area = [sc.area.min, sc.area.max];
+    let mut gcs = crate::gcs::start(&a.gcs, area, agent.tree().resolution())?;
+    let (operator, mut bridge) = match gcs.as_mut() {
+        Some(g) => (
+            Some(&mut g.operator as &mut dyn lidarnav_experiment::Operator),
+            Some(&mut g.bridge),
+        ),
+        None => (None, None),
+    };
+    let result = run_agent_with(
         sc,
         agent,
         &opts,
         &mut |o| outs.borrow_mut().sink(o),
-        &mut |v| outs.borrow_mut().observe(v),
+        &mut |v| {
+            outs.borrow_mut().observe(v)?;
+            if let Some(b) = bridge.as_mut() {
+                b.observe(v);
+            }
+            Ok(())
+        },
         &mut progress,
+        operator,
     )
     .context("running the experiment")?;
     let mut result = result;
