@@ -199,6 +199,10 @@ def demo(url, out):
         c.shot("stopped")
         if errors:
             raise SystemExit(f"FAIL: page errors: {errors}")
+        st = page.evaluate("() => { const s = window.gcsStats; return { bytes: s.bytes,"
+                           " seconds: (performance.now() - s.t0) / 1000, voxels: s.voxels }; }")
+        print(f"  stream: {st['bytes'] / st['seconds'] / 1000:.1f} kB/s on average over "
+              f"{st['seconds']:.0f} s (snapshot included), {st['voxels']} voxels on the page")
         b.close()
     print("check-gcs: all browser checks passed")
 

@@ -148,7 +148,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             ],
             ..Update::default()
         };
-        if tick % 10 == 0 {
+        if tick.is_multiple_of(10) {
             u.plan = Some(
                 (0..20)
                     .map(|n| {
@@ -158,7 +158,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     .collect(),
             );
         }
-        if tick % 5 == 0 {
+        if tick.is_multiple_of(5) {
             // 50 new voxels, 5 removed, every 0.1 s
             for _ in 0..50 {
                 let key = [rng.below(1200) - 600, rng.below(1200) - 600, rng.below(20)];
