@@ -23,6 +23,16 @@ waypoints = [[7.0, 0.0]]
 speed_mps = 1.0
 "#;
 
+/// One tick: t, true x, true y, command, hold, orders applied.
+type Entry = (
+    f64,
+    f64,
+    f64,
+    DriveCommand,
+    Option<OperatorHold>,
+    Vec<Control>,
+);
+
 #[derive(Default)]
 struct Script {
     /// 0 wait to drive → pause; 1 paused → resume; 2 wait to drive → stop; 3 stopped → resume;
@@ -70,14 +80,7 @@ fn pause_stop_resume_and_a_new_mission() {
     let script = Rc::new(RefCell::new(Script::default()));
     let mut op = Op(script.clone());
     // (t, true x, true y, command, hold, applied)
-    let mut log: Vec<(
-        f64,
-        f64,
-        f64,
-        DriveCommand,
-        Option<OperatorHold>,
-        Vec<Control>,
-    )> = vec![];
+    let mut log: Vec<Entry> = vec![];
     let r = run_agent_with(
         &sc,
         lidarnav_autonomy::Agent::new(
