@@ -13,3 +13,7 @@ python3 -m pip install --quiet "laspy[lazrs]==2.7.0" "mcap==1.6.0" zstandard lz4
 (apt-get install -y libfcl-dev liboctomap-dev libeigen3-dev g++ >/dev/null 2>&1 || { apt-get update >/dev/null 2>&1 && apt-get install -y libfcl-dev liboctomap-dev libeigen3-dev g++ >/dev/null 2>&1; }) || echo "libfcl-dev not installed: check-collision.sh will skip"
 # autopilot: pymavlink (MAVProxy's library) as the ground station of scripts/check-autopilot.sh
 python3 -m pip install --quiet "pymavlink==2.4.50" || echo "pymavlink not installed: check-autopilot.sh will skip"
+# gcs: headless Chromium (Debian's package) and Playwright for Python, driving the system browser
+# (never `playwright install`), for scripts/check-gcs.sh
+(apt-get install -y chromium >/dev/null 2>&1 || { apt-get update >/dev/null 2>&1 && apt-get install -y chromium >/dev/null 2>&1; }) || echo "chromium not installed: check-gcs.sh will skip"
+python3 -m pip install --quiet "playwright==1.66.1" || echo "playwright not installed: check-gcs.sh will skip"
