@@ -228,7 +228,8 @@ fn mission_from_the_ground_station_guided_drive_hold_and_link_loss() {
         if out.reached {
             reached = true;
             ap.report_reached(2);
-            ap.stop(&lidarnav_autonomy::StopReason::MissionDone).unwrap();
+            ap.stop(&lidarnav_autonomy::StopReason::MissionDone)
+                .unwrap();
             break;
         }
         ap.command(out.command).unwrap();
