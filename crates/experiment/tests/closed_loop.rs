@@ -221,13 +221,16 @@ fn rover_stays_safe_under_faults() {
 
 /// Occupied voxels of the conservative grid (layers of the vehicle box) in a run's map,
 /// split by the ground truth into (on or next to a true object, false).
-fn occupied_by_truth(r: &RunResult) -> (usize, usize) {
+/// Occupied collision-grid voxels near a true object (real), far from all (false), and the
+/// true objects at least 10 cm tall that have a voxel near them.
+fn occupied_by_truth(r: &RunResult) -> (usize, usize, std::collections::BTreeSet<u16>) {
     use lidarnav_core::DVec3;
     use lidarnav_experiment::truth::TrueBox;
     let world = lidarnav_sim::World::new(&r.scenario);
-    let prims: Vec<_> = (1..=world.object_count() as u16)
-        .flat_map(|id| world.object_prims(id).to_vec())
+    let prims: Vec<(u16, _)> = (1..=world.object_count() as u16)
+        .flat_map(|id| world.object_prims(id).iter().map(move |p| (id, *p)))
         .collect();
+    let mut seen = std::collections::BTreeSet::new();
     let a = &r.agent;
     let g = a.checker().grid();
     let res = g.resolution();
@@ -245,13 +248,28 @@ fn occupied_by_truth(r: &RunResult) -> (usize, usize) {
             half: DVec3::splat(res / 2.0),
             yaw: 0.0,
         };
-        if prims.iter().any(|p| b.distance(p) < 0.1) {
-            real += 1;
-        } else {
+        let near: Vec<u16> = prims
+            .iter()
+            .filter(|(_, p)| b.distance(p) < 0.1)
+            .map(|(id, _)| *id)
+            .collect();
+        if near.is_empty() {
             false_ += 1;
+        } else {
+            real += 1;
+            seen.extend(near);
         }
     }
-    (real, false_)
+    let tall: std::collections::BTreeSet<u16> = r
+        .metrics
+        .map_quality
+        .objects
+        .iter()
+        .enumerate()
+        .filter(|(_, o)| o.height_m >= 0.1)
+        .map(|(i, _)| i as u16 + 1)
+        .collect();
+    (real, false_, seen.intersection(&tall).copied().collect())
 }
 
 /// On the rough terrain of batch world 2 (±7 cm at 0.8 m, a 2.3 % slope) the filter chain
@@ -281,8 +299,9 @@ fn rough_ground_crests_are_not_obstacles() {
         .unwrap();
         occupied_by_truth(&r)
     };
-    let (real_band, false_band) = run(lidarnav_autonomy::SafetyConfig::default().ground_band_m);
-    let (real_off, false_off) = run(0.0);
+    let (real_band, false_band, obj_band) =
+        run(lidarnav_autonomy::SafetyConfig::default().ground_band_m);
+    let (real_off, false_off, obj_off) = run(0.0);
     eprintln!("with the band: {real_band} real, {false_band} false; without: {real_off} real, {false_off} false");
     assert!(
         false_off > 100,
@@ -295,9 +314,37 @@ fn rough_ground_crests_are_not_obstacles() {
         10 * false_band < 6 * false_off,
         "false obstacles: {false_band} with the band, {false_off} without"
     );
+    // the objects are kept, not every voxel at their feet: since the band grows with range
+    // (`SafetyConfig::ground_band_per_m`) the lowest voxels of objects more than a few metres
+    // away wait until the rover is closer (at 5 s: 178 voxels on or next to objects with the
+    // band, 222 without; 4 false with it, 177 without). So the check is per object, within
+    // 15 m of the start: every object ≥ 10 cm there that the run without the band maps, the
+    // run with it maps too. (Farther out the rings are 0.5 m apart in height: a 79 cm box 27 m
+    // away is hit only at its foot by the −1° ring, a return that a 0.25° tilt cannot tell
+    // from the ground; it is mapped once the rover comes closer.)
+    let near_start = |id: &u16| {
+        use lidarnav_sim::scenario::Shape;
+        let c = match &sc.objects[usize::from(*id) - 1].shape {
+            Shape::Box { center, .. }
+            | Shape::Cylinder { center, .. }
+            | Shape::Sphere { center, .. }
+            | Shape::Table { center, .. }
+            | Shape::Tree { center, .. } => *center,
+        };
+        (c[0] - sc.mission.start[0]).hypot(c[1] - sc.mission.start[1]) <= 15.0
+    };
+    eprintln!("objects ≥ 10 cm mapped: {obj_band:?} with the band, {obj_off:?} without");
+    let lost: Vec<_> = obj_off
+        .difference(&obj_band)
+        .filter(|id| near_start(id))
+        .collect();
     assert!(
-        10 * real_band >= 8 * real_off,
-        "true obstacles lost: {real_band} voxels with the band, {real_off} without"
+        obj_off.iter().filter(|id| near_start(id)).count() >= 3,
+        "too few objects near the start to judge"
+    );
+    assert!(
+        lost.is_empty(),
+        "true obstacles lost to the band: {lost:?} ({real_band} voxels with it, {real_off} without)"
     );
 }
 
