@@ -261,20 +261,38 @@ impl MissionDownload {
 
     /// Asks again when the autopilot did not answer in time; gives up after [`MAX_TRIES`].
     pub fn poll(&mut self, now: Instant) -> Step {
-        let mut step = Step::default();
-        if self.done || now.duration_since(self.sent_at) < RETRY_AFTER {
-            return step;
-        }
-        if self.tries >= MAX_TRIES {
-            self.done = true;
-            step.finished = Some(Err(MissionError::Timeout(self.tries)));
-            return step;
-        }
-        self.tries += 1;
-        self.sent_at = now;
-        step.send.push(self.last.clone());
-        step
+        retry(
+            &mut self.done,
+            &mut self.tries,
+            &mut self.sent_at,
+            &self.last,
+            now,
+        )
     }
+}
+
+/// The retry rule of both transfers: after [`RETRY_AFTER`] without an answer the last message
+/// goes out again, and after [`MAX_TRIES`] the transfer ends with a time-out.
+fn retry(
+    done: &mut bool,
+    tries: &mut u32,
+    sent_at: &mut Instant,
+    last: &MavMessage,
+    now: Instant,
+) -> Step {
+    let mut step = Step::default();
+    if *done || now.duration_since(*sent_at) < RETRY_AFTER {
+        return step;
+    }
+    if *tries >= MAX_TRIES {
+        *done = true;
+        step.finished = Some(Err(MissionError::Timeout(*tries)));
+        return step;
+    }
+    *tries += 1;
+    *sent_at = now;
+    step.send.push(last.clone());
+    step
 }
 
 /// Writes a mission to the autopilot (what a ground station does).
@@ -364,19 +382,13 @@ impl MissionUpload {
 
     /// Sends the last message again when the autopilot went quiet.
     pub fn poll(&mut self, now: Instant) -> Step {
-        let mut step = Step::default();
-        if self.done || now.duration_since(self.sent_at) < RETRY_AFTER {
-            return step;
-        }
-        if self.tries >= MAX_TRIES {
-            self.done = true;
-            step.finished = Some(Err(MissionError::Timeout(self.tries)));
-            return step;
-        }
-        self.tries += 1;
-        self.sent_at = now;
-        step.send.push(self.last.clone());
-        step
+        retry(
+            &mut self.done,
+            &mut self.tries,
+            &mut self.sent_at,
+            &self.last,
+            now,
+        )
     }
 }
 
