@@ -26,7 +26,7 @@ pub mod wire;
 pub use config::{BaseConfig, GeorefConfig, MisalignmentConfig, OriginMode, TimeBase};
 pub use error::GeorefError;
 pub use misalign::{MisalignmentEstimate, MisalignmentEstimator};
-pub use pipeline::{GeorefSummary, Georeferencer, MisalignmentReport, Settings};
+pub use pipeline::{GeorefSummary, Georeferencer, MisalignmentReport, PoseGap, Settings};
 pub use records::{AttitudeSample, LidarPoint, RtkPosition, RtkSample};
 pub use wire::WireGeoreferencer;
 

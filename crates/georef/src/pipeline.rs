@@ -1032,6 +1032,51 @@ impl Georeferencer {
     }
 }
 
+/// Why there is no live pose (see [`Georeferencer::body_pose_or_gap`]): the sensor whose data
+/// is missing.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PoseGap {
+    /// The IMU heading misalignment is not known yet (still being estimated).
+    MisalignmentUnknown,
+    /// No IMU attitude recent enough (the IMU is silent, or its filter stopped reporting).
+    ImuSilent,
+    /// The IMU's records around this time are further apart than allowed (a dropout).
+    ImuGap,
+    /// The RTK solution is not usable: its newest fix mode (float or worse, when not allowed).
+    RtkFix(FixMode),
+    /// No usable RTK position recent enough (the receiver is silent).
+    RtkSilent,
+    /// The usable RTK positions around this time are further apart than allowed.
+    RtkGap,
+}
+
+impl PoseGap {
+    /// The stable snake_case name of the gap.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            PoseGap::MisalignmentUnknown => "misalignment_unknown",
+            PoseGap::ImuSilent => "imu_silent",
+            PoseGap::ImuGap => "imu_gap",
+            PoseGap::RtkFix(_) => "rtk_fix",
+            PoseGap::RtkSilent => "rtk_silent",
+            PoseGap::RtkGap => "rtk_gap",
+        }
+    }
+}
+
+impl std::fmt::Display for PoseGap {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            PoseGap::MisalignmentUnknown => f.write_str("IMU heading misalignment not known yet"),
+            PoseGap::ImuSilent => f.write_str("IMU attitude stopped"),
+            PoseGap::ImuGap => f.write_str("IMU attitude has a gap"),
+            PoseGap::RtkFix(m) => write!(f, "RTK fix is {}", m.name()),
+            PoseGap::RtkSilent => f.write_str("RTK positions stopped"),
+            PoseGap::RtkGap => f.write_str("RTK positions have a gap"),
+        }
+    }
+}
+
 /// The live pose estimate, for the autonomy loop.
 impl Georeferencer {
     /// The body frame's pose in the output frame at host time `host`: attitude slerped between
@@ -1047,26 +1092,35 @@ impl Georeferencer {
         host: HostTime,
         max_extrapolation_s: f64,
     ) -> Option<lidarnav_core::Pose3> {
+        self.body_pose_or_gap(host, max_extrapolation_s).ok()
+    }
+
+    /// [`Georeferencer::body_pose_at`], or why there is none: which sensor's data is missing.
+    pub fn body_pose_or_gap(
+        &self,
+        host: HostTime,
+        max_extrapolation_s: f64,
+    ) -> Result<lidarnav_core::Pose3, PoseGap> {
         let t = host.0;
         let max_ns = (max_extrapolation_s * 1e9) as i64;
-        let q_fix = self.q_fix?;
+        let q_fix = self.q_fix.ok_or(PoseGap::MisalignmentUnknown)?;
         // attitude
         let i = self.imu.partition_point(|s| s.t <= t);
         let q = if i > 0 && i < self.imu.len() {
             let (a, b) = (self.imu[i - 1], self.imu[i]);
             if b.t - a.t > self.max_imu_gap {
-                return None;
+                return Err(PoseGap::ImuGap);
             }
             let f = (t - a.t) as f64 / (b.t - a.t).max(1) as f64;
             Slerp::new(a.q_body, b.q_body).at(f)
         } else if i > 0 {
             let a = self.imu[i - 1];
             if t - a.t > max_ns {
-                return None;
+                return Err(PoseGap::ImuSilent);
             }
             a.q_body
         } else {
-            return None;
+            return Err(PoseGap::ImuSilent);
         };
         let q = q_fix * q;
         // antenna position from the usable fixes
@@ -1077,17 +1131,25 @@ impl Georeferencer {
             .filter(|r| self.fix_allowed(r.fix) && r.p.is_finite())
             .take(64)
             .collect();
-        let j = usable.iter().position(|r| r.t <= t)?;
+        let newest_fix = self.rtk.back().map(|r| r.fix);
+        let unusable = |fix: Option<FixMode>| match fix {
+            Some(f) if !self.fix_allowed(f) => PoseGap::RtkFix(f),
+            _ => PoseGap::RtkSilent,
+        };
+        let j = usable
+            .iter()
+            .position(|r| r.t <= t)
+            .ok_or(unusable(newest_fix))?;
         let a = usable[j];
         let p = if j > 0 {
             let b = usable[j - 1];
             if b.t - a.t > self.max_rtk_gap {
-                return None;
+                return Err(PoseGap::RtkGap);
             }
             lerp(a.p, b.p, (t - a.t) as f64 / (b.t - a.t).max(1) as f64)
         } else {
             if t - a.t > max_ns {
-                return None;
+                return Err(unusable(newest_fix));
             }
             match usable.get(1) {
                 Some(o) if a.t - o.t > 0 && a.t - o.t <= self.max_rtk_gap => {
@@ -1100,9 +1162,9 @@ impl Georeferencer {
         // if the newest fix is not usable (float, lost), do not extrapolate across it
         if let Some(newest) = self.rtk.back() {
             if newest.t > a.t && newest.t <= t && !self.fix_allowed(newest.fix) {
-                return None;
+                return Err(PoseGap::RtkFix(newest.fix));
             }
         }
-        Some(lidarnav_core::Pose3::new(q, p - q * self.lever))
+        Ok(lidarnav_core::Pose3::new(q, p - q * self.lever))
     }
 }

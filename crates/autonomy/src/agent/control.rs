@@ -1,6 +1,6 @@
 //! Control: the follower drives the plan; the safety rules (see `safety`) may slow, hold or
 //! stop it.
-use super::{Agent, AgentState, EventKind, StopReason};
+use super::{Agent, AgentState, EventKind, StopReason, MAX_TURN_ESCAPES};
 use crate::follow::DriveCommand;
 use lidarnav_core::HostTime;
 
@@ -11,7 +11,8 @@ impl Agent {
             return DriveCommand::STOP;
         };
         if now.secs_since(pose_t) > self.cfg.safety.max_pose_age_s {
-            self.stop(now, StopReason::NoFreshPose);
+            let gap = self.pose_gap(now);
+            self.stop(now, StopReason::NoFreshPose { gap });
             return DriveCommand::STOP;
         }
         let Some(pose) = self.pose2() else {
@@ -83,6 +84,7 @@ impl Agent {
             );
             self.wp += 1;
             self.plan = None;
+            self.turns_left = MAX_TURN_ESCAPES;
             if self.wp >= self.mission.waypoints.len() {
                 self.state = AgentState::Done;
                 self.event(now, EventKind::Done, "every waypoint reached".into());

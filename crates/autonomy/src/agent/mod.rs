@@ -50,6 +50,7 @@ pub use planning::REACTION_TARGET_S;
 pub use reason::{plan_error_kind, AgentState, Event, EventKind, HoldReason, StopReason};
 pub use safety::{
     arc, predict, ESCAPE_M, ESCAPE_SPEED_MPS, HOLD_CREEP_AFTER_S, MAX_ESCAPES, MAX_SAFETY_REPLANS,
+    MAX_TURN_ESCAPES,
 };
 
 /// Counts and latencies of a run.
@@ -157,6 +158,11 @@ pub struct Agent {
     last_hold: Option<HoldReason>,
     /// Escapes left before the next plan is found ([`MAX_ESCAPES`] after each plan).
     escapes_left: u32,
+    /// The last stop came from plans whose follower arc was refused (the rover cannot turn
+    /// onto them forward where it stands): the stop's escape is a reversing turn.
+    turn_around: bool,
+    /// Reversing turns left for this waypoint ([`MAX_TURN_ESCAPES`] per waypoint).
+    turns_left: u32,
     /// The oldest return (host time, s) of the map update that made the current plan
     /// collide, while no new plan has been adopted.
     reaction_from: Option<(f64, f64)>,
@@ -275,6 +281,8 @@ impl Agent {
             escape_view: None,
             backed_out: false,
             escapes_left: MAX_ESCAPES,
+            turn_around: false,
+            turns_left: MAX_TURN_ESCAPES,
             safety_replans: 0,
             hold_since: None,
             last_hold: None,
@@ -417,6 +425,15 @@ impl Agent {
         Some(Pose3::new(p.rotation, p.translation + o))
     }
 
+    /// Why there is no pose estimate at `now` (the sensor whose data is missing), if the
+    /// georeferencing can say.
+    pub(super) fn pose_gap(&self, now: HostTime) -> Option<lidarnav_georef::PoseGap> {
+        self.georef
+            .core()
+            .body_pose_or_gap(now, self.cfg.safety.max_pose_age_s)
+            .err()
+    }
+
     /// One control tick at host time `now`: map update when due, plan upkeep, and the command.
     pub fn tick(&mut self, now: HostTime) -> DriveCommand {
         self.ingest(now);
@@ -464,6 +481,8 @@ impl Agent {
         self.escape_view = None;
         self.backed_out = false;
         self.escapes_left = MAX_ESCAPES;
+        self.turn_around = false;
+        self.turns_left = MAX_TURN_ESCAPES;
         self.safety_replans = 0;
         self.hold_since = None;
         self.last_hold = None;
@@ -484,13 +503,16 @@ impl Agent {
         self.last_retry = None;
         self.safety_replans = 0;
         self.hold_since = None;
+        self.turn_around = false;
+        self.turns_left = MAX_TURN_ESCAPES;
         if self.state == AgentState::Initialising {
             return;
         }
         self.replan(now, false, false);
         if self.plan.is_none() && !matches!(self.state, AgentState::Stopped(_)) {
             // no pose to plan from: stopped until there is one (the retries plan then)
-            self.stop(now, StopReason::NoFreshPose);
+            let gap = self.pose_gap(now);
+            self.stop(now, StopReason::NoFreshPose { gap });
         }
     }
 

@@ -1,6 +1,7 @@
 //! Why the rover stops or holds, what the agent is doing, and what it reports: types, not
 //! strings. Each reason's `Display` gives the words of the logs and the JSON outputs, and
 //! its `kind()` a stable snake_case name to count it by.
+use lidarnav_georef::PoseGap;
 use lidarnav_planning::PlanError;
 use serde::{Serialize, Serializer};
 use std::fmt;
@@ -12,8 +13,9 @@ pub enum StopReason {
     /// The planner found no collision-free path to waypoint `waypoint` (counted from 1).
     NoPath { waypoint: usize, error: PlanError },
     /// The pose estimate is older than `SafetyConfig::max_pose_age_s`: the IMU's attitude or
-    /// the fixed RTK positions stopped (the georeferencing needs both).
-    NoFreshPose,
+    /// the fixed RTK positions stopped (the georeferencing needs both). `gap` names the
+    /// sensor whose data is missing (`None`: no pose was ever estimated).
+    NoFreshPose { gap: Option<PoseGap> },
     /// Safety replans kept producing plans the conservative view refuses just ahead
     /// (`MAX_SAFETY_REPLANS` in a row without driving on).
     EveryPlanBlocked,
@@ -36,7 +38,7 @@ impl StopReason {
     pub fn kind(&self) -> &'static str {
         match self {
             StopReason::NoPath { .. } => "no_path",
-            StopReason::NoFreshPose => "no_fresh_pose",
+            StopReason::NoFreshPose { .. } => "no_fresh_pose",
             StopReason::EveryPlanBlocked => "every_plan_blocked",
             StopReason::BlockedAhead => "blocked_ahead",
             StopReason::PredictedCollision => "predicted_collision",
@@ -50,6 +52,7 @@ impl StopReason {
     pub fn cause(&self) -> Option<&'static str> {
         match self {
             StopReason::NoPath { error, .. } => Some(plan_error_kind(error)),
+            StopReason::NoFreshPose { gap } => gap.map(|g| g.kind()),
             _ => None,
         }
     }
@@ -93,9 +96,10 @@ impl fmt::Display for StopReason {
             StopReason::NoPath { waypoint, error } => {
                 write!(f, "no collision-free path to waypoint {waypoint}: {error}")
             }
-            StopReason::NoFreshPose => {
+            StopReason::NoFreshPose { gap: None } => {
                 f.write_str("no fresh pose estimate (IMU or fixed RTK missing)")
             }
+            StopReason::NoFreshPose { gap: Some(g) } => write!(f, "no fresh pose estimate: {g}"),
             StopReason::EveryPlanBlocked => {
                 f.write_str("every new plan is blocked just ahead in the conservative view")
             }
@@ -270,11 +274,26 @@ mod tests {
         assert!(inside.is_start_in_collision() && !a.is_start_in_collision());
         assert!(!a.same_cause(&inside));
         assert!(inside.to_string().contains("inside an obstacle"));
-        assert!(!StopReason::NoFreshPose.same_cause(&StopReason::EveryPlanBlocked));
+        let stale = StopReason::NoFreshPose { gap: None };
+        assert!(!stale.same_cause(&StopReason::EveryPlanBlocked));
         assert_eq!(
-            serde_json::to_string(&AgentState::Stopped(StopReason::NoFreshPose)).unwrap(),
+            serde_json::to_string(&AgentState::Stopped(stale)).unwrap(),
             r#"{"state":"stopped","reason":"no fresh pose estimate (IMU or fixed RTK missing)"}"#
         );
+        let float = StopReason::NoFreshPose {
+            gap: Some(PoseGap::RtkFix(lidarnav_core::FixMode::FloatRtk)),
+        };
+        assert_eq!(float.kind(), "no_fresh_pose");
+        assert_eq!(float.cause(), Some("rtk_fix"));
+        assert!(float.to_string().contains("RTK fix is"), "{float}");
+        let imu = StopReason::NoFreshPose {
+            gap: Some(PoseGap::ImuSilent),
+        };
+        assert_eq!(
+            imu.to_string(),
+            "no fresh pose estimate: IMU attitude stopped"
+        );
+        assert!(!imu.same_cause(&float));
         assert_eq!(
             serde_json::to_string(&AgentState::Driving).unwrap(),
             r#"{"state":"driving"}"#

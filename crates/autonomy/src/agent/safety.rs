@@ -21,6 +21,9 @@ pub const ESCAPE_SPEED_MPS: f64 = 0.3;
 pub const MAX_ESCAPES: u32 = 4;
 /// Safety-check replans in a row without driving on before the rover stops.
 pub const MAX_SAFETY_REPLANS: u32 = 3;
+/// Reversing turns per waypoint (each turns the heading by `ESCAPE_M` × the curvature at
+/// full lock: 36° for the default rover, so eight make a full turn-around with room to spare).
+pub const MAX_TURN_ESCAPES: u32 = 8;
 /// How long the rover holds in front of space not seen yet before it creeps on, s.
 pub const HOLD_CREEP_AFTER_S: f64 = 2.0;
 
@@ -89,7 +92,7 @@ impl Agent {
             None => {}
             Some(true) => {
                 self.reason_event(now, EventKind::Safety, StopReason::BlockedAhead);
-                self.safety_replan(now);
+                self.safety_replan(now, false);
                 return DriveCommand::STOP;
             }
             Some(false) => {
@@ -129,7 +132,7 @@ impl Agent {
             // (replanning would find the same plan, which is free in the planner's view)
             if self.tight.motion_collides(pose, ahead) {
                 self.reason_event(now, EventKind::Safety, StopReason::PredictedCollision);
-                self.safety_replan(now);
+                self.safety_replan(now, true);
             } else {
                 self.metrics.holds += 1;
                 self.last_hold = Some(HoldReason::PredictedIntoUnseen);
@@ -154,6 +157,7 @@ impl Agent {
         // driving on: the retries of the last stop are over
         self.safety_replans = 0;
         self.failed_retries = 0;
+        self.turn_around = false;
         out.command
     }
 
@@ -161,11 +165,15 @@ impl Agent {
     /// (unknown is free, 12 cm more margin) can keep producing plans that the conservative
     /// view refuses just ahead; after [`MAX_SAFETY_REPLANS`] such replans without driving on,
     /// the rover stops and the stopped state's backed-off retries take over (each refused
-    /// replan used to cost a planning budget per control tick).
-    fn safety_replan(&mut self, now: HostTime) {
+    /// replan used to cost a planning budget per control tick). `arc_refused`: the follower's
+    /// arc onto the plan was what collided — a plan the rover cannot turn onto forward where
+    /// it stands (a goal behind it, an obstacle beside it); the stop then turns by reversing
+    /// (see [`Agent::back_out`]).
+    fn safety_replan(&mut self, now: HostTime, arc_refused: bool) {
         self.safety_replans += 1;
         if self.safety_replans > MAX_SAFETY_REPLANS {
             self.safety_replans = 0;
+            self.turn_around = arc_refused;
             self.plan = None;
             self.failed_retries = self.failed_retries.saturating_add(1);
             self.last_retry = Some(now);
@@ -186,31 +194,60 @@ impl Agent {
     /// free in both views *with* it, so that planning can start from there. One escape per
     /// stop; it is checked again on every tick and abandoned when it no longer holds.
     /// Otherwise the rover stands still.
+    ///
+    /// The same manoeuvre turns the rover where it cannot turn forward: stopped because every
+    /// new plan's follower arc collided ([`StopReason::EveryPlanBlocked`] after refused
+    /// predicted motions — a goal behind the rover with an obstacle in the way of a forward
+    /// U-turn), it reverses [`ESCAPE_M`] at full lock towards the goal's side, which turns
+    /// its heading towards the goal (a multi-point turn, at most [`MAX_TURN_ESCAPES`] per
+    /// waypoint), under the same checks.
     pub(super) fn back_out(&mut self, now: HostTime, pose: Pose2) -> DriveCommand {
         let inside = matches!(&self.state, AgentState::Stopped(r) if r.is_start_in_collision());
-        if !inside || self.backed_out || (self.escape.is_none() && self.escapes_left == 0) {
+        let turning = self.turn_around
+            && self.turns_left > 0
+            && self.state == AgentState::Stopped(StopReason::EveryPlanBlocked);
+        let left = if turning {
+            self.turns_left
+        } else {
+            self.escapes_left
+        };
+        if !(inside || turning) || self.backed_out || (self.escape.is_none() && left == 0) {
             return DriveCommand::STOP;
         }
         let (cmd, from) = match self.escape {
             Some(e) => e,
             None => {
-                let Some(cmd) = self.choose_escape(pose) else {
+                let chosen = if turning {
+                    self.choose_turn(pose)
+                } else {
+                    self.choose_escape(pose)
+                };
+                let Some(cmd) = chosen else {
                     // nothing free around: wait for the map (or an operator); the retries go on
                     self.backed_out = true;
                     self.escape_view = None;
                     return DriveCommand::STOP;
                 };
+                let why = if turning {
+                    "cannot turn onto the plan forward here: reversing"
+                } else {
+                    "too close to an obstacle to plan: moving"
+                };
                 self.event(
                     now,
                     EventKind::BackOut,
                     format!(
-                        "too close to an obstacle to plan: moving {ESCAPE_M} m at speed {:.1} m/s, steering {:.0}°",
+                        "{why} {ESCAPE_M} m at speed {:.1} m/s, steering {:.0}°",
                         cmd.speed_mps,
                         cmd.steer_rad.to_degrees()
                     ),
                 );
                 self.metrics.back_outs += 1;
-                self.escapes_left -= 1;
+                if turning {
+                    self.turns_left -= 1;
+                } else {
+                    self.escapes_left -= 1;
+                }
                 self.escape = Some((cmd, pose));
                 (cmd, pose)
             }
@@ -240,19 +277,42 @@ impl Agent {
     }
 
     fn choose_escape(&mut self, pose: Pose2) -> Option<DriveCommand> {
+        let lock = self.cfg.vehicle.max_steer_deg.to_radians();
+        let sp = ESCAPE_SPEED_MPS;
+        self.first_free_escape(
+            pose,
+            &[
+                (-sp, 0.0),
+                (-sp, lock),
+                (-sp, -lock),
+                (sp, lock),
+                (sp, -lock),
+            ],
+        )
+    }
+
+    /// The reversing turn: full lock away from the current waypoint's side (which turns the
+    /// heading towards it), else straight back (room for the next forward arc).
+    fn choose_turn(&mut self, pose: Pose2) -> Option<DriveCommand> {
+        let goal = self.mission.waypoints.get(self.wp)?;
+        let bearing = (goal[1] - pose.y).atan2(goal[0] - pose.x);
+        let d = (bearing - pose.yaw).sin().atan2((bearing - pose.yaw).cos());
+        let lock = self.cfg.vehicle.max_steer_deg.to_radians();
+        let sp = ESCAPE_SPEED_MPS;
+        // reversing (s < 0) at curvature k turns the heading by k·s: towards a goal on the
+        // left (d > 0) means steering right
+        let steer = -d.signum() * lock;
+        self.first_free_escape(pose, &[(-sp, steer), (-sp, 0.0)])
+    }
+
+    /// The first of `(speed, steer)` whose escape arc holds from `pose` (zero-margin
+    /// conservative view, kept for the escape's checks).
+    fn first_free_escape(&mut self, pose: Pose2, cands: &[(f64, f64)]) -> Option<DriveCommand> {
         let v = self.checker.vehicle().with_margin(0.0);
         let view =
             CollisionChecker::new(self.checker.grid().clone(), v, self.checker.unknown()).ok()?;
         self.escape_view = Some(view);
-        let lock = self.cfg.vehicle.max_steer_deg.to_radians();
-        let sp = ESCAPE_SPEED_MPS;
-        for (speed_mps, steer_rad) in [
-            (-sp, 0.0),
-            (-sp, lock),
-            (-sp, -lock),
-            (sp, lock),
-            (sp, -lock),
-        ] {
+        for &(speed_mps, steer_rad) in cands {
             let cmd = DriveCommand {
                 steer_rad,
                 speed_mps,

@@ -100,7 +100,7 @@ fn backs_out_when_too_close_to_plan_and_never_into_anything() {
     assert_eq!(a.metrics.back_outs, 0);
     // and a rover stopped for another reason never backs
     let (mut a, now) = agent_before_a_wall(-1.0);
-    a.state = AgentState::Stopped(StopReason::NoFreshPose);
+    a.state = AgentState::Stopped(StopReason::NoFreshPose { gap: None });
     let pose = a.pose2().unwrap();
     assert_eq!(a.back_out(now, pose), DriveCommand::STOP);
 }
@@ -180,4 +180,66 @@ fn a_reaction_over_the_target_is_counted_and_explained() {
             .count(),
         1
     );
+}
+
+/// Drives the agent's commands with the bicycle model in its own static map for up to
+/// `secs`: the poses it went through, and whether it reached its mission.
+fn drive_kinematic(a: &mut Agent, mut now: HostTime, secs: f64) -> (Vec<Pose2>, bool) {
+    let dt = 0.05;
+    a.metrics.map_updates = 1;
+    let mut poses = vec![];
+    let mut pose = a.pose2().unwrap();
+    for _ in 0..(secs / dt) as usize {
+        let cmd = a.control(now);
+        a.last_cmd = cmd;
+        a.speed = cmd.speed_mps.abs();
+        pose = predict(pose, cmd, a.cfg.vehicle.wheelbase_m, dt);
+        poses.push(pose);
+        now = HostTime::from_secs_f64(now.as_secs_f64() + dt);
+        a.pose = Some((
+            now,
+            Pose3::new(
+                lidarnav_core::DQuat::from_rotation_z(pose.yaw),
+                DVec3::new(pose.x, pose.y, 0.0),
+            ),
+        ));
+        if a.state == AgentState::Done {
+            return (poses, true);
+        }
+    }
+    (poses, false)
+}
+
+#[test]
+fn turns_round_by_reversing_where_a_forward_u_turn_would_hit() {
+    // a wall across the way 0.9 m ahead (x from 1.3 m): the rover's forward U-turn (0.55 m
+    // turning radius at full lock, the box 0.36 m ahead of the axle) cannot clear it, and the
+    // goal is 2.5 m behind; the rover turns round by reversing and never touches the wall
+    let wall = |px: f64, py: f64| (1.3..1.5).contains(&px) && py.abs() <= 2.5;
+    let (mut a, now) = agent_in(0.4, [-2.2, 0.2], wall);
+    a.replan(now, false, false);
+    assert_eq!(a.state, AgentState::Driving, "{:?}", a.events);
+    let (poses, done) = drive_kinematic(&mut a, now, 60.0);
+    let kinds: Vec<String> = a
+        .events
+        .iter()
+        .map(|e| format!("{} {}", e.kind, e.detail))
+        .collect();
+    assert!(done, "not at the goal: {:?}, {kinds:#?}", poses.last());
+    assert!(a.metrics.back_outs >= 1, "{kinds:#?}");
+    assert!(kinds
+        .iter()
+        .any(|k| k.contains("cannot turn onto the plan forward")));
+    // ground truth: the box (its size and place on the rover) never overlaps the wall
+    let v = a.cfg.vehicle;
+    for p in &poses {
+        let (c, s) = (p.yaw.cos(), p.yaw.sin());
+        let (cx, cy) = (v.box_center_m[0], v.box_center_m[1]);
+        let (hx, hy) = (v.box_size_m[0] / 2.0, v.box_size_m[1] / 2.0);
+        for (dx, dy) in [(-hx, -hy), (-hx, hy), (hx, -hy), (hx, hy)] {
+            let (bx, by) = (cx + dx, cy + dy);
+            let (x, y) = (p.x + c * bx - s * by, p.y + s * bx + c * by);
+            assert!(x < 1.3, "box corner ({x:.2}, {y:.2}) in the wall at {p:?}");
+        }
+    }
 }
