@@ -17,3 +17,5 @@ python3 -m pip install --quiet "pymavlink==2.4.50" || echo "pymavlink not instal
 # (never `playwright install`), for scripts/check-gcs.sh
 (apt-get install -y chromium >/dev/null 2>&1 || { apt-get update >/dev/null 2>&1 && apt-get install -y chromium >/dev/null 2>&1; }) || echo "chromium not installed: check-gcs.sh will skip"
 python3 -m pip install --quiet "playwright==1.66.1" || echo "playwright not installed: check-gcs.sh will skip"
+# gcs (Foxglove stream): Foxglove's own client library and `ws` from npm, for scripts/check-foxglove.sh
+(command -v npm >/dev/null 2>&1 && mkdir -p "${TMPDIR:-/tmp}/lidarnav-foxglove-peer" && cd "${TMPDIR:-/tmp}/lidarnav-foxglove-peer" && npm install --silent --no-audit --no-fund --no-save "@foxglove/ws-protocol@0.8.0" "ws@8.23.0" >/dev/null 2>&1) || echo "@foxglove/ws-protocol not installed: check-foxglove.sh will skip"

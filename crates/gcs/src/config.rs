@@ -11,7 +11,12 @@ pub enum GcsError {
          (allow it explicitly, e.g. --gcs-allow-remote)"
     )]
     RemoteNotAllowed(SocketAddr),
-    #[error("the ground station token must be 16 to 128 characters of [A-Za-z0-9_-]")]
+    #[error(
+        "refusing to serve the Foxglove stream on {0}: it is not a loopback address \
+         (allow it explicitly, e.g. --foxglove-allow-remote)"
+    )]
+    FoxgloveRemoteNotAllowed(SocketAddr),
+    #[error("the token must be 16 to 128 characters of [A-Za-z0-9_-]")]
     BadToken,
     #[error("invalid ground station configuration: {0}")]
     BadConfig(String),
@@ -51,6 +56,9 @@ pub struct GcsConfig {
     pub max_points: usize,
     /// How often the server sends to each client, Hz.
     pub stream_hz: f64,
+    /// Whether the loop takes commands; when not (a survey that drives nothing), every
+    /// command is refused with 409 and says why.
+    pub accept_commands: bool,
 }
 
 impl Default for GcsConfig {
@@ -67,6 +75,7 @@ impl Default for GcsConfig {
             height_range_m: [-0.5, 2.0],
             max_points: 2000,
             stream_hz: 10.0,
+            accept_commands: true,
         }
     }
 }
@@ -108,7 +117,7 @@ impl GcsConfig {
     }
 }
 
-fn token_is_well_formed(t: &str) -> bool {
+pub(crate) fn token_is_well_formed(t: &str) -> bool {
     (16..=128).contains(&t.len())
         && t.bytes()
             .all(|b| b.is_ascii_alphanumeric() || b == b'-' || b == b'_')

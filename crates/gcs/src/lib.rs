@@ -11,13 +11,22 @@
 //! Security: loopback unless [`GcsConfig::allow_remote`]; a token on every API call and the
 //! WebSocket; foreign `Origin`s (and, on loopback, foreign `Host`s) refused; bodies and
 //! missions bounded and validated.
+//!
+//! The live stream for Foxglove ([`FoxgloveServer`]): the Foxglove WebSocket protocol on a
+//! second port, the same channels as a run's recording, newest message per channel per
+//! client (never a queue).
 mod config;
+mod foxglove;
+pub mod foxglove_wire;
 pub mod model;
 mod server;
 mod state;
 pub mod wire;
 
 pub use config::{GcsConfig, GcsError};
+pub use foxglove::{
+    ChannelId, FoxgloveChannel, FoxgloveConfig, FoxgloveHandle, FoxgloveServer, FoxgloveStats,
+};
 pub use model::{
     AgentStateKind, AgentStatus, Command, Event, EventKind, MissionRequest, RoverPose, SensorKind,
     SensorStatus, StateView, Update, VoxelKey,

@@ -45,6 +45,9 @@ pub enum AgentStateKind {
     Stopped,
     /// Every waypoint reached.
     Done,
+    /// Mapping while a person drives the rover (`lidarnav run` without the autopilot link):
+    /// lidarnav commands nothing.
+    Surveying,
     /// The run ended with an error.
     Failed,
 }

@@ -293,7 +293,7 @@ fn asset(content_type: &'static str, body: &'static str) -> Response {
         .into_response()
 }
 
-fn error(status: StatusCode, msg: impl Into<String>) -> Response {
+pub(crate) fn error(status: StatusCode, msg: impl Into<String>) -> Response {
     (status, Json(ApiError { error: msg.into() })).into_response()
 }
 
@@ -314,37 +314,54 @@ fn query_param<'a>(uri: &'a Uri, name: &str) -> Option<&'a str> {
 
 /// The access rules of every API call and the WebSocket (see [`Access::check`]).
 async fn guard(State(s): State<Arc<Shared>>, req: Request, next: Next) -> Response {
+    match check_access("ground station", &s.access, &req, true) {
+        Ok(()) => next.run(req).await,
+        Err(resp) => resp,
+    }
+}
+
+/// Applies `access` to a request (its `Origin` only when `check_origin`); the refusal as a
+/// JSON error response (401 with `WWW-Authenticate` for the token, 403 otherwise), logged.
+pub(crate) fn check_access(
+    service: &str,
+    access: &Access,
+    req: &Request,
+    check_origin: bool,
+) -> Result<(), Response> {
     let h = req.headers();
     let text = |name: header::HeaderName| h.get(name).and_then(|v| v.to_str().ok());
-    let verdict = s.access.check(
+    let origin = if check_origin {
+        text(header::ORIGIN)
+    } else {
+        None
+    };
+    let verdict = access.check(
         text(header::HOST),
-        text(header::ORIGIN),
+        origin,
         text(header::AUTHORIZATION),
         query_param(req.uri(), "token"),
     );
-    match verdict {
-        Ok(()) => next.run(req).await,
-        Err(r) => {
-            let status = match r {
-                crate::config::Refusal::Token => StatusCode::UNAUTHORIZED,
-                _ => StatusCode::FORBIDDEN,
-            };
-            tracing::warn!(
-                "ground station refused {} {}: {}",
-                req.method(),
-                req.uri().path(),
-                r.message()
-            );
-            let mut resp = error(status, r.message());
-            if status == StatusCode::UNAUTHORIZED {
-                resp.headers_mut().insert(
-                    header::WWW_AUTHENTICATE,
-                    header::HeaderValue::from_static("Bearer"),
-                );
-            }
-            resp
-        }
+    let Err(r) = verdict else {
+        return Ok(());
+    };
+    let status = match r {
+        crate::config::Refusal::Token => StatusCode::UNAUTHORIZED,
+        _ => StatusCode::FORBIDDEN,
+    };
+    tracing::warn!(
+        "{service} refused {} {}: {}",
+        req.method(),
+        req.uri().path(),
+        r.message()
+    );
+    let mut resp = error(status, r.message());
+    if status == StatusCode::UNAUTHORIZED {
+        resp.headers_mut().insert(
+            header::WWW_AUTHENTICATE,
+            header::HeaderValue::from_static("Bearer"),
+        );
     }
+    Err(resp)
 }
 
 async fn get_state(State(s): State<Arc<Shared>>) -> Json<StateView> {
@@ -380,6 +397,13 @@ fn accepted(what: &'static str, waypoints: Option<usize>) -> Response {
 /// Queues a command; a full queue refuses it (the loop is not reading), except `stop`, which
 /// replaces everything still waiting (all older than it).
 fn enqueue(s: &Shared, c: Command) -> Result<(), Response> {
+    if !s.cfg.accept_commands {
+        return Err(error(
+            StatusCode::CONFLICT,
+            "this run takes no commands: it drives nothing (a survey without the autopilot \
+             link; the rover is driven by hand)",
+        ));
+    }
     let mut q = lock(&s.commands);
     if c == Command::Stop {
         q.clear();

@@ -1,6 +1,7 @@
-//! `--gcs ADDR`: the ground station of an experiment. Translates what the loop shows after
-//! every tick ([`TickView`]) into the ground station's plain model, paces the simulation to
-//! the wall clock (unless `--fast`) and hands the operator's commands to the loop.
+//! `--gcs ADDR`: the ground station of an experiment or of `run`. Translates what the loop
+//! shows after every step ([`LoopView`]: an experiment's [`TickView`], or `run`'s processed
+//! message) into the ground station's plain model and hands the operator's commands to the
+//! loop; [`Pacer`] paces a watched simulation to the wall clock (unless `--fast`).
 use std::collections::{BTreeMap, HashSet};
 use std::net::SocketAddr;
 use std::sync::Arc;
@@ -15,11 +16,12 @@ use lidarnav_gcs::{
     RoverPose, SensorKind, SensorStatus, Update, VoxelKey,
 };
 
-/// The ground station's options (on `demo` and `experiment on-the-fly|prepared`).
+/// The ground station's server options (on `demo`, `experiment on-the-fly|prepared` and
+/// `run`).
 #[derive(clap::Args, Debug, Clone, Default)]
-pub struct GcsArgs {
+pub struct GcsServeArgs {
     /// Serve the ground station (live page, JSON API, WebSocket) on this address, e.g.
-    /// 127.0.0.1:8080; the experiment then runs at real-time speed (see --fast) and goes on
+    /// 127.0.0.1:8080; an experiment then runs at real-time speed (see --fast) and goes on
     /// after its mission until --max-time, waiting for new missions.
     #[arg(long, value_name = "ADDR")]
     pub gcs: Option<SocketAddr>,
@@ -35,9 +37,77 @@ pub struct GcsArgs {
         env = "LIDARNAV_GCS_TOKEN"
     )]
     pub gcs_token: Option<String>,
-    /// With --gcs: simulate as fast as possible instead of in real time.
-    #[arg(long, requires = "gcs")]
+}
+
+/// The live views of a simulated run: the ground station, the Foxglove stream, and the pace.
+#[derive(clap::Args, Debug, Clone, Default)]
+pub struct GcsArgs {
+    #[command(flatten)]
+    pub serve: GcsServeArgs,
+    #[command(flatten)]
+    pub foxglove: crate::foxglove::FoxgloveArgs,
+    /// With --gcs or --foxglove: simulate as fast as possible instead of in real time.
+    #[arg(long)]
     pub fast: bool,
+}
+
+impl GcsArgs {
+    /// The wall-clock pacing of the simulation: real time when someone watches live (unless
+    /// `--fast`).
+    pub fn pacer(&self) -> Option<Pacer> {
+        let live = self.serve.gcs.is_some() || self.foxglove.foxglove.is_some();
+        (live && !self.fast).then(Pacer::default)
+    }
+}
+
+/// Sleeps until the wall clock reaches the simulated time (relative to the first call).
+#[derive(Default)]
+pub struct Pacer {
+    clock0: Option<(Instant, f64)>,
+}
+
+impl Pacer {
+    pub fn wait_for(&mut self, t: f64) {
+        let (w0, t0) = *self.clock0.get_or_insert((Instant::now(), t));
+        let due = w0 + Duration::from_secs_f64((t - t0).max(0.0));
+        let now = Instant::now();
+        if due > now {
+            std::thread::sleep(due - now);
+        }
+    }
+}
+
+/// What the ground station needs of a step of the loop (an experiment's control tick, or a
+/// message `run` processed).
+pub struct LoopView<'a> {
+    /// The run's clock, s.
+    pub t: f64,
+    pub host: lidarnav_core::HostTime,
+    pub agent: &'a lidarnav_autonomy::Agent,
+    pub new_points: &'a [lidarnav_core::CloudPoint],
+    /// The simulator's true pose (simulated runs).
+    pub true_pose: Option<Pose3>,
+    pub command_speed_mps: f64,
+    pub hold: Option<OperatorHold>,
+    pub applied: &'a [Control],
+    /// A survey: lidarnav drives nothing (the state is `surveying`).
+    pub survey: bool,
+}
+
+impl<'a> From<&'a TickView<'a>> for LoopView<'a> {
+    fn from(v: &'a TickView<'a>) -> Self {
+        LoopView {
+            t: v.t,
+            host: v.host,
+            agent: v.agent,
+            new_points: v.new_points,
+            true_pose: Some(v.true_pose),
+            command_speed_mps: v.command.speed_mps,
+            hold: v.hold,
+            applied: v.applied,
+            survey: false,
+        }
+    }
 }
 
 /// Reach radius of missions sent from the ground station, m (as the scenarios').
@@ -49,11 +119,13 @@ const POINTS_EVERY_S: f64 = 0.5;
 /// How often the sensors' health is refreshed, s.
 const SENSORS_EVERY_S: f64 = 1.0;
 
-/// Starts the ground station for a run in `area` (`[[min_x, min_y], [max_x, max_y]]`).
+/// Starts the ground station for a run in `area` (`[[min_x, min_y], [max_x, max_y]]`);
+/// `commands`: whether the run takes the operator's commands (a survey does not).
 pub fn start(
-    args: &GcsArgs,
+    args: &GcsServeArgs,
     area: [[f64; 2]; 2],
     voxel_size_m: f64,
+    commands: bool,
 ) -> anyhow::Result<Option<Gcs>> {
     let Some(addr) = args.gcs else {
         return Ok(None);
@@ -64,6 +136,7 @@ pub fn start(
         token: args.gcs_token.clone(),
         area,
         voxel_size_m,
+        accept_commands: commands,
         ..GcsConfig::default()
     })
     .context("starting the ground station")?;
@@ -74,7 +147,7 @@ pub fn start(
         operator: GcsOperator {
             handle: handle.clone(),
         },
-        bridge: Bridge::new(handle, !args.fast),
+        bridge: Bridge::new(handle),
     }))
 }
 
@@ -82,6 +155,12 @@ pub fn start(
 pub struct Gcs {
     pub operator: GcsOperator,
     pub bridge: Bridge,
+}
+
+impl Gcs {
+    pub fn stats(&self) -> lidarnav_gcs::StreamStats {
+        self.operator.handle.stats()
+    }
 }
 
 /// The operator's commands, for the loop.
@@ -114,11 +193,9 @@ impl Operator for GcsOperator {
     }
 }
 
-/// Publishes the loop's state, paced to the wall clock.
+/// Publishes the loop's state.
 pub struct Bridge {
     handle: Arc<GcsHandle>,
-    realtime: bool,
-    clock0: Option<(Instant, f64)>,
     known: HashSet<VoxelKey>,
     last_map_t: f64,
     last_points_t: f64,
@@ -131,14 +208,13 @@ pub struct Bridge {
     track: Vec<(f64, f64, f64)>,
     counts: Option<Counts>,
     sensors: Vec<SensorStatus>,
+    extra_events: Vec<Event>,
 }
 
 impl Bridge {
-    fn new(handle: Arc<GcsHandle>, realtime: bool) -> Bridge {
+    fn new(handle: Arc<GcsHandle>) -> Bridge {
         Bridge {
             handle,
-            realtime,
-            clock0: None,
             known: HashSet::new(),
             last_map_t: f64::NEG_INFINITY,
             last_points_t: f64::NEG_INFINITY,
@@ -151,28 +227,31 @@ impl Bridge {
             track: Vec::new(),
             counts: None,
             sensors: Vec::new(),
+            extra_events: Vec::new(),
         }
     }
 
-    /// After every tick: waits for the wall clock (real time), then publishes.
-    pub fn observe(&mut self, v: &TickView) {
-        if self.realtime {
-            let (w0, t0) = *self.clock0.get_or_insert((Instant::now(), v.t));
-            let due = w0 + Duration::from_secs_f64((v.t - t0).max(0.0));
-            let now = Instant::now();
-            if due > now {
-                std::thread::sleep(due - now);
-            }
-        }
+    /// After every step: publishes (a short lock; never waits for a client).
+    pub fn observe(&mut self, v: &LoopView) {
         let u = self.update(v);
         self.handle.publish(u);
     }
 
-    fn update(&mut self, v: &TickView) -> Update {
+    /// Events from outside the agent (the live run's sensor health), with the next update.
+    pub fn push_events(&mut self, events: impl IntoIterator<Item = Event>) {
+        self.extra_events.extend(events);
+        // bounded: a loop that stops publishing must not grow this
+        let n = self.extra_events.len();
+        if n > 100 {
+            self.extra_events.drain(..n - 100);
+        }
+    }
+
+    fn update(&mut self, v: &LoopView) -> Update {
         let agent = v.agent;
         let pose = agent.pose().map(|(_, p)| rover_pose(&p));
         let speed_mps = self.speed(v.t, pose);
-        let mut events = Vec::new();
+        let mut events = std::mem::take(&mut self.extra_events);
         // the agent's events, on the run's clock
         let offset = v.host.as_secs_f64() - v.t;
         let all = agent.events();
@@ -216,11 +295,19 @@ impl Bridge {
                 code: code.into(),
                 detail: format!(
                     "{what}: applied in the control cycle at t = {:.2} s (command {:.2} m/s)",
-                    v.t, v.command.speed_mps
+                    v.t, v.command_speed_mps
                 ),
             });
         }
         let agent_status = match (v.hold, agent.state()) {
+            _ if v.survey => AgentStatus {
+                state: AgentStateKind::Surveying,
+                reason: Some(
+                    "mapping while the rover is driven by hand (no autopilot link): lidarnav \
+                     commands nothing"
+                        .into(),
+                ),
+            },
             (Some(OperatorHold::Paused), _) => AgentStatus {
                 state: AgentStateKind::Paused,
                 reason: Some("paused by the operator".into()),
@@ -287,8 +374,8 @@ impl Bridge {
             t: v.t,
             pose,
             speed_mps,
-            command_speed_mps: v.command.speed_mps,
-            true_pose: Some(rover_pose(&v.true_pose)),
+            command_speed_mps: v.command_speed_mps,
+            true_pose: v.true_pose.as_ref().map(rover_pose),
             agent: agent_status,
             waypoints: agent.mission().waypoints.clone(),
             current_waypoint: agent.current_waypoint(),
@@ -345,7 +432,7 @@ impl Bridge {
 
     /// Rates, clock offsets, fix mode and skipped records of the sensors, from the
     /// georeferencing's counts since the last refresh.
-    fn sensors(&mut self, v: &TickView) -> Vec<SensorStatus> {
+    fn sensors(&mut self, v: &LoopView) -> Vec<SensorStatus> {
         let s = v.agent.georef().summary();
         let now = Counts {
             t: v.t,

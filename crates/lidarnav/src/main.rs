@@ -6,8 +6,10 @@
 
 mod acquire;
 mod cmd;
+mod foxglove;
 mod gcs;
 mod records;
+mod topics;
 mod ui;
 
 use clap::{Parser, Subcommand};

@@ -258,3 +258,145 @@ fn start_up_fails_naming_every_silent_sensor() {
         "{err}"
     );
 }
+
+/// One HTTP/1.1 request to a loopback server; returns (status, body).
+fn http(port: u16, method: &str, path: &str, token: &str) -> (u16, String) {
+    use std::io::{Read, Write};
+    let mut s = std::net::TcpStream::connect(("127.0.0.1", port)).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+    let req = format!(
+        "{method} {path} HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nAuthorization: Bearer {token}\r\n\
+         Connection: close\r\nContent-Length: 0\r\n\r\n"
+    );
+    s.write_all(req.as_bytes()).unwrap();
+    let mut out = String::new();
+    s.read_to_string(&mut out).unwrap();
+    let status = out[9..12].parse().unwrap();
+    let body = out
+        .split_once("\r\n\r\n")
+        .map(|x| x.1.to_string())
+        .unwrap_or_default();
+    (status, body)
+}
+
+#[test]
+fn a_live_survey_shows_on_the_ground_station_and_in_foxglove() {
+    use std::io::BufRead;
+    use tungstenite::client::IntoClientRequest;
+    const GCS_TOKEN: &str = "live-gcs-token-0123456789";
+    const FOX_TOKEN: &str = "live-fox-token-0123456789";
+    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let cfg = config(dir, free_udp_port(), free_udp_port(), 60.0);
+    let mut sim = simulate(dir, &cfg, &["--duration", "14", "--start-delay", "2"]);
+    let mut run = Command::new(bin())
+        .args(["-q", "run"])
+        .arg(&cfg)
+        .arg("--record")
+        .arg(dir.join("live"))
+        .args(["--gcs", "127.0.0.1:0", "--foxglove", "127.0.0.1:0"])
+        .env("LIDARNAV_GCS_TOKEN", GCS_TOKEN)
+        .env("LIDARNAV_FOXGLOVE_TOKEN", FOX_TOKEN)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut lines = std::io::BufReader::new(run.stderr.take().unwrap()).lines();
+    let (mut gcs, mut fox) = (None, None);
+    while gcs.is_none() || fox.is_none() {
+        let l = lines.next().expect("no live view lines").unwrap();
+        if let Some(u) = l.strip_prefix("ground station: http://127.0.0.1:") {
+            gcs = Some(u.split('/').next().unwrap().parse::<u16>().unwrap());
+        }
+        if let Some(u) = l.strip_prefix("foxglove: ") {
+            fox = Some(u.to_string());
+        }
+    }
+    std::thread::spawn(move || for _ in lines {});
+    let (gcs, fox) = (gcs.unwrap(), fox.unwrap());
+    assert!(fox.ends_with(&format!("/?token={FOX_TOKEN}")), "{fox}");
+
+    // the ground station: a survey with a pose inside the square
+    let t0 = Instant::now();
+    let state = loop {
+        let (st, body) = http(gcs, "GET", "/api/state", GCS_TOKEN);
+        assert_eq!(st, 200, "{body}");
+        let s: serde_json::Value = serde_json::from_str(&body).unwrap();
+        if s["pose"].is_object() && s["map"]["occupied"].as_u64().unwrap_or(0) > 0 {
+            break s;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(45),
+            "no pose and map on the ground station: {s:#}"
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    assert_eq!(state["state"], "surveying", "{state:#}");
+    let (x, y) = (
+        state["pose"]["x"].as_f64().unwrap(),
+        state["pose"]["y"].as_f64().unwrap(),
+    );
+    assert!(x.abs() < 10.0 && y.abs() < 10.0, "{state:#}");
+    assert!(state["true_pose"].is_null(), "a live run has no truth");
+    let (st, body) = http(gcs, "POST", "/api/stop", GCS_TOKEN);
+    assert_eq!(st, 409, "{body}");
+    assert!(body.contains("drives nothing"), "{body}");
+    assert_eq!(http(gcs, "GET", "/api/state", "wrong-token-0123456789").0, 401);
+
+    // Foxglove: the survey's channels; a pose arrives and is plausible
+    let mut req = fox.as_str().into_client_request().unwrap();
+    req.headers_mut().insert(
+        "sec-websocket-protocol",
+        "foxglove.websocket.v1".parse().unwrap(),
+    );
+    let (mut ws, _) = tungstenite::connect(req).unwrap();
+    if let tungstenite::stream::MaybeTlsStream::Plain(s) = ws.get_ref() {
+        s.set_read_timeout(Some(Duration::from_secs(20))).unwrap();
+    }
+    let mut next_text = || loop {
+        if let tungstenite::Message::Text(t) = ws.read().unwrap() {
+            break serde_json::from_str::<serde_json::Value>(t.as_str()).unwrap();
+        }
+    };
+    assert_eq!(next_text()["op"], "serverInfo");
+    let ad = next_text();
+    let topics: Vec<&str> = ad["channels"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c["topic"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        topics,
+        ["/lidarnav/pose", "/tf", "/lidarnav/points", "/lidarnav/map"]
+    );
+    let pose_id = &ad["channels"][0]["id"];
+    ws.send(tungstenite::Message::Text(
+        serde_json::json!({"op": "subscribe", "subscriptions": [{"id": 1, "channelId": pose_id}]})
+            .to_string()
+            .into(),
+    ))
+    .unwrap();
+    let pose = loop {
+        if let tungstenite::Message::Binary(b) = ws.read().unwrap() {
+            assert_eq!((b[0], &b[1..5]), (1, &1u32.to_le_bytes()[..]));
+            break serde_json::from_slice::<serde_json::Value>(&b[13..]).unwrap();
+        }
+    };
+    assert_eq!(pose["frame_id"], "map");
+    let p = &pose["pose"]["position"];
+    assert!(
+        p["x"].as_f64().unwrap().abs() < 10.0 && p["y"].as_f64().unwrap().abs() < 10.0,
+        "{pose}"
+    );
+    drop(ws);
+
+    assert!(sim.wait().unwrap().success());
+    unsafe { libc::kill(run.id() as i32, libc::SIGINT) };
+    assert!(run.wait().unwrap().success());
+    let s = json(&dir.join("live").join("summary.json"));
+    let views = &s["live_views"];
+    assert!(views["foxglove"]["frames_sent"].as_u64().unwrap() >= 1, "{views:#}");
+    assert!(views["gcs"]["updates"].as_u64().unwrap() > 10, "{views:#}");
+}

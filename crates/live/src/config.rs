@@ -219,12 +219,21 @@ impl AutopilotSection {
     }
 }
 
-/// `[gcs]`: the ground-station link.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+/// `[gcs]`: the ground station and the Foxglove stream of `lidarnav run` (the command line's
+/// `--gcs` and `--foxglove` take precedence). Tokens come from the environment
+/// (`LIDARNAV_GCS_TOKEN`, `LIDARNAV_FOXGLOVE_TOKEN`) or are generated and printed: they are
+/// not kept in the rover file.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct GcsSection {
     /// Where the ground-station server listens (`127.0.0.1:8080`).
-    pub address: SocketAddr,
+    pub address: Option<SocketAddr>,
+    /// Allow `address` to be other than loopback.
+    pub allow_remote: bool,
+    /// Where the Foxglove WebSocket stream listens (`127.0.0.1:8765`).
+    pub foxglove: Option<SocketAddr>,
+    /// Allow `foxglove` to be other than loopback.
+    pub foxglove_allow_remote: bool,
 }
 
 /// `[startup]`.

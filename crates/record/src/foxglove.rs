@@ -199,7 +199,128 @@ pub fn point_cloud_schema() -> String {
     )
 }
 
+/// One message of a Foxglove schema, as run.mcap writes it and the live stream sends it
+/// (JSON encoding, JSON schema): one type, so the two can never differ.
+#[derive(Clone, Debug, PartialEq)]
+pub enum FoxgloveMessage {
+    Pose(PoseInFrame),
+    Poses(PosesInFrame),
+    Transform(FrameTransform),
+    Cloud(PointCloud),
+}
+
+/// The Foxglove schemas lidarnav writes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum FoxgloveSchema {
+    PoseInFrame,
+    PosesInFrame,
+    FrameTransform,
+    PointCloud,
+}
+
+impl FoxgloveSchema {
+    /// The schema's name (`foxglove.PoseInFrame`, …).
+    pub fn name(self) -> &'static str {
+        match self {
+            FoxgloveSchema::PoseInFrame => "foxglove.PoseInFrame",
+            FoxgloveSchema::PosesInFrame => "foxglove.PosesInFrame",
+            FoxgloveSchema::FrameTransform => "foxglove.FrameTransform",
+            FoxgloveSchema::PointCloud => "foxglove.PointCloud",
+        }
+    }
+
+    /// The JSON schema (schema encoding `jsonschema`; messages are encoded `json`).
+    pub fn schema(self) -> String {
+        match self {
+            FoxgloveSchema::PoseInFrame => pose_in_frame_schema(),
+            FoxgloveSchema::PosesInFrame => poses_in_frame_schema(),
+            FoxgloveSchema::FrameTransform => frame_transform_schema(),
+            FoxgloveSchema::PointCloud => point_cloud_schema(),
+        }
+    }
+}
+
+impl FoxgloveMessage {
+    /// A `foxglove.PoseInFrame`.
+    pub fn pose(time: HostTime, frame_id: &str, pose: &Pose3) -> Self {
+        FoxgloveMessage::Pose(PoseInFrame {
+            timestamp: time.into(),
+            frame_id: frame_id.into(),
+            pose: pose.into(),
+        })
+    }
+
+    /// A `foxglove.PosesInFrame` (a planned path).
+    pub fn poses(time: HostTime, frame_id: &str, poses: &[Pose3]) -> Self {
+        FoxgloveMessage::Poses(PosesInFrame {
+            timestamp: time.into(),
+            frame_id: frame_id.into(),
+            poses: poses.iter().map(Pose::from).collect(),
+        })
+    }
+
+    /// A `foxglove.FrameTransform`: `child` in `parent` (the [`Pose3`] mapping child to parent).
+    pub fn transform(time: HostTime, parent: &str, child: &str, pose: &Pose3) -> Self {
+        let p: Pose = pose.into();
+        FoxgloveMessage::Transform(FrameTransform {
+            timestamp: time.into(),
+            parent_frame_id: parent.into(),
+            child_frame_id: child.into(),
+            translation: p.position,
+            rotation: p.orientation,
+        })
+    }
+
+    /// A `foxglove.PointCloud` (see [`point_cloud`]).
+    pub fn cloud(time: HostTime, frame_id: &str, pose: &Pose3, points: &[CloudPoint]) -> Self {
+        FoxgloveMessage::Cloud(point_cloud(time, frame_id, pose, points))
+    }
+
+    pub fn schema(&self) -> FoxgloveSchema {
+        match self {
+            FoxgloveMessage::Pose(_) => FoxgloveSchema::PoseInFrame,
+            FoxgloveMessage::Poses(_) => FoxgloveSchema::PosesInFrame,
+            FoxgloveMessage::Transform(_) => FoxgloveSchema::FrameTransform,
+            FoxgloveMessage::Cloud(_) => FoxgloveSchema::PointCloud,
+        }
+    }
+
+    /// The message's JSON bytes (what run.mcap stores and the live stream sends).
+    pub fn to_json(&self) -> serde_json::Result<Vec<u8>> {
+        match self {
+            FoxgloveMessage::Pose(m) => serde_json::to_vec(m),
+            FoxgloveMessage::Poses(m) => serde_json::to_vec(m),
+            FoxgloveMessage::Transform(m) => serde_json::to_vec(m),
+            FoxgloveMessage::Cloud(m) => serde_json::to_vec(m),
+        }
+    }
+}
+
 impl<W: Write + Seek> RecordWriter<W> {
+    /// Writes a Foxglove message on `topic` (JSON, with its JSON schema).
+    pub fn write_foxglove(
+        &mut self,
+        topic: &str,
+        log_time: HostTime,
+        msg: &FoxgloveMessage,
+    ) -> Result<()> {
+        let s = msg.schema();
+        match msg {
+            FoxgloveMessage::Pose(m) => {
+                self.write_json_with_schema(topic, s.name(), &s.schema(), log_time, m)
+            }
+            FoxgloveMessage::Poses(m) => {
+                self.write_json_with_schema(topic, s.name(), &s.schema(), log_time, m)
+            }
+            FoxgloveMessage::Transform(m) => {
+                self.write_json_with_schema(topic, s.name(), &s.schema(), log_time, m)
+            }
+            FoxgloveMessage::Cloud(m) => {
+                self.write_json_with_schema(topic, s.name(), &s.schema(), log_time, m)
+            }
+        }
+    }
+
     /// Writes a `foxglove.PointCloud` on `topic` (see [`point_cloud`]).
     pub fn write_point_cloud(
         &mut self,
@@ -209,14 +330,8 @@ impl<W: Write + Seek> RecordWriter<W> {
         pose: &Pose3,
         points: &[CloudPoint],
     ) -> Result<()> {
-        let msg = point_cloud(log_time, frame_id, pose, points);
-        self.write_json_with_schema(
-            topic,
-            "foxglove.PointCloud",
-            &point_cloud_schema(),
-            log_time,
-            &msg,
-        )
+        let m = FoxgloveMessage::cloud(log_time, frame_id, pose, points);
+        self.write_foxglove(topic, log_time, &m)
     }
 
     /// Writes a `foxglove.PoseInFrame` on `topic`.
@@ -227,18 +342,8 @@ impl<W: Write + Seek> RecordWriter<W> {
         frame_id: &str,
         pose: &Pose3,
     ) -> Result<()> {
-        let msg = PoseInFrame {
-            timestamp: log_time.into(),
-            frame_id: frame_id.into(),
-            pose: pose.into(),
-        };
-        self.write_json_with_schema(
-            topic,
-            "foxglove.PoseInFrame",
-            &pose_in_frame_schema(),
-            log_time,
-            &msg,
-        )
+        let m = FoxgloveMessage::pose(log_time, frame_id, pose);
+        self.write_foxglove(topic, log_time, &m)
     }
 
     /// Writes a `foxglove.PosesInFrame` on `topic` (a planned path).
@@ -249,18 +354,8 @@ impl<W: Write + Seek> RecordWriter<W> {
         frame_id: &str,
         poses: &[Pose3],
     ) -> Result<()> {
-        let msg = PosesInFrame {
-            timestamp: log_time.into(),
-            frame_id: frame_id.into(),
-            poses: poses.iter().map(Pose::from).collect(),
-        };
-        self.write_json_with_schema(
-            topic,
-            "foxglove.PosesInFrame",
-            &poses_in_frame_schema(),
-            log_time,
-            &msg,
-        )
+        let m = FoxgloveMessage::poses(log_time, frame_id, poses);
+        self.write_foxglove(topic, log_time, &m)
     }
 
     /// Writes a `foxglove.FrameTransform` (`child` in `parent`, i.e. the [`Pose3`] mapping child
@@ -273,21 +368,8 @@ impl<W: Write + Seek> RecordWriter<W> {
         child: &str,
         pose: &Pose3,
     ) -> Result<()> {
-        let p: Pose = pose.into();
-        let msg = FrameTransform {
-            timestamp: log_time.into(),
-            parent_frame_id: parent.into(),
-            child_frame_id: child.into(),
-            translation: p.position,
-            rotation: p.orientation,
-        };
-        self.write_json_with_schema(
-            topic,
-            "foxglove.FrameTransform",
-            &frame_transform_schema(),
-            log_time,
-            &msg,
-        )
+        let m = FoxgloveMessage::transform(log_time, parent, child, pose);
+        self.write_foxglove(topic, log_time, &m)
     }
 }
 
@@ -357,5 +439,53 @@ mod tests {
             assert_eq!(s["title"], title);
             same_shape(&s, &msg, title);
         }
+    }
+
+    /// What `write_foxglove` stores is `to_json`'s bytes, with the schema of `schema()`: the
+    /// live stream (which sends `to_json`) and run.mcap cannot differ.
+    #[test]
+    fn recorded_bytes_are_the_live_bytes() {
+        let p = Pose3::new(
+            lidarnav_core::DQuat::from_rotation_z(0.3),
+            DVec3::new(1.0, -2.0, 0.25),
+        );
+        let t = HostTime::from_secs_f64(1_700_000_000.25);
+        let pts = [CloudPoint {
+            x: 1.0,
+            y: 2.0,
+            z: 3.0,
+            ..Default::default()
+        }];
+        let msgs = [
+            FoxgloveMessage::pose(t, "map", &p),
+            FoxgloveMessage::poses(t, "map", &[p, p]),
+            FoxgloveMessage::transform(t, "map", "base_link", &p),
+            FoxgloveMessage::cloud(t, "map", &p, &pts),
+        ];
+        let mut buf = std::io::Cursor::new(Vec::new());
+        {
+            let mut w = RecordWriter::new(&mut buf, crate::WriterOptions::default()).unwrap();
+            for (i, m) in msgs.iter().enumerate() {
+                w.write_foxglove(&format!("/t{i}"), t, m).unwrap();
+            }
+            w.finish().unwrap();
+        }
+        buf.set_position(0);
+        let mut r = crate::McapReader::new(buf).unwrap();
+        let mut n = 0;
+        while let Some(rec) = r.next_message() {
+            let rec = rec.unwrap();
+            let i: usize = rec.channel.topic[2..].parse().unwrap();
+            let m = &msgs[i];
+            assert_eq!(rec.data, m.to_json().unwrap(), "{}", rec.channel.topic);
+            assert_eq!(rec.log_time, t);
+            let (name, enc, data) = rec.channel.schema.clone().unwrap();
+            assert_eq!(name, m.schema().name());
+            assert_eq!(enc, crate::JSON_SCHEMA_ENCODING);
+            assert_eq!(data, m.schema().schema().into_bytes());
+            assert_eq!(rec.channel.message_encoding, crate::JSON_ENCODING);
+            n += 1;
+        }
+        assert_eq!(n, msgs.len());
     }
 }

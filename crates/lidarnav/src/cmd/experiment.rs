@@ -3,11 +3,11 @@ use crate::ui::Ctx;
 use anyhow::Context;
 use lidarnav_autonomy::{Agent, Mission};
 use lidarnav_cloudio::{create_writer, CloudWriter, Fields, WriteOptions};
-use lidarnav_core::{CloudPoint, DQuat, DVec3, Pose3};
 use lidarnav_experiment::{
     agent_config_for, figure, record_survey_part, run_agent_with, survey_stations, ExperimentError,
     RunOptions, RunResult, TickView,
 };
+use crate::topics::{Cadence, Topic, TopicView};
 use lidarnav_record::McapReader;
 use lidarnav_record::{RecordWriter, Stream};
 use lidarnav_sim::{Channel, Payload, SensorOutput};
@@ -81,27 +81,23 @@ pub fn run(ctx: &Ctx, args: Args) -> anyhow::Result<()> {
     }
 }
 
-/// The files a run writes while it runs: run.mcap (every sensor byte, plus the agent's pose,
-/// plan, point clouds and map on Foxglove channels) and cloud.las.
+/// What a run writes while it runs: run.mcap (every sensor byte, plus the agent's pose,
+/// plan, point clouds and map on Foxglove channels), cloud.las, and the same Foxglove
+/// topics live (`--foxglove`).
 struct Outputs {
     rec: Option<RecordWriter>,
     cloud: Box<dyn CloudWriter>,
     cloud_path: PathBuf,
-    last_pose_t: f64,
-    last_cloud_t: f64,
-    last_map_t: f64,
-    rev: Vec<CloudPoint>,
+    cadence: Cadence,
+    fox: Option<crate::foxglove::FoxgloveLive>,
 }
 
-/// Foxglove topics of run.mcap (frame `map`: the scenario frame; `base_link`: the rover body).
-pub const TOPIC_POSE: &str = "/lidarnav/pose";
-pub const TOPIC_TRUE_POSE: &str = "/lidarnav/true_pose";
-pub const TOPIC_PLAN: &str = "/lidarnav/plan";
-pub const TOPIC_POINTS: &str = "/lidarnav/points";
-pub const TOPIC_MAP: &str = "/lidarnav/map";
-
 impl Outputs {
-    fn create(out: &Path, record: bool) -> anyhow::Result<Outputs> {
+    fn create(
+        out: &Path,
+        record: bool,
+        fox: Option<crate::foxglove::FoxgloveLive>,
+    ) -> anyhow::Result<Outputs> {
         std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
         let rec = if record {
             let p = out.join("run.mcap");
@@ -120,10 +116,8 @@ impl Outputs {
             rec,
             cloud,
             cloud_path,
-            last_pose_t: f64::NEG_INFINITY,
-            last_cloud_t: f64::NEG_INFINITY,
-            last_map_t: f64::NEG_INFINITY,
-            rev: Vec::new(),
+            cadence: Cadence::default(),
+            fox,
         })
     }
 
@@ -142,45 +136,38 @@ impl Outputs {
             .map_err(|e| ExperimentError::Output(format!("run.mcap: {e:#}")))
     }
 
+    /// The Foxglove topics, into run.mcap and to the live stream's subscribers (built once,
+    /// only when one of them takes it).
     fn record(&mut self, v: &TickView) -> anyhow::Result<()> {
-        let Some(w) = self.rec.as_mut() else {
+        let Outputs {
+            rec, fox, cadence, ..
+        } = self;
+        if rec.is_none() && fox.is_none() {
             return Ok(());
+        }
+        let view = TopicView {
+            t: v.t,
+            host: v.host,
+            agent: v.agent,
+            new_points: v.new_points,
+            plan_changed: v.plan_changed,
+            true_pose: Some(v.true_pose),
         };
-        let id = Pose3::new(DQuat::IDENTITY, DVec3::ZERO);
-        // poses at 20 Hz: the estimate (and its transform), the truth beside it
-        if v.t - self.last_pose_t >= 0.05 {
-            self.last_pose_t = v.t;
-            if let Some((_, p)) = v.agent.pose() {
-                w.write_pose(TOPIC_POSE, v.host, "map", &p)?;
-                w.write_frame_transform("/tf", v.host, "map", "base_link", &p)?;
+        let recording = rec.is_some();
+        let live = fox.as_ref();
+        let wanted = |t: Topic| recording || live.is_some_and(|f| f.wanted(t));
+        let mut msgs = Vec::new();
+        cadence.step(&view, &wanted, &mut |t, m| {
+            msgs.push((t, m));
+            Ok(())
+        })?;
+        for (t, m) in &msgs {
+            if let Some(w) = rec.as_mut() {
+                w.write_foxglove(t.name(), v.host, m)?;
             }
-            w.write_pose(TOPIC_TRUE_POSE, v.host, "map", &v.true_pose)?;
-        }
-        if v.plan_changed {
-            if let Some(plan) = v.agent.plan() {
-                let z = v.agent.pose().map_or(0.0, |(_, p)| p.translation.z);
-                let poses: Vec<Pose3> = plan
-                    .poses()
-                    .iter()
-                    .map(|q| Pose3::new(DQuat::from_rotation_z(q.yaw), DVec3::new(q.x, q.y, z)))
-                    .collect();
-                w.write_poses(TOPIC_PLAN, v.host, "map", &poses)?;
+            if let Some(f) = fox.as_mut() {
+                f.publish(*t, v.host, m);
             }
-        }
-        // one revolution of georeferenced points every 0.5 s
-        if v.t - self.last_cloud_t >= 0.4 {
-            self.rev.extend_from_slice(v.new_points);
-        }
-        if v.t - self.last_cloud_t >= 0.5 && !self.rev.is_empty() {
-            self.last_cloud_t = v.t;
-            w.write_point_cloud(TOPIC_POINTS, v.host, "map", &id, &self.rev)?;
-            self.rev.clear();
-        }
-        // the occupied voxels of the map (centres) every second
-        if v.t - self.last_map_t >= 1.0 {
-            self.last_map_t = v.t;
-            let pts = occupied_centres(v.agent);
-            w.write_point_cloud(TOPIC_MAP, v.host, "map", &id, &pts)?;
         }
         Ok(())
     }
@@ -194,25 +181,6 @@ impl Outputs {
         }
         Ok(())
     }
-}
-
-/// The centres of the map's occupied leaves.
-fn occupied_centres(agent: &Agent) -> Vec<CloudPoint> {
-    let tree = agent.tree();
-    let res = tree.resolution();
-    tree.leaves()
-        .filter(|l| tree.is_occupied_log_odds(l.log_odds))
-        .map(|l| {
-            let v = lidarnav_collision::octomap::voxel_index(l.min_key);
-            let h = f64::from(l.span()) / 2.0;
-            CloudPoint {
-                x: ((f64::from(v[0]) + h) * res) as f32,
-                y: ((f64::from(v[1]) + h) * res) as f32,
-                z: ((f64::from(v[2]) + h) * res) as f32,
-                ..Default::default()
-            }
-        })
-        .collect()
 }
 
 /// Runs the on-the-fly experiment and writes its outputs into `a.out`.
@@ -234,7 +202,8 @@ fn drive(
     a: &OnTheFlyArgs,
     prepared_map: Option<lidarnav_experiment::map_quality::MapQuality>,
 ) -> anyhow::Result<RunResult> {
-    let outs = std::cell::RefCell::new(Outputs::create(&a.out, !a.no_recording)?);
+    let fox = crate::foxglove::start(&a.gcs.foxglove, &Topic::SIMULATED)?;
+    let outs = std::cell::RefCell::new(Outputs::create(&a.out, !a.no_recording, fox)?);
     let pb = ctx.progress((a.max_time * 10.0) as u64, "simulated s");
     let mut progress = |t: f64, state: &lidarnav_autonomy::AgentState| {
         pb.set_position((t * 10.0) as u64);
@@ -247,7 +216,8 @@ fn drive(
         max_time_s: a.max_time,
     };
     let area = [sc.area.min, sc.area.max];
-    let mut gcs = crate::gcs::start(&a.gcs, area, agent.tree().resolution())?;
+    let mut gcs = crate::gcs::start(&a.gcs.serve, area, agent.tree().resolution(), true)?;
+    let mut pacer = a.gcs.pacer();
     let (operator, mut bridge) = match gcs.as_mut() {
         Some(g) => (
             Some(&mut g.operator as &mut dyn lidarnav_experiment::Operator),
@@ -261,9 +231,12 @@ fn drive(
         &opts,
         &mut |o| outs.borrow_mut().sink(o),
         &mut |v| {
+            if let Some(p) = pacer.as_mut() {
+                p.wait_for(v.t);
+            }
             outs.borrow_mut().observe(v)?;
             if let Some(b) = bridge.as_mut() {
-                b.observe(v);
+                b.observe(&crate::gcs::LoopView::from(v));
             }
             Ok(())
         },

@@ -3,6 +3,7 @@
 //! drives the rover). `--replay REC.mcap` runs the same pipeline on a recording, which is how
 //! a live run's map and cloud are reproduced offline.
 mod pipeline;
+mod views;
 
 use crate::ui::Ctx;
 use anyhow::{bail, Context};
@@ -40,8 +41,12 @@ pub struct Args {
     pub duration: Option<f64>,
     /// Run the pipeline on a recording instead of the sensors (no start-up check, no new
     /// recording): a live run's own run.mcap gives the same map.bt and cloud.las.
-    #[arg(long, value_name = "REC.mcap", conflicts_with = "mission")]
+    #[arg(long, value_name = "REC.mcap", conflicts_with_all = ["mission", "gcs", "foxglove"])]
     pub replay: Option<PathBuf>,
+    #[command(flatten)]
+    pub gcs: crate::gcs::GcsServeArgs,
+    #[command(flatten)]
+    pub foxglove: crate::foxglove::FoxgloveArgs,
 }
 
 /// `[agent]`: what the onboard loop needs beyond the other sections.
@@ -255,13 +260,6 @@ pub fn run(ctx: &Ctx, args: Args) -> anyhow::Result<()> {
              (issue #16); remove the section to run a survey"
         );
     }
-    if let Some(g) = &file.gcs {
-        tracing::warn!(
-            "[gcs] is configured ({}), but this build has no ground-station server yet \
-             (issue #17): running without it",
-            g.address
-        );
-    }
     if let Some(m) = &args.mission {
         bail!(
             "--mission {}: driving a mission needs the autopilot link ([autopilot]); without \
@@ -269,7 +267,31 @@ pub fn run(ctx: &Ctx, args: Args) -> anyhow::Result<()> {
             m.display()
         );
     }
-    live(ctx, &file, &out, args.duration)
+    let (gcs, fox) = live_view_args(&args, file.gcs.as_ref());
+    let a = &file.agent;
+    let area = [a.area_min_m, a.area_max_m];
+    let views = views::Views::start(&gcs, &fox, area, file.map.resolution_m)?;
+    live(ctx, &file, &out, args.duration, views)
+}
+
+/// The live views' options: the command line's, else the `[gcs]` section's.
+fn live_view_args(
+    args: &Args,
+    section: Option<&GcsSection>,
+) -> (crate::gcs::GcsServeArgs, crate::foxglove::FoxgloveArgs) {
+    let mut gcs = args.gcs.clone();
+    let mut fox = args.foxglove.clone();
+    if let Some(sec) = section {
+        if gcs.gcs.is_none() {
+            gcs.gcs = sec.address;
+            gcs.gcs_allow_remote |= sec.allow_remote;
+        }
+        if fox.foxglove.is_none() {
+            fox.foxglove = sec.foxglove;
+            fox.foxglove_allow_remote |= sec.foxglove_allow_remote;
+        }
+    }
+    (gcs, fox)
 }
 
 fn replay(ctx: &Ctx, file: &RunFile, rec: &Path, out: &Path) -> anyhow::Result<()> {
@@ -355,7 +377,13 @@ fn say(ctx: &Ctx, s: impl AsRef<str>) {
     }
 }
 
-fn live(ctx: &Ctx, file: &RunFile, out: &Path, duration: Option<f64>) -> anyhow::Result<()> {
+fn live(
+    ctx: &Ctx,
+    file: &RunFile,
+    out: &Path,
+    duration: Option<f64>,
+    mut views: views::Views,
+) -> anyhow::Result<()> {
     let (Some(lidar), Some(imu), Some(rtk)) = (&file.lidar, &file.imu, &file.rtk) else {
         let missing: Vec<&str> = [
             ("[lidar]", file.lidar.is_none()),
@@ -445,6 +473,7 @@ fn live(ctx: &Ctx, file: &RunFile, out: &Path, duration: Option<f64>) -> anyhow:
         |m| {
             if err.is_none() {
                 err = p.process(m).err();
+                views.step(&p, m);
             }
         },
     );
@@ -499,19 +528,24 @@ fn live(ctx: &Ctx, file: &RunFile, out: &Path, duration: Option<f64>) -> anyhow:
         // not make the sensors look silent); when the queue is empty, the clock
         let now = match inbox.recv_timeout(Duration::from_millis(20)) {
             Some(m) => {
-                for e in monitor.push(&m) {
+                let health = monitor.push(&m);
+                for e in &health {
                     tracing::warn!("{e}");
-                    events.push(e);
                 }
+                views.health(&health);
+                events.extend(health);
                 p.process(&m)?;
+                views.step(&p, &m);
                 m.log_time
             }
             None => HostTime::now(),
         };
-        for e in monitor.liveness.check(now) {
+        let health = monitor.liveness.check(now);
+        for e in &health {
             tracing::warn!("{e}");
-            events.push(e);
         }
+        views.health(&health);
+        events.extend(health);
         if !synced && survey_start.elapsed().as_secs_f64() >= window {
             synced = true;
             say(
@@ -594,6 +628,7 @@ fn live(ctx: &Ctx, file: &RunFile, out: &Path, duration: Option<f64>) -> anyhow:
         "health_events": events,
         "georef": p.agent.georef().summary(),
         "agent": agent_timing(&p),
+        "live_views": views.summary(),
         "cpu_s": super::experiment::cpu_time_s(),
         "peak_rss_mb": peak_rss_mb(),
     });

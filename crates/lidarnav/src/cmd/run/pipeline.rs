@@ -58,6 +58,8 @@ pub struct Pipeline {
     cloud_path: PathBuf,
     pub counts: PipelineCounts,
     recorder: Option<Recorder>,
+    /// The georeferenced points of the last message processed (for the live views).
+    fresh: Vec<lidarnav_core::CloudPoint>,
 }
 
 impl Pipeline {
@@ -78,11 +80,13 @@ impl Pipeline {
             cloud_path,
             counts: PipelineCounts::default(),
             recorder,
+            fresh: Vec::new(),
         })
     }
 
     /// One message, in processing order: recorded first (live), then mapped.
     pub fn process(&mut self, m: &RawMessage) -> anyhow::Result<()> {
+        self.fresh.clear();
         let w0 = thread_cpu_s();
         if let Some(r) = &self.recorder {
             r.record(&m.stream, m.log_time, &m.data);
@@ -130,8 +134,14 @@ impl Pipeline {
                 .write_points(&pts)
                 .with_context(|| format!("writing {}", self.cloud_path.display()))?;
             self.counts.stage_cpu_s.cloud += thread_cpu_s() - w3;
+            self.fresh = pts;
         }
         Ok(())
+    }
+
+    /// The georeferenced points the last message brought (map frame).
+    pub fn fresh_points(&self) -> &[lidarnav_core::CloudPoint] {
+        &self.fresh
     }
 
     pub fn recorder(&self) -> Option<&Recorder> {
