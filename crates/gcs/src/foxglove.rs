@@ -26,8 +26,8 @@ use tokio::sync::{oneshot, Notify};
 
 use crate::config::{generate_token, token_is_well_formed, Access, GcsError};
 use crate::foxglove_wire::{
-    message_data, parse_client, ChannelAd, ClientMessage, ServerMessage, StatusLevel,
-    Subscription, SUBPROTOCOLS,
+    message_data, parse_client, ChannelAd, ClientMessage, ServerMessage, StatusLevel, Subscription,
+    SUBPROTOCOLS,
 };
 use crate::server::{check_access, error};
 
@@ -132,11 +132,17 @@ impl FoxgloveServer {
         if !cfg.addr.ip().is_loopback() && !cfg.allow_remote {
             return Err(GcsError::FoxgloveRemoteNotAllowed(cfg.addr));
         }
-        if cfg.token.as_deref().is_some_and(|t| !token_is_well_formed(t)) {
+        if cfg
+            .token
+            .as_deref()
+            .is_some_and(|t| !token_is_well_formed(t))
+        {
             return Err(GcsError::BadToken);
         }
         if cfg.channels.is_empty() {
-            return Err(GcsError::BadConfig("a Foxglove stream without channels".into()));
+            return Err(GcsError::BadConfig(
+                "a Foxglove stream without channels".into(),
+            ));
         }
         let listener = std::net::TcpListener::bind(cfg.addr).map_err(|source| GcsError::Bind {
             addr: cfg.addr,

@@ -268,9 +268,7 @@ mod tests {
         let f = message_data(0x0102_0304, 0x1122_3344_5566_7788, b"{}");
         assert_eq!(
             f,
-            [
-                1, 4, 3, 2, 1, 0x88, 0x77, 0x66, 0x55, 0x44, 0x33, 0x22, 0x11, b'{', b'}'
-            ]
+            [1, 4, 3, 2, 1, 0x88, 0x77, 0x66, 0x55, 0x44, 0x33, 0x22, 0x11, b'{', b'}']
         );
         assert_eq!(parse_message_data(&f[..12]), None);
         assert_eq!(parse_message_data(&[2; 20]), None);

@@ -103,9 +103,14 @@ async fn advertises_streams_what_is_subscribed_and_stops_on_unsubscribe() {
         h.channel("/lidarnav/pose").unwrap(),
         h.channel("/lidarnav/map").unwrap(),
     );
-    let (mut ws, proto) = connect(&h, &format!("?token={TOKEN}"), "foxglove.websocket.v1", None)
-        .await
-        .unwrap();
+    let (mut ws, proto) = connect(
+        &h,
+        &format!("?token={TOKEN}"),
+        "foxglove.websocket.v1",
+        None,
+    )
+    .await
+    .unwrap();
     assert_eq!(proto, "foxglove.websocket.v1");
     let info = json(&next(&mut ws).await);
     assert_eq!(info["op"], "serverInfo");
@@ -192,7 +197,10 @@ async fn access_rules() {
     let h = FoxgloveServer::start(config()).unwrap();
     let proto = "foxglove.websocket.v1";
     assert_eq!(connect(&h, "", proto, None).await.err(), Some(401));
-    assert_eq!(connect(&h, "?token=wrong", proto, None).await.err(), Some(401));
+    assert_eq!(
+        connect(&h, "?token=wrong", proto, None).await.err(),
+        Some(401)
+    );
     // a client that does not speak the protocol
     let q = format!("?token={TOKEN}");
     assert_eq!(connect(&h, &q, "", None).await.err(), Some(400));
@@ -226,10 +234,7 @@ async fn access_rules() {
     })
     .unwrap();
     assert_eq!(g.token().len(), 32);
-    assert_eq!(
-        g.url(),
-        format!("ws://{}/?token={}", g.addr(), g.token())
-    );
+    assert_eq!(g.url(), format!("ws://{}/?token={}", g.addr(), g.token()));
 }
 
 #[tokio::test]
@@ -260,7 +265,10 @@ async fn bad_requests_get_a_status_and_the_connection_stays() {
         let s = json(&next(&mut ws).await);
         assert_eq!(s["op"], "status", "{req}");
         assert_eq!(s["level"], level, "{req}: {s}");
-        assert!(s["message"].as_str().unwrap().contains(needle), "{req}: {s}");
+        assert!(
+            s["message"].as_str().unwrap().contains(needle),
+            "{req}: {s}"
+        );
     }
     send(
         &mut ws,

@@ -77,7 +77,10 @@ pub fn start(args: &FoxgloveArgs, topics: &[Topic]) -> anyhow::Result<Option<Fox
 
 impl FoxgloveLive {
     fn id(&self, t: Topic) -> Option<ChannelId> {
-        self.channels.iter().find(|(x, _)| *x == t).map(|(_, id)| *id)
+        self.channels
+            .iter()
+            .find(|(x, _)| *x == t)
+            .map(|(_, id)| *id)
     }
 
     /// Whether a client subscribes to the topic now.

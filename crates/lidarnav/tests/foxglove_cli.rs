@@ -188,9 +188,14 @@ fn a_foxglove_client_sees_the_live_run_as_run_mcap_records_it() {
     let mut crate_seen = false;
     let t0 = Instant::now();
     while !(crate_seen
-        && ["/lidarnav/pose", "/tf", "/lidarnav/points", "/lidarnav/true_pose"]
-            .iter()
-            .all(|t| count.get(*t).copied().unwrap_or(0) >= 3))
+        && [
+            "/lidarnav/pose",
+            "/tf",
+            "/lidarnav/points",
+            "/lidarnav/true_pose",
+        ]
+        .iter()
+        .all(|t| count.get(*t).copied().unwrap_or(0) >= 3))
     {
         assert!(
             t0.elapsed() < Duration::from_secs(60),
@@ -203,7 +208,10 @@ fn a_foxglove_client_sees_the_live_run_as_run_mcap_records_it() {
         assert_eq!(b[0], 0x01, "not a Message Data frame");
         let sub = u32::from_le_bytes(b[1..5].try_into().unwrap());
         let log_ns = u64::from_le_bytes(b[5..13].try_into().unwrap());
-        let topic = by_sub.get(&sub).expect("an unknown subscription id").clone();
+        let topic = by_sub
+            .get(&sub)
+            .expect("an unknown subscription id")
+            .clone();
         let v: serde_json::Value = serde_json::from_slice(&b[13..]).unwrap();
         // every message is stamped with its log time
         assert_eq!(stamp_ns(&v["timestamp"]), log_ns, "{topic}: {v}");
@@ -227,7 +235,9 @@ fn a_foxglove_client_sees_the_live_run_as_run_mcap_records_it() {
                     .map(|k| q[*k].as_f64().unwrap().powi(2))
                     .sum();
                 assert!((n - 1.0).abs() < 1e-6, "{topic}: |q|² = {n}");
-                assert!(q["x"].as_f64().unwrap().abs() < 0.1 && q["y"].as_f64().unwrap().abs() < 0.1);
+                assert!(
+                    q["x"].as_f64().unwrap().abs() < 0.1 && q["y"].as_f64().unwrap().abs() < 0.1
+                );
             }
             "/tf" => {
                 assert_eq!(v["parent_frame_id"], "map");
@@ -236,7 +246,9 @@ fn a_foxglove_client_sees_the_live_run_as_run_mcap_records_it() {
             "/lidarnav/map" => {
                 // occupied voxel centres: the crate (4, 1.8) ± 0.5 m, 0–0.8 m high, shows up
                 crate_seen |= cloud_xyz(&v).iter().any(|p| {
-                    (p[0] - 4.0).abs() < 0.7 && (p[1] - 1.8).abs() < 0.7 && (0.0..1.0).contains(&p[2])
+                    (p[0] - 4.0).abs() < 0.7
+                        && (p[1] - 1.8).abs() < 0.7
+                        && (0.0..1.0).contains(&p[2])
                 });
             }
             "/lidarnav/points" => assert!(!cloud_xyz(&v).is_empty()),
@@ -255,7 +267,10 @@ fn a_foxglove_client_sees_the_live_run_as_run_mcap_records_it() {
         if let Some(s) = child.0.try_wait().unwrap() {
             break s;
         }
-        assert!(t0.elapsed() < Duration::from_secs(90), "the run did not end");
+        assert!(
+            t0.elapsed() < Duration::from_secs(90),
+            "the run did not end"
+        );
         std::thread::sleep(Duration::from_millis(100));
     };
     assert!(status.success());

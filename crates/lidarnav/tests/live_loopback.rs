@@ -342,7 +342,10 @@ fn a_live_survey_shows_on_the_ground_station_and_in_foxglove() {
     let (st, body) = http(gcs, "POST", "/api/stop", GCS_TOKEN);
     assert_eq!(st, 409, "{body}");
     assert!(body.contains("drives nothing"), "{body}");
-    assert_eq!(http(gcs, "GET", "/api/state", "wrong-token-0123456789").0, 401);
+    assert_eq!(
+        http(gcs, "GET", "/api/state", "wrong-token-0123456789").0,
+        401
+    );
 
     // Foxglove: the survey's channels; a pose arrives and is plausible
     let mut req = fox.as_str().into_client_request().unwrap();
@@ -397,6 +400,9 @@ fn a_live_survey_shows_on_the_ground_station_and_in_foxglove() {
     assert!(run.wait().unwrap().success());
     let s = json(&dir.join("live").join("summary.json"));
     let views = &s["live_views"];
-    assert!(views["foxglove"]["frames_sent"].as_u64().unwrap() >= 1, "{views:#}");
+    assert!(
+        views["foxglove"]["frames_sent"].as_u64().unwrap() >= 1,
+        "{views:#}"
+    );
     assert!(views["gcs"]["updates"].as_u64().unwrap() > 10, "{views:#}");
 }

@@ -1,4 +1,5 @@
 //! `lidarnav experiment`: the experiments of the original work, in simulation.
+use crate::topics::{Cadence, Topic, TopicView};
 use crate::ui::Ctx;
 use anyhow::Context;
 use lidarnav_autonomy::{Agent, Mission};
@@ -7,7 +8,6 @@ use lidarnav_experiment::{
     agent_config_for, figure, record_survey_part, run_agent_with, survey_stations, ExperimentError,
     RunOptions, RunResult, TickView,
 };
-use crate::topics::{Cadence, Topic, TopicView};
 use lidarnav_record::McapReader;
 use lidarnav_record::{RecordWriter, Stream};
 use lidarnav_sim::{Channel, Payload, SensorOutput};

@@ -59,10 +59,12 @@ impl Views {
                 true_pose: None,
             };
             let mut msgs = Vec::new();
-            let r = self.cadence.step(&view, &|topic| f.wanted(topic), &mut |topic, msg| {
-                msgs.push((topic, msg));
-                Ok(())
-            });
+            let r = self
+                .cadence
+                .step(&view, &|topic| f.wanted(topic), &mut |topic, msg| {
+                    msgs.push((topic, msg));
+                    Ok(())
+                });
             if r.is_ok() {
                 for (topic, msg) in &msgs {
                     f.publish(*topic, m.log_time, msg);
@@ -97,17 +99,19 @@ impl Views {
         let Some(g) = self.gcs.as_mut() else {
             return;
         };
-        g.bridge.push_events(events.iter().map(|e| lidarnav_gcs::Event {
-            t: e.t,
-            kind: lidarnav_gcs::EventKind::Sensor,
-            code: match e.kind {
-                HealthKind::Silent { .. } => "silent",
-                HealthKind::Back { .. } => "back",
-                HealthKind::RtkDegraded { .. } => "rtk_degraded",
-                HealthKind::RtkFixed { .. } => "rtk_fixed",
+        g.bridge.push_events(events.iter().map(|e| {
+            lidarnav_gcs::Event {
+                t: e.t,
+                kind: lidarnav_gcs::EventKind::Sensor,
+                code: match e.kind {
+                    HealthKind::Silent { .. } => "silent",
+                    HealthKind::Back { .. } => "back",
+                    HealthKind::RtkDegraded { .. } => "rtk_degraded",
+                    HealthKind::RtkFixed { .. } => "rtk_fixed",
+                }
+                .to_string(),
+                detail: e.to_string(),
             }
-            .to_string(),
-            detail: e.to_string(),
         }));
     }
 
