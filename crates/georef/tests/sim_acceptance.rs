@@ -387,6 +387,17 @@ fn accuracy(duration: f64, straight_s: f64) {
     // the output's times are the firing times: the clocks are followed through their drift
     // (a saw-tooth of up to 0.5 ms with 0.3 ms steps before the envelope fit)
     assert!(s.time_offset_us[0].abs() < 25.0, "{s:?}");
+    // … and every 20 ms block's clock error lies in one narrow band: issue #18's "attitude
+    // glitch" (100 of these 4.09 M points 0.14–0.53 m off at t = 19.9–20 s, as if the scan
+    // had turned 1.2°) was the old sync's saw-tooth — its offset stepped by 0.3 ms when a
+    // window closed, and a scoring that matched by time put those points on the firing six
+    // cycles away. With the old sync (bbc32ed^) this run gives blocks from −536 to −173 µs
+    // (overall −275 µs) and the same positions (0 points over 0.1 m, max 4.5 cm); now −56 to
+    // +105 µs (the spread is the straight blocks' matching noise)
+    assert!(
+        s.time_offset_us[2] - s.time_offset_us[1] < 250.0,
+        "clock error per block spreads over {s:?}"
+    );
 
     let mut no_lever = settings(&r);
     no_lever.mounts.antenna_xyz = [0.0; 3];
