@@ -8,10 +8,12 @@
 //! an object is distance 0); it is *below the terrain* when its top lies a whole voxel or more
 //! below `h`. A true object is *in the map* when some occupied voxel in the band lies within
 //! `found_distance_m` of it; objects that rise less than `min_height_m` above the terrain, or
-//! have no part in the band, are reported but not required.
+//! have no part in the band, are reported but not required. The terrain's kerbs (steps of the
+//! ground, e.g. the 12 cm kerb of `park`) are true obstacles too: each is judged as an object
+//! named `kerb N` (its raised strip), so a voxel on a kerb is neither false nor unexplained.
 use lidarnav_core::DVec3;
 use lidarnav_octree::OcTree;
-use lidarnav_sim::scenario::Scenario;
+use lidarnav_sim::scenario::{Kerb, Scenario};
 use lidarnav_sim::world::{Prim, World};
 use serde::Serialize;
 
@@ -95,6 +97,24 @@ pub fn prim_distance(p: &Prim, q: DVec3) -> f64 {
     }
 }
 
+/// Distance from `q` to the raised strip of kerb `k` (its top is the terrain there, which
+/// includes the kerb's height), 0 on or in it.
+fn kerb_distance(world: &World, k: &Kerb, q: DVec3) -> f64 {
+    let (a, b) = (k.from, k.to);
+    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+    let l2 = dx * dx + dy * dy;
+    let t = if l2 > 0.0 {
+        (((q.x - a[0]) * dx + (q.y - a[1]) * dy) / l2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let (px, py) = (a[0] + t * dx, a[1] + t * dy);
+    let horizontal = ((q.x - px).hypot(q.y - py) - 0.5 * k.width).max(0.0);
+    let top = world.terrain.height(px, py);
+    let vertical = (q.z - top).max(0.0);
+    horizontal.hypot(vertical)
+}
+
 /// The vertical extent of a primitive.
 fn prim_z(p: &Prim) -> (f64, f64) {
     match *p {
@@ -143,6 +163,17 @@ pub fn judge(tree: &OcTree, sc: &Scenario, params: QualityParams, from: &[[f64; 
             }
         })
         .collect();
+    let kerbs = &sc.terrain.kerbs;
+    for (i, k) in kerbs.iter().enumerate() {
+        let height = k.height.min(params.band_m);
+        objects.push(ObjectInMap {
+            name: format!("kerb {}", i + 1),
+            height_m: height,
+            required: height >= params.min_height_m,
+            found: false,
+            voxels: 0,
+        });
+    }
     let mut q = MapQuality::default();
     let (amin, amax) = (sc.area.min, sc.area.max);
     for leaf in tree.occupied_leaves() {
@@ -160,6 +191,7 @@ pub fn judge(tree: &OcTree, sc: &Scenario, params: QualityParams, from: &[[f64; 
                     let c = k.map(|v| (v - 32768.0 + 0.5) * res);
                     judge_voxel(
                         &world,
+                        kerbs,
                         &mut objects,
                         &mut q,
                         params,
@@ -181,6 +213,7 @@ pub fn judge(tree: &OcTree, sc: &Scenario, params: QualityParams, from: &[[f64; 
 #[allow(clippy::too_many_arguments)]
 fn judge_voxel(
     world: &World,
+    kerbs: &[Kerb],
     objects: &mut [ObjectInMap],
     q: &mut MapQuality,
     params: QualityParams,
@@ -202,12 +235,16 @@ fn judge_voxel(
     q.occupied_in_band += 1;
     let p = DVec3::new(c[0], c[1], c[2]);
     let mut nearest = f64::INFINITY;
+    let n_obj = objects.len() - kerbs.len();
     for (i, o) in objects.iter_mut().enumerate() {
-        let d = world
-            .object_prims(lidarnav_sim::scenario::Scenario::object_id(i))
-            .iter()
-            .map(|pr| prim_distance(pr, p))
-            .fold(f64::INFINITY, f64::min);
+        let d = match i.checked_sub(n_obj).and_then(|k| kerbs.get(k)) {
+            Some(k) => kerb_distance(world, k, p),
+            None => world
+                .object_prims(lidarnav_sim::scenario::Scenario::object_id(i))
+                .iter()
+                .map(|pr| prim_distance(pr, p))
+                .fold(f64::INFINITY, f64::min),
+        };
         if d <= params.found_distance_m {
             o.found = true;
             o.voxels += 1;
@@ -287,6 +324,29 @@ size = [0.2, 0.2, 0.03]
         let q2 = judge(&t2, &sc, QualityParams::default(), &[]);
         assert_eq!(q2.missed_objects, 1);
         assert!(q2.false_ranges[0].is_nan());
+    }
+
+    #[test]
+    fn a_kerb_is_a_true_obstacle() {
+        let scene = format!(
+            "{SCENE}\n[terrain]\nkerbs = [{{ from = [-4.0, 3.0], to = [4.0, 3.0], width = 0.3, height = 0.12 }}]\n"
+        );
+        let sc = Scenario::from_toml(&scene, "test").unwrap();
+        let mut t = OcTree::new(0.2).unwrap();
+        // on the kerb, at its face (the voxel's centre beside it), and a metre from it
+        hit(&mut t, [0.1, 3.05, 0.1]);
+        hit(&mut t, [1.1, 2.75, 0.1]);
+        hit(&mut t, [0.1, 1.9, 0.1]);
+        let q = judge(&t, &sc, QualityParams::default(), &[]);
+        assert_eq!(q.occupied_in_band, 3);
+        assert_eq!(q.false_in_band, 1, "{:?}", q.false_voxels);
+        let k = q.objects.iter().find(|o| o.name == "kerb 1").unwrap();
+        assert!(k.required && k.found && k.voxels == 2, "{k:?}");
+        // without the kerb's voxels it is missed
+        let mut t2 = OcTree::new(0.2).unwrap();
+        hit(&mut t2, [2.05, 0.05, 0.1]);
+        let q2 = judge(&t2, &sc, QualityParams::default(), &[]);
+        assert_eq!(q2.missed_objects, 1);
     }
 
     #[test]
