@@ -149,6 +149,8 @@ fn corridor_walls_are_mapped_without_holes() {
 /// statistics) drops the sparse returns of a wall seen at a grazing angle 4–8 m away. Without
 /// the outlier removal 5 positions remain, but the far rings' stray returns make 49 false
 /// voxels instead of 12 (σ multiplier 3.0: 34 holes, 48 false; 2.0: 142 holes, 25 false).
+/// Outlier removal after the ground segmentation (obstacle points only) gives 0 holes and 12
+/// false voxels, but loses the 7 cm brick of `low_obstacles_stay_in_the_map` (BENCHMARKS.md).
 #[test]
 #[ignore = "open part of issue #18: walls 4–8 m away have holes while the rover approaches"]
 fn corridor_walls_have_no_holes_while_the_rover_approaches() {
