@@ -80,7 +80,16 @@ pub struct AutopilotConfig {
     /// on a link of its own.
     pub gcs_link: Option<String>,
     /// The ground-station link counts as lost when no GCS heartbeat came for this long, s.
+    /// A ground station is watched on the autopilot's link too (ArduPilot routes its
+    /// heartbeat to every link); its loss counts only once one was seen.
     pub gcs_heartbeat_timeout_s: f64,
+    /// `lidarnav run`: the autopilot link counts as silent (a fault: hold) when no message
+    /// at all came for this long, s (the autopilot streams position and attitude at
+    /// `stream_rate_hz`); 0 judges by the heartbeat time-out alone.
+    pub link_silence_s: f64,
+    /// `lidarnav run`: after lidarnav held the rover for a fault that is gone, ask for GUIDED
+    /// again when the mode is still lidarnav's HOLD (the operator's choice is still GUIDED).
+    pub resume: bool,
 }
 
 impl Default for AutopilotConfig {
@@ -100,12 +109,64 @@ impl Default for AutopilotConfig {
             wheelbase_m: 0.5,
             gcs_link: None,
             gcs_heartbeat_timeout_s: 3.0,
+            link_silence_s: 0.4,
+            resume: true,
         }
+    }
+}
+
+impl AutopilotConfig {
+    /// Checks the values: the link addresses parse, times are positive.
+    pub fn validate(&self) -> Result<(), AutopilotError> {
+        let bad = |key: &str, msg: String| AutopilotError::Config {
+            key: format!("autopilot.{key}"),
+            msg,
+        };
+        self.link
+            .parse::<LinkAddress>()
+            .map_err(|e| bad("link", e.to_string()))?;
+        if let Some(g) = &self.gcs_link {
+            g.parse::<LinkAddress>()
+                .map_err(|e| bad("gcs_link", e.to_string()))?;
+        }
+        for (key, v, min) in [
+            ("heartbeat_timeout_s", self.heartbeat_timeout_s, 0.1),
+            ("heartbeat_period_s", self.heartbeat_period_s, 0.05),
+            ("gcs_heartbeat_timeout_s", self.gcs_heartbeat_timeout_s, 0.1),
+            ("wheelbase_m", self.wheelbase_m, 0.01),
+        ] {
+            if !(v.is_finite() && v >= min) {
+                return Err(bad(key, format!("{v} must be a number ≥ {min}")));
+            }
+        }
+        for (key, v) in [
+            ("stream_rate_hz", self.stream_rate_hz),
+            ("link_silence_s", self.link_silence_s),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(bad(key, format!("{v} must be ≥ 0")));
+            }
+        }
+        if self.link_silence_s > 0.0 && self.stream_rate_hz > 0.0 {
+            let period = 1.0 / self.stream_rate_hz;
+            if self.link_silence_s < 2.0 * period {
+                return Err(bad(
+                    "link_silence_s",
+                    format!(
+                        "{} s is less than two periods of stream_rate_hz ({period:.2} s)",
+                        self.link_silence_s
+                    ),
+                ));
+            }
+        }
+        Ok(())
     }
 }
 
 #[derive(Debug, thiserror::Error)]
 pub enum AutopilotError {
+    #[error("{key}: {msg}")]
+    Config { key: String, msg: String },
     #[error(transparent)]
     Link(#[from] LinkError),
     #[error("no heartbeat from an ArduPilot rover on {link} within {waited_s:.1} s ({seen})")]
@@ -216,7 +277,16 @@ struct Shared {
     text_id: AtomicU8,
     gcs: Option<GcsLink>,
     last_stop: Mutex<LastStop>,
+    /// The last heartbeat of a ground station seen on the autopilot's link.
+    gcs_seen: Mutex<Option<Instant>>,
+    /// The last heartbeat of the vehicle's companion computer seen (a ground station's view).
+    companion_seen: Mutex<Option<Instant>>,
+    /// Gets every byte read from the autopilot (for the recording).
+    tap: Mutex<Option<RawTap>>,
 }
+
+/// A receiver of the autopilot link's raw bytes.
+pub type RawTap = Box<dyn FnMut(&[u8]) + Send>;
 
 impl Shared {
     fn send(&self, msg: &MavMessage) -> bool {
@@ -339,6 +409,16 @@ impl Shared {
     }
 
     fn handle(&self, f: &Frame, now: Instant) {
+        if let MavMessage::HEARTBEAT(h) = &f.msg {
+            if h.mavtype == MavType::MAV_TYPE_GCS {
+                *lock(&self.gcs_seen) = Some(now);
+            }
+            if h.mavtype == MavType::MAV_TYPE_ONBOARD_CONTROLLER
+                && f.header.system_id == u32::from(self.cfg.target_system)
+            {
+                *lock(&self.companion_seen) = Some(now);
+            }
+        }
         let events =
             lock(&self.state).apply(f, self.cfg.target_system, self.cfg.target_component, now);
         for ev in events {
@@ -454,6 +534,9 @@ fn run(shared: Arc<Shared>) {
                     .counters
                     .bytes_in
                     .fetch_add(n as u64, Ordering::Relaxed);
+                if let Some(tap) = lock(&shared.tap).as_mut() {
+                    tap(&buf[..n]);
+                }
                 reader.push(&buf[..n]);
                 let now = Instant::now();
                 while let Some(f) = reader.next() {
@@ -517,6 +600,9 @@ impl Autopilot {
             text_id: AtomicU8::new(0),
             gcs,
             last_stop: Mutex::new(LastStop::default()),
+            gcs_seen: Mutex::new(None),
+            companion_seen: Mutex::new(None),
+            tap: Mutex::new(None),
         });
         let spawn_err = |source| LinkError::Open {
             addr: addr.to_string(),
@@ -558,9 +644,11 @@ impl Autopilot {
         self.shared.link.local_addr()
     }
 
-    /// Waits for the first heartbeat of an ArduPilot rover (start-up check).
+    /// Waits for the first heartbeat of an ArduPilot rover (start-up check), up to `timeout`
+    /// after the link was opened (the link thread collects it meanwhile, so a caller that
+    /// checked its sensors first does not wait twice).
     pub fn wait_heartbeat(&self, timeout: Duration) -> Result<Heartbeat, AutopilotError> {
-        let t0 = Instant::now();
+        let t0 = self.shared.boot;
         loop {
             {
                 let st = lock(&self.shared.state);
@@ -619,6 +707,53 @@ impl Autopilot {
     /// The routed ground-station link's state (`None` without `gcs_link`).
     pub fn gcs_status(&self) -> Option<LinkStatus> {
         self.shared.gcs.as_ref().map(|g| g.status())
+    }
+
+    /// The ground station's state as lidarnav sees it: the routed link's (`gcs_link`), or
+    /// else the heartbeats of a ground station that the autopilot routes to our link.
+    /// `Waiting` until one was seen.
+    pub fn ground_station(&self) -> LinkStatus {
+        if let Some(g) = &self.shared.gcs {
+            return g.status();
+        }
+        let timeout = Duration::from_secs_f64(self.shared.cfg.gcs_heartbeat_timeout_s.max(0.1));
+        match *lock(&self.shared.gcs_seen) {
+            None => LinkStatus::Waiting,
+            Some(t) if t.elapsed() <= timeout => LinkStatus::Up,
+            Some(_) => LinkStatus::Lost,
+        }
+    }
+
+    /// Whether the autopilot link is silent: lost, or no message at all for
+    /// `link_silence_s` (when set) after the first heartbeat.
+    pub fn link_silent(&self) -> bool {
+        if self.link_status() == LinkStatus::Lost {
+            return true;
+        }
+        let s = self.shared.cfg.link_silence_s;
+        if s <= 0.0 {
+            return false;
+        }
+        let st = lock(&self.shared.state);
+        match (st.heartbeat, st.last_message) {
+            (Some(_), Some(t)) => t.elapsed().as_secs_f64() > s,
+            _ => false,
+        }
+    }
+
+    /// When the vehicle's companion computer (lidarnav on the rover) was last heard, as a
+    /// ground station sees it through the autopilot's routing.
+    pub fn companion_seen(&self) -> Option<Instant> {
+        *lock(&self.shared.companion_seen)
+    }
+
+    /// Hands every byte read from the autopilot to `tap` (the recording), on the link thread.
+    pub fn set_tap(&self, tap: RawTap) {
+        *lock(&self.shared.tap) = Some(tap);
+    }
+
+    pub fn config(&self) -> &AutopilotConfig {
+        &self.shared.cfg
     }
 
     /// The local address of the routed ground-station link.

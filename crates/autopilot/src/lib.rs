@@ -10,6 +10,7 @@ pub mod link;
 pub mod mission;
 pub mod mode;
 pub mod state;
+pub mod supervise;
 
 pub use autopilot::{
     ArmPolicy, Autopilot, AutopilotConfig, AutopilotError, AutopilotEvent, LinkStatus, Refusal,
@@ -22,3 +23,4 @@ pub use mavlink;
 pub use mission::{Mission, MissionItem};
 pub use mode::RoverMode;
 pub use state::{AutopilotState, FirmwareVersion, Heartbeat, Severity, StateEvent};
+pub use supervise::{Action, ApView, Fault, SensorName, Supervisor};

@@ -58,6 +58,10 @@ enum Command {
     Experiment(cmd::experiment::Args),
     /// The onboard process: live sensors, start-up checks, raw recording, survey mapping.
     Run(cmd::run::Args),
+    /// The test autopilot (ArduPilot Rover's documented behaviour, SITL JSON physics), as
+    /// `experiment sitl` starts it.
+    #[command(hide = true)]
+    Testpilot(cmd::testpilot::Args),
 }
 
 fn main() -> std::process::ExitCode {
@@ -78,6 +82,7 @@ fn main() -> std::process::ExitCode {
         Command::Plan(a) => cmd::plan::run(&ctx, a),
         Command::Experiment(a) => cmd::experiment::run(&ctx, a),
         Command::Run(a) => cmd::run::run(&ctx, a),
+        Command::Testpilot(a) => cmd::testpilot::run(&ctx, a),
     };
     let result = result.and_then(|()| ctx.take_summary_error().map_or(Ok(()), Err));
     match result {

@@ -1,5 +1,6 @@
-//! The rover-file sections of the live process: `[lidar]`, `[imu]`, `[rtk]`, `[autopilot]`,
-//! `[gcs]`, `[startup]`, `[record]` (docs/rover-config.md). Unknown keys are errors.
+//! The rover-file sections of the live process: `[lidar]`, `[imu]`, `[rtk]`, `[gcs]`,
+//! `[startup]`, `[record]` (docs/rover-config.md). Unknown keys are errors. `[autopilot]` is
+//! `lidarnav_autopilot::AutopilotConfig` (one parser, in the crate that opens the link).
 use crate::probe::LidarExpect;
 use crate::recorder::OnError;
 use lidarnav_velodyne::{ReturnMode, MODEL_PUCK_HIRES, MODEL_VLP16};
@@ -139,86 +140,6 @@ impl SerialSection {
     }
 }
 
-/// `[autopilot]`: the MAVLink link, a serial line or a network address.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct AutopilotSection {
-    /// Serial device (with `baud`).
-    pub device: Option<String>,
-    pub baud: Option<u32>,
-    /// `udp:HOST:PORT` (listen there, as MAVProxy's `udpin`) or `tcp:HOST:PORT` (connect).
-    pub address: Option<String>,
-}
-
-/// The autopilot link, validated.
-#[derive(Clone, Debug, PartialEq, Eq, Serialize)]
-#[serde(tag = "kind", rename_all = "snake_case")]
-pub enum AutopilotLink {
-    Serial { device: String, baud: u32 },
-    Udp { addr: SocketAddr },
-    Tcp { addr: SocketAddr },
-}
-
-impl std::fmt::Display for AutopilotLink {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            AutopilotLink::Serial { device, baud } => write!(f, "{device} at {baud} Bd"),
-            AutopilotLink::Udp { addr } => write!(f, "udp:{addr}"),
-            AutopilotLink::Tcp { addr } => write!(f, "tcp:{addr}"),
-        }
-    }
-}
-
-impl AutopilotSection {
-    /// The link: exactly one of `device` (+ `baud`) and `address`.
-    pub fn link(&self) -> Result<AutopilotLink, ConfigError> {
-        match (&self.device, self.baud, &self.address) {
-            (Some(device), Some(baud), None) => {
-                SerialSection {
-                    device: device.clone(),
-                    baud,
-                }
-                .validate("autopilot")?;
-                Ok(AutopilotLink::Serial {
-                    device: device.clone(),
-                    baud,
-                })
-            }
-            (Some(_), None, None) => {
-                Err(err("autopilot.baud", "a serial device needs a baud rate"))
-            }
-            (None, Some(_), None) => Err(err("autopilot.device", "a baud rate needs a device")),
-            (None, None, Some(a)) => {
-                let (kind, rest) = a.split_once(':').ok_or_else(|| {
-                    err(
-                        "autopilot.address",
-                        format!("{a:?}: expected udp:HOST:PORT or tcp:HOST:PORT"),
-                    )
-                })?;
-                let addr: SocketAddr = rest.parse().map_err(|_| {
-                    err(
-                        "autopilot.address",
-                        format!("{rest:?} is not an address HOST:PORT (numeric host)"),
-                    )
-                })?;
-                match kind {
-                    "udp" => Ok(AutopilotLink::Udp { addr }),
-                    "tcp" => Ok(AutopilotLink::Tcp { addr }),
-                    k => Err(err(
-                        "autopilot.address",
-                        format!("{k:?}: the link is udp: or tcp:"),
-                    )),
-                }
-            }
-            (None, None, None) => Err(err("autopilot", "give either device and baud, or address")),
-            _ => Err(err(
-                "autopilot",
-                "give either device and baud, or address, not both",
-            )),
-        }
-    }
-}
-
 /// `[gcs]`: the ground-station link.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -279,7 +200,6 @@ pub struct LiveConfig {
     pub lidar: Option<LidarSection>,
     pub imu: Option<SerialSection>,
     pub rtk: Option<SerialSection>,
-    pub autopilot: Option<AutopilotSection>,
     pub gcs: Option<GcsSection>,
     pub startup: StartupSection,
     pub record: RecordSection,
@@ -303,9 +223,6 @@ impl LiveConfig {
                     "the IMU and the RTK receiver share a device",
                 ));
             }
-        }
-        if let Some(a) = &self.autopilot {
-            a.link()?;
         }
         let s = &self.startup;
         if !(s.timeout_s.is_finite() && s.timeout_s > 0.0) {
@@ -339,7 +256,6 @@ mod tests {
     struct File {
         lidar: Option<LidarSection>,
         imu: Option<SerialSection>,
-        autopilot: Option<AutopilotSection>,
         record: Option<RecordSection>,
     }
 
@@ -348,7 +264,6 @@ mod tests {
         let f: File = toml::from_str(
             "[lidar]\nbind = \"127.0.0.1\"\ndata_port = 2400\nreturn_mode = \"dual\"\n\
              [imu]\ndevice = \"/dev/ttyACM0\"\nbaud = 921600\n\
-             [autopilot]\naddress = \"udp:127.0.0.1:14550\"\n\
              [record]\non_error = \"hold\"\n",
         )
         .unwrap();
@@ -357,12 +272,6 @@ mod tests {
         assert_eq!(l.position_port, 8308);
         assert_eq!(l.expect().return_mode, ReturnMode::Dual);
         assert_eq!(f.imu.unwrap().port(), "/dev/ttyACM0 at 921600 Bd");
-        assert_eq!(
-            f.autopilot.unwrap().link().unwrap(),
-            AutopilotLink::Udp {
-                addr: "127.0.0.1:14550".parse().unwrap()
-            }
-        );
         assert_eq!(f.record.unwrap().on_error, OnError::Hold);
         for bad in [
             "[lidar]\ndata_prot = 1\n",
@@ -371,30 +280,6 @@ mod tests {
             "[lidar]\nreturn_mode = \"both\"\n",
         ] {
             assert!(toml::from_str::<File>(bad).is_err(), "{bad}");
-        }
-    }
-
-    #[test]
-    fn autopilot_links_are_validated() {
-        let a = |device: Option<&str>, baud, address: Option<&str>| AutopilotSection {
-            device: device.map(str::to_string),
-            baud,
-            address: address.map(str::to_string),
-        };
-        assert!(a(Some("/dev/ttyAMA0"), Some(57_600), None).link().is_ok());
-        assert!(a(None, None, Some("tcp:127.0.0.1:5760")).link().is_ok());
-        for (bad, key) in [
-            (a(Some("/dev/ttyAMA0"), None, None), "autopilot.baud"),
-            (a(None, None, Some("serial:/dev/x")), "autopilot.address"),
-            (a(None, None, Some("udp:localhost")), "autopilot.address"),
-            (a(None, None, None), "autopilot"),
-            (
-                a(Some("/dev/x"), Some(57_600), Some("udp:1.2.3.4:5")),
-                "autopilot",
-            ),
-            (a(Some("/dev/x"), Some(7), None), "autopilot.baud"),
-        ] {
-            assert_eq!(bad.link().unwrap_err().key, key, "{bad:?}");
         }
     }
 

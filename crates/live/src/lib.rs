@@ -17,7 +17,7 @@
 //! - [`emit`]: paced emitters for the simulator on the wire: (time, stream, bytes) out as UDP
 //!   datagrams and through pseudo-terminals, at real time or faster.
 //! - [`config`]: the rover-file sections of the live process (`[lidar]`, `[imu]`, `[rtk]`,
-//!   `[autopilot]`, `[gcs]`, `[startup]`, `[record]`).
+//!   `[gcs]`, `[startup]`, `[record]`; `[autopilot]` is `lidarnav-autopilot`'s).
 //!
 //! Ordering rule (see ARCHITECTURE.md): the readers run on their own threads, so the order in
 //! which messages leave the [`Inbox`] is the *processing order*. The pipeline records what it

@@ -6,7 +6,9 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 /// Names of the built-in scenarios (`random` takes a seed).
-pub const BUILTINS: [&str; 6] = ["square", "benches", "park", "clutter", "maze", "random"];
+pub const BUILTINS: [&str; 7] = [
+    "square", "benches", "park", "clutter", "maze", "crossing", "random",
+];
 
 /// One-line descriptions for `scenario list`.
 pub fn describe(name: &str) -> &'static str {
@@ -16,6 +18,7 @@ pub fn describe(name: &str) -> &'static str {
         "park" => "rough ground, trees (canopy overhang), a table, benches, bins, lamp posts, a kerb, a walking person",
         "clutter" => "hundreds of random boxes around a clear serpentine route",
         "maze" => "a walled maze of 2.5 m corridors, the mission runs through it",
+        "crossing" => "flat 16×10 m field, one 12 m leg with a crate across the straight route (the autopilot experiment's world)",
         "random" => "random terrain and objects from a seed (random:N or --seed N)",
         _ => "",
     }
@@ -37,6 +40,7 @@ pub fn builtin(name: &str, seed: u64) -> Result<Scenario> {
         "park" => park(),
         "clutter" => clutter(),
         "maze" => maze(7),
+        "crossing" => crossing(),
         "random" => random(seed),
         _ => return Err(SimError::UnknownBuiltin(name.to_string())),
     };
@@ -112,6 +116,31 @@ pub fn square() -> Scenario {
             [-7.0, 0.0],
             [-6.5, -6.0],
         ],
+        speed_mps: 1.0,
+    };
+    s
+}
+
+/// The autopilot experiment's world (`experiment sitl`): one short leg east, a crate across
+/// the straight route halfway, a post beside it.
+pub fn crossing() -> Scenario {
+    let mut s = empty("crossing", describe("crossing"), [-8.0, -5.0], [8.0, 5.0]);
+    s.objects = vec![
+        boxo("crate", 40, [0.0, 0.0], [0.8, 1.0, 0.7], 0.0),
+        obj(
+            "post",
+            35,
+            Shape::Cylinder {
+                center: [0.5, 3.0],
+                radius: 0.15,
+                height: 1.2,
+                bottom: 0.0,
+            },
+        ),
+    ];
+    s.mission = Mission {
+        start: [-6.0, 0.0, 0.0],
+        waypoints: vec![[6.0, 0.0]],
         speed_mps: 1.0,
     };
     s

@@ -30,6 +30,11 @@ enum Which {
     /// Randomised worlds and missions (`random:SEED` plus obstacles across the route), with
     /// optional faults; the ground truth judges collisions and feasibility.
     Batch(crate::cmd::batch::BatchArgs),
+    /// The rover on loopback in separate processes: the simulator as the autopilot's physics
+    /// (ArduPilot SITL's JSON interface) and sensors on the wire, the test autopilot or your
+    /// own `ardurover` (--ardupilot), `lidarnav run` driving it over MAVLink in GUIDED; the
+    /// mission uploaded by a ground station.
+    Sitl(crate::cmd::sitl::SitlArgs),
 }
 
 #[derive(clap::Args, Debug, Clone)]
@@ -78,6 +83,11 @@ pub fn run(ctx: &Ctx, args: Args) -> anyhow::Result<()> {
             Ok(())
         }
         Which::Batch(b) => crate::cmd::batch::run(ctx, &b).map(|_| ()),
+        Which::Sitl(a) => {
+            let m = crate::cmd::sitl::run(ctx, &a)?;
+            crate::cmd::sitl::print_summary(ctx, &m, &a.out);
+            Ok(())
+        }
     }
 }
 

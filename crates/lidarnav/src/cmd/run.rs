@@ -2,17 +2,18 @@
 //! then the pipeline; without an autopilot a survey (map, cloud and recording while a person
 //! drives the rover). `--replay REC.mcap` runs the same pipeline on a recording, which is how
 //! a live run's map and cloud are reproduced offline.
+mod drive;
 mod pipeline;
 
 use crate::ui::Ctx;
 use anyhow::{bail, Context};
 use lidarnav_autonomy::{AgentConfig, FollowerConfig, LoopPlannerConfig, MapConfig, SafetyConfig};
+use lidarnav_autopilot::AutopilotConfig;
 use lidarnav_core::{HostTime, Mounts, VehicleParams};
 use lidarnav_filters::ChainConfig;
 use lidarnav_georef::{BaseConfig, GeorefConfig, Settings};
 use lidarnav_live::config::{
-    AutopilotSection, GcsSection, LidarSection, LiveConfig, RecordSection, SerialSection,
-    StartupSection,
+    GcsSection, LidarSection, LiveConfig, RecordSection, SerialSection, StartupSection,
 };
 use lidarnav_live::liveness::Monitor;
 use lidarnav_live::{startup, udp, Inbox, OnError, Readers, Recorder, Sensor, Stream};
@@ -28,8 +29,9 @@ use std::time::{Duration, Instant};
 pub struct Args {
     /// The rover configuration (configs/rover.toml; docs/rover-config.md).
     pub config: PathBuf,
-    /// A mission file (`x y` per line). Driving it needs the autopilot link.
-    #[arg(long)]
+    /// Not taken: with an `[autopilot]` the mission is the one a ground station uploaded to
+    /// the autopilot (docs/autopilot.md); without one `run` is a survey.
+    #[arg(long, hide = true)]
     pub mission: Option<PathBuf>,
     /// The directory this run writes (recording run.mcap, map.bt, cloud.las, summary.json);
     /// default: `[record] dir`/run-<UTC time>.
@@ -42,6 +44,9 @@ pub struct Args {
     /// recording): a live run's own run.mcap gives the same map.bt and cloud.las.
     #[arg(long, value_name = "REC.mcap", conflicts_with = "mission")]
     pub replay: Option<PathBuf>,
+    /// With an autopilot: end once the mission is done and the rover holds.
+    #[arg(long)]
+    pub until_done: bool,
 }
 
 /// `[agent]`: what the onboard loop needs beyond the other sections.
@@ -93,7 +98,8 @@ pub struct RunFile {
     pub lidar: Option<LidarSection>,
     pub imu: Option<SerialSection>,
     pub rtk: Option<SerialSection>,
-    pub autopilot: Option<AutopilotSection>,
+    /// `[autopilot]`: lidarnav_autopilot::AutopilotConfig (docs/rover-config.md).
+    pub autopilot: Option<AutopilotConfig>,
     pub gcs: Option<GcsSection>,
     pub startup: StartupSection,
     pub record: RecordSection,
@@ -111,6 +117,10 @@ impl RunFile {
         f.live()
             .validate()
             .with_context(|| format!("checking the rover configuration {}", path.display()))?;
+        if let Some(a) = &f.autopilot {
+            a.validate()
+                .with_context(|| format!("checking the rover configuration {}", path.display()))?;
+        }
         let a = &f.agent;
         if a.update_every_packets == 0
             || !(a.area_min_m[0] < a.area_max_m[0] && a.area_min_m[1] < a.area_max_m[1])
@@ -138,7 +148,6 @@ impl RunFile {
             lidar: self.lidar.clone(),
             imu: self.imu.clone(),
             rtk: self.rtk.clone(),
-            autopilot: self.autopilot.clone(),
             gcs: self.gcs.clone(),
             startup: self.startup.clone(),
             record: self.record.clone(),
@@ -196,7 +205,7 @@ extern "C" fn on_signal(_: libc::c_int) {
     }
 }
 
-fn install_signals() {
+pub(crate) fn install_signals() {
     let h = on_signal as extern "C" fn(libc::c_int) as libc::sighandler_t;
     // SAFETY: the handler only touches an atomic (and calls _exit)
     unsafe {
@@ -205,7 +214,7 @@ fn install_signals() {
     }
 }
 
-fn stopping() -> bool {
+pub(crate) fn stopping() -> bool {
     STOP.load(Ordering::SeqCst)
 }
 
@@ -248,13 +257,6 @@ pub fn run(ctx: &Ctx, args: Args) -> anyhow::Result<()> {
     if let Some(rec) = &args.replay {
         return replay(ctx, &file, rec, &out);
     }
-    if let Some(a) = &file.autopilot {
-        let link = a.link()?;
-        bail!(
-            "[autopilot] is configured ({link}), but this build has no MAVLink link yet \
-             (issue #16); remove the section to run a survey"
-        );
-    }
     if let Some(g) = &file.gcs {
         tracing::warn!(
             "[gcs] is configured ({}), but this build has no ground-station server yet \
@@ -264,12 +266,17 @@ pub fn run(ctx: &Ctx, args: Args) -> anyhow::Result<()> {
     }
     if let Some(m) = &args.mission {
         bail!(
-            "--mission {}: driving a mission needs the autopilot link ([autopilot]); without \
-             it `run` is a survey",
+            "--mission {}: the mission lives on the autopilot: upload it from the ground \
+             station (MAVProxy `wp load`, QGroundControl) and lidarnav reads it back; without \
+             an [autopilot] `run` is a survey",
             m.display()
         );
     }
-    live(ctx, &file, &out, args.duration)
+    anyhow::ensure!(
+        !args.until_done || file.autopilot.is_some(),
+        "--until-done needs an [autopilot]: a survey has no mission"
+    );
+    live(ctx, &file, &out, args.duration, args.until_done)
 }
 
 fn replay(ctx: &Ctx, file: &RunFile, rec: &Path, out: &Path) -> anyhow::Result<()> {
@@ -355,7 +362,13 @@ fn say(ctx: &Ctx, s: impl AsRef<str>) {
     }
 }
 
-fn live(ctx: &Ctx, file: &RunFile, out: &Path, duration: Option<f64>) -> anyhow::Result<()> {
+fn live(
+    ctx: &Ctx,
+    file: &RunFile,
+    out: &Path,
+    duration: Option<f64>,
+    until_done: bool,
+) -> anyhow::Result<()> {
     let (Some(lidar), Some(imu), Some(rtk)) = (&file.lidar, &file.imu, &file.rtk) else {
         let missing: Vec<&str> = [
             ("[lidar]", file.lidar.is_none()),
@@ -412,6 +425,24 @@ fn live(ctx: &Ctx, file: &RunFile, out: &Path, duration: Option<f64>) -> anyhow:
         .with_context(|| format!("creating {}", rec_path.display()))?;
     let recorder = Recorder::start(writer, file.record.queue);
     let mut p = Pipeline::new(file.agent_config(), out, Some(recorder))?;
+    // the autopilot: its link thread starts now, so its heartbeat arrives while the sensors
+    // are checked; its bytes are recorded with the sensors'
+    let ap = match &file.autopilot {
+        Some(cfg) => {
+            let ap = lidarnav_autopilot::Autopilot::open(cfg.clone())
+                .context("opening the autopilot link ([autopilot] link)")?;
+            let feed = inbox.feed(Stream::Mavlink, ap.link_name());
+            ap.set_tap(Box::new(move |b| {
+                feed.push(HostTime::now(), b.to_vec());
+            }));
+            say(
+                ctx,
+                format!("autopilot: waiting for the heartbeat on {}", ap.link_name()),
+            );
+            Some(ap)
+        }
+        None => None,
+    };
     say(
         ctx,
         format!(
@@ -471,6 +502,36 @@ fn live(ctx: &Ctx, file: &RunFile, out: &Path, duration: Option<f64>) -> anyhow:
             st.fix.map_or("none".into(), |f| format!("{f:?}"))
         ),
     );
+    let mut drive = match ap {
+        Some(ap) => {
+            let timeout = Duration::from_secs_f64(file.startup.timeout_s);
+            let hb = match ap.wait_heartbeat(timeout) {
+                Ok(hb) => hb,
+                Err(e) => {
+                    readers.stop();
+                    let rep = p.take_recorder().map(Recorder::finish);
+                    tracing::info!(?rep, "start-up recording closed");
+                    return Err(e).context("start-up: the autopilot");
+                }
+            };
+            let fw = ap
+                .wait_firmware(Duration::from_secs(2))
+                .map_or("firmware version not reported".to_string(), |v| {
+                    format!("firmware {v}")
+                });
+            say(
+                ctx,
+                format!(
+                    "start-up: ArduPilot rover on {} ({fw}), mode {}, {}",
+                    ap.link_name(),
+                    hb.mode,
+                    if hb.armed { "armed" } else { "disarmed" }
+                ),
+            );
+            Some(drive::Drive::new(ap, file.base.llh))
+        }
+        None => None,
+    };
     let window = if file.startup.sync_window_s > 0.0 {
         file.startup.sync_window_s
     } else {
@@ -497,10 +558,13 @@ fn live(ctx: &Ctx, file: &RunFile, out: &Path, duration: Option<f64>) -> anyhow:
         // silence is judged on the receive timeline: while messages are queued, "now" is the
         // receive time of the one just processed (a pipeline that lags behind its queue does
         // not make the sensors look silent); when the queue is empty, the clock
-        let now = match inbox.recv_timeout(Duration::from_millis(20)) {
+        let now = match inbox.recv_timeout(Duration::from_millis(5)) {
             Some(m) => {
                 for e in monitor.push(&m) {
                     tracing::warn!("{e}");
+                    if let Some(d) = drive.as_mut() {
+                        d.on_health(&e);
+                    }
                     events.push(e);
                 }
                 p.process(&m)?;
@@ -516,8 +580,22 @@ fn live(ctx: &Ctx, file: &RunFile, out: &Path, duration: Option<f64>) -> anyhow:
             synced = true;
             say(
                 ctx,
-                "clocks synchronised: the rover may move (survey: drive it by hand)",
+                if drive.is_some() {
+                    "clocks synchronised: the rover may move (GUIDED from the ground station)"
+                } else {
+                    "clocks synchronised: the rover may move (survey: drive it by hand)"
+                },
             );
+        }
+        if let Some(d) = drive.as_mut() {
+            if d.due() {
+                let failed = held.is_some() && file.record.on_error == OnError::Hold;
+                d.tick(&mut p, &monitor, now, synced, failed, &|s| say(ctx, s));
+            }
+            if until_done && d.finished() {
+                say(ctx, "mission done, the rover holds: writing the outputs");
+                break;
+            }
         }
         if let Some(r) = p.recorder() {
             let h = r.health();
@@ -530,11 +608,12 @@ fn live(ctx: &Ctx, file: &RunFile, out: &Path, duration: Option<f64>) -> anyhow:
                         h.last_error.as_deref().unwrap_or("?"),
                         match file.record.on_error {
                             OnError::Continue => "going on without it",
+                            OnError::Hold if drive.is_some() => "holding the rover",
                             OnError::Hold => "holding: the survey ends",
                         }
                     ),
                 );
-                if file.record.on_error == OnError::Hold {
+                if file.record.on_error == OnError::Hold && drive.is_none() {
                     break;
                 }
             }
@@ -568,6 +647,9 @@ fn live(ctx: &Ctx, file: &RunFile, out: &Path, duration: Option<f64>) -> anyhow:
             last_counts = c.clone();
         }
     }
+    if let Some(d) = drive.as_mut() {
+        d.end();
+    }
     // stop reading; what was read is processed and recorded
     readers.stop();
     while let Some(m) = inbox.recv_timeout(Duration::from_millis(1)) {
@@ -577,8 +659,12 @@ fn live(ctx: &Ctx, file: &RunFile, out: &Path, duration: Option<f64>) -> anyhow:
     let rec = p.take_recorder().map(Recorder::finish).unwrap_or_default();
     let (points, leaves) = p.finish(out)?;
     let (raised, max_raise_ns) = inbox.raised();
+    let autopilot = drive.as_ref().map(drive::Drive::summary);
     let summary = serde_json::json!({
-        "mode": "survey",
+        "mode": if drive.is_some() { "drive" } else { "survey" },
+        "autopilot": autopilot,
+        "agent_state": p.agent.state(),
+        "waypoints_reached": p.agent.metrics().waypoints_reached,
         "output": out,
         "startup": st,
         "survey_seconds": survey_start.elapsed().as_secs_f64(),

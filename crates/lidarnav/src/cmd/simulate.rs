@@ -79,6 +79,20 @@ pub struct Args {
     /// Seconds to wait between creating the pseudo-terminals and sending the first byte.
     #[arg(long, default_value_t = 0.0, requires = "live")]
     pub start_delay: f64,
+    /// Be ArduPilot SITL's physics backend (`ardurover --model JSON`): listen for its servo
+    /// packets here (ArduPilot's port is 9002) and move the rover only by its steering and
+    /// throttle; the sensors go on the wire as with --live alone. Ends at --duration (or
+    /// --max-duration) of simulated time, on SIGINT/SIGTERM, or when the autopilot is silent
+    /// for --idle-timeout.
+    #[arg(long, value_name = "HOST:PORT", requires = "live")]
+    pub physics: Option<std::net::SocketAddr>,
+    /// With --physics: write the ground truth here (JSON: contacts with the true objects, the
+    /// driven trajectory, minimum clearance).
+    #[arg(long, requires = "physics")]
+    pub truth: Option<PathBuf>,
+    /// With --physics: end when no servo packet came for this long, s.
+    #[arg(long, default_value_t = 10.0, requires = "physics")]
+    pub idle_timeout: f64,
 }
 
 /// Hands the simulator's wire bytes to the paced emitter.
@@ -178,6 +192,53 @@ fn live_sink(ctx: &Ctx, args: &Args, sc: &mut lidarnav_sim::Scenario) -> anyhow:
     })
 }
 
+/// `--physics`: the simulator as ArduPilot SITL's physics backend.
+fn physics(
+    ctx: &Ctx,
+    args: &Args,
+    sc: &mut lidarnav_sim::Scenario,
+    addr: std::net::SocketAddr,
+    em: lidarnav_live::emit::Emitter,
+) -> anyhow::Result<()> {
+    anyhow::ensure!(
+        args.trajectory.is_none() && args.waypoints.is_empty(),
+        "--physics: the autopilot drives the rover (no --trajectory or --waypoints)"
+    );
+    anyhow::ensure!(
+        args.idle_timeout.is_finite() && args.idle_timeout > 0.0,
+        "--idle-timeout must be > 0 s"
+    );
+    super::run::install_signals();
+    let t = super::physics::serve(
+        sc,
+        args.seed,
+        addr,
+        em,
+        args.truth.as_deref(),
+        args.duration.unwrap_or(args.max_duration),
+        std::time::Duration::from_secs_f64(args.idle_timeout),
+        &super::run::stopping,
+        ctx.quiet,
+    )?;
+    ctx.summary(&t, || {
+        format!(
+            "{}: {:.1} s simulated under the autopilot ({} steps, {} re-sends), {:.1} m driven, \
+             {} collisions (ground truth), minimum clearance {:.2} m{}",
+            t.scenario,
+            t.sim_seconds,
+            t.steps,
+            t.resends,
+            t.path_length_m,
+            t.collisions,
+            t.min_clearance_m,
+            args.truth
+                .as_ref()
+                .map_or(String::new(), |p| format!("; truth in {}", p.display()))
+        )
+    });
+    Ok(())
+}
+
 fn parse_waypoints(v: &[String]) -> anyhow::Result<Vec<[f64; 2]>> {
     v.iter()
         .map(|s| {
@@ -211,6 +272,11 @@ pub fn run(ctx: &Ctx, args: Args) -> anyhow::Result<()> {
         None
     };
     sc.validate()?;
+    if let Some(addr) = args.physics {
+        if let Some(l) = live.take() {
+            return physics(ctx, &args, &mut sc, addr, l.em);
+        }
+    }
     let opts = SimOptions {
         seed: args.seed,
         truth: !args.no_truth,

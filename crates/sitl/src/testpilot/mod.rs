@@ -43,7 +43,24 @@ pub struct TestPilot {
     seq: u8,
     stop: Arc<AtomicBool>,
     boot: Instant,
+    /// Hears mode and arming changes (right after the frame that changed them) and every
+    /// moving target ignored outside GUIDED.
+    pub on_change: Option<PilotHook>,
 }
+
+/// What [`TestPilot::on_change`] hears.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum PilotEvent {
+    Mode {
+        mode: lidarnav_autopilot::RoverMode,
+        armed: bool,
+    },
+    /// A moving GUIDED target arrived outside GUIDED (and was ignored).
+    IgnoredTarget,
+}
+
+/// See [`TestPilot::on_change`].
+pub type PilotHook = Box<dyn FnMut(PilotEvent) + Send>;
 
 impl TestPilot {
     /// Opens the links (e.g. `udpin:127.0.0.1:14550`, `tcpin:127.0.0.1:5760`) and the physics
@@ -97,6 +114,7 @@ impl TestPilot {
             seq: 0,
             stop,
             boot: Instant::now(),
+            on_change: None,
         })
     }
 
@@ -157,6 +175,7 @@ impl TestPilot {
         let mut last_fast = f64::NEG_INFINITY;
         let mut last_slow = f64::NEG_INFINITY;
         let mut buf = [0u8; 2048];
+        let mut last_state = None;
         while !self.stop.load(Ordering::Relaxed) {
             let now = self.boot.elapsed().as_secs_f64();
             if max_runtime.is_some_and(|m| self.boot.elapsed() > m) {
@@ -171,9 +190,25 @@ impl TestPilot {
                 let own = f.header.system_id == u32::from(self.pilot.cfg.sysid)
                     && f.header.component_id == self.pilot.cfg.compid;
                 if handle && !own {
+                    let ignored = self.pilot.ignored_targets;
                     for (d, m) in self.pilot.on_frame(link, &f, now) {
                         self.send(d, &m);
                     }
+                    if self.pilot.ignored_targets != ignored {
+                        if let Some(h) = self.on_change.as_mut() {
+                            h(PilotEvent::IgnoredTarget);
+                        }
+                    }
+                }
+            }
+            let state = (self.pilot.mode, self.pilot.armed);
+            if last_state != Some(state) {
+                last_state = Some(state);
+                if let Some(h) = self.on_change.as_mut() {
+                    h(PilotEvent::Mode {
+                        mode: state.0,
+                        armed: state.1,
+                    });
                 }
             }
             for (l, m) in self.pilot.mission.poll(now) {
