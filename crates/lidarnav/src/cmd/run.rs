@@ -744,9 +744,16 @@ mod tests {
             ("[lidar]\nport = 2368\n", "port"),
             ("[record]\non_error = \"retry\"\n", "retry"),
             ("[startup]\ntimeout_s = -1\n", "startup.timeout_s"),
+            // the one [autopilot] parser: lidarnav-autopilot's AutopilotConfig
+            ("[autopilot]\naddress = \"udp:1.2.3.4:5\"\n", "address"),
+            ("[autopilot]\nlink = \"serial:/dev/x\"\n", "autopilot.link"),
             (
-                "[autopilot]\naddress = \"serial:/dev/x\"\n",
-                "autopilot.address",
+                "[autopilot]\nlink = \"udpin:127.0.0.1:14550\"\nlink_silence_s = 0.05\n",
+                "autopilot.link_silence_s",
+            ),
+            (
+                "[autopilot]\nlink = \"tcp:127.0.0.1:5762\"\nheartbeat_timeout_s = -1\n",
+                "autopilot.heartbeat_timeout_s",
             ),
         ] {
             let p = dir.join("r.toml");
@@ -754,6 +761,17 @@ mod tests {
             let e = format!("{:#}", RunFile::load(&p).unwrap_err());
             assert!(e.contains(needle), "{text}: {e}");
         }
+        let p = dir.join("ok.toml");
+        std::fs::write(
+            &p,
+            "[autopilot]\nlink = \"serial:/dev/ttyAMA0:921600\"\nwheelbase_m = 0.32\nresume = false\n",
+        )
+        .unwrap();
+        let f = RunFile::load(&p).unwrap();
+        let a = f.autopilot.unwrap();
+        assert_eq!(a.link, "serial:/dev/ttyAMA0:921600");
+        assert!(!a.resume);
+        assert_eq!(a.link_silence_s, 0.4);
         let _ = std::fs::remove_dir_all(&dir);
     }
 }
