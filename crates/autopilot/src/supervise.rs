@@ -326,13 +326,18 @@ mod tests {
         // asked for again (the autopilot is in HOLD by now)
         let t2 = later + Duration::from_millis(100);
         assert_eq!(s.decide(t2, hb, None, GO), Action::Resume);
-        assert_eq!(s.decide(t2, hb, None, GO), Action::Nothing);
-        // a heartbeat after the request: GUIDED is current
-        let fresh = ApView {
-            heartbeat_at: Some(t2 + Duration::from_millis(10)),
-            ..hb
-        };
-        assert_eq!(s.decide(t2, fresh, None, GO), Action::Drive(GO));
+        // after the request GUIDED counts again: targets go out at once (the autopilot
+        // ignores them until its switch, then follows them)
+        assert_eq!(s.decide(t2, hb, None, GO), Action::Drive(GO));
+        assert!(!s.holding());
+        // a new fault: held again, and the old heartbeat is stale again
+        let t3 = t2 + Duration::from_millis(50);
+        s.decide(t3, hb, Some(Fault::GcsLink), GO);
+        assert!(s.holding());
+        assert_eq!(
+            s.decide(t3 + Duration::from_millis(10), hb, None, GO),
+            Action::Resume
+        );
     }
 
     #[test]

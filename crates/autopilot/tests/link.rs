@@ -269,3 +269,69 @@ fn a_lasting_stop_is_reported_once_and_commands_hold_once_per_guided_spell() {
         "HOLD again at once in the new GUIDED spell"
     );
 }
+
+#[test]
+fn a_ground_station_routed_by_the_autopilot_is_watched_and_a_silent_link_is_seen() {
+    let fake = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    let ap = Autopilot::open(AutopilotConfig {
+        link: format!("udpout:{}", fake.local_addr().unwrap()),
+        gcs_heartbeat_timeout_s: 0.5,
+        link_silence_s: 0.3,
+        ..Default::default()
+    })
+    .unwrap();
+    assert_eq!(ap.ground_station(), lidarnav_autopilot::LinkStatus::Waiting);
+    let mut buf = [0u8; 512];
+    let (_, from) = fake.recv_from(&mut buf).unwrap();
+    // the autopilot's heartbeat, and a ground station's routed by it (system 255)
+    let gcs = MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+        custom_mode: 0,
+        mavtype: MavType::MAV_TYPE_GCS,
+        autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
+        base_mode: MavModeFlag::empty(),
+        system_status: MavState::MAV_STATE_ACTIVE,
+        mavlink_version: 3,
+    });
+    let gcs = encode(
+        MavlinkVersion::V2,
+        MavHeader {
+            system_id: 255,
+            component_id: 190,
+            sequence: 0,
+        },
+        &gcs,
+    );
+    fake.send_to(&rover_heartbeat(RoverMode::Guided, 0), from)
+        .unwrap();
+    fake.send_to(&gcs, from).unwrap();
+    ap.wait_heartbeat(Duration::from_secs(2)).unwrap();
+    let t0 = Instant::now();
+    while ap.ground_station() != lidarnav_autopilot::LinkStatus::Up {
+        assert!(
+            t0.elapsed() < Duration::from_secs(2),
+            "the ground station was not seen"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    assert!(!ap.link_silent());
+    // nothing more from either: the link is silent after 0.3 s, the ground station lost after 0.5 s
+    let t0 = Instant::now();
+    while !ap.link_silent() {
+        assert!(t0.elapsed() < Duration::from_secs(2));
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let silent_after = t0.elapsed().as_secs_f64();
+    while ap.ground_station() != lidarnav_autopilot::LinkStatus::Lost {
+        assert!(t0.elapsed() < Duration::from_secs(3));
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let lost_after = t0.elapsed().as_secs_f64();
+    assert!(silent_after < 0.45, "silent after {silent_after:.2} s");
+    assert!(
+        (0.3..0.8).contains(&lost_after),
+        "lost after {lost_after:.2} s"
+    );
+    // the heartbeat time-out (2 s) has not passed: `may_drive` still allows; `lidarnav run`
+    // holds on `link_silent()` first (Fault::AutopilotLink)
+    assert!(ap.may_drive().is_ok());
+}
