@@ -70,6 +70,11 @@ fn every_builtin_mission_is_drivable() {
     for name in BUILTINS.iter().copied().chain(["random:2", "random:99"]) {
         let sc = builtin(name, 1).unwrap();
         let (ok, hit) = drive(&sc);
+        if name == "crossing" {
+            // made so: the crate lies on the straight route (the planner must go around it)
+            assert_eq!(hit.map(|h| h.1), Some("crate".to_string()), "{name}");
+            continue;
+        }
         assert!(hit.is_none(), "{name}: the mission runs into {hit:?}");
         assert!(ok, "{name}: the mission does not finish");
     }
