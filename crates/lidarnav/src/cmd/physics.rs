@@ -60,14 +60,17 @@ pub struct Truth {
 /// late. On the receiving side it is a constant transport delay.
 pub const WIRE_LATENCY: Duration = Duration::from_millis(60);
 
+/// One message for the wire: (log time, stream, bytes).
+type WireMessage = (lidarnav_core::HostTime, Stream, Vec<u8>);
+
 /// The paced emitter on its own thread: the physics loop never waits for the wire.
 fn spawn_wire(
     mut em: Emitter,
 ) -> (
-    std::sync::mpsc::Sender<(lidarnav_core::HostTime, Stream, Vec<u8>)>,
+    std::sync::mpsc::Sender<WireMessage>,
     std::thread::JoinHandle<Emitter>,
 ) {
-    let (tx, rx) = std::sync::mpsc::channel::<(lidarnav_core::HostTime, Stream, Vec<u8>)>();
+    let (tx, rx) = std::sync::mpsc::channel::<WireMessage>();
     let h = std::thread::spawn(move || {
         let mut first = true;
         for (t, s, b) in rx {
@@ -168,7 +171,7 @@ pub fn serve(
             Ok(p) => p,
             Err(e) => {
                 truth.bad_packets += 1;
-                if truth.bad_packets == 1 || truth.bad_packets % 1000 == 0 {
+                if truth.bad_packets == 1 || truth.bad_packets.is_multiple_of(1000) {
                     tracing::warn!(error = %e, count = truth.bad_packets, "not a servo packet");
                 }
                 continue;
