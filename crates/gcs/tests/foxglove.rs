@@ -172,6 +172,9 @@ async fn advertises_streams_what_is_subscribed_and_stops_on_unsubscribe() {
     h.publish(map, 40, b"m".to_vec());
     let c = data(&next(&mut ws).await);
     assert_eq!((c.0, c.1), (8, 40), "only the map is still subscribed");
+    // the server counts a frame once its write has completed, which may be just after the
+    // client has read it: wait for the count, then it must be exactly the four frames read
+    until("four frames counted", || h.stats().frames_sent >= 4).await;
     let s = h.stats();
     assert_eq!((s.clients, s.subscriptions), (1, 1));
     assert_eq!(s.frames_sent, 4);
@@ -317,6 +320,8 @@ async fn a_slow_client_gets_the_newest_message_never_a_backlog() {
         last = t;
         got += 1;
     }
+    // counted once the write has completed (see above)
+    until("every frame read counted", || h.stats().frames_sent >= got).await;
     let s = h.stats();
     assert_eq!(s.frames_sent, got);
     assert_eq!(s.dropped + got, N, "{s:?}");
