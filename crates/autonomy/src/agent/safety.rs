@@ -198,9 +198,9 @@ impl Agent {
     /// The same manoeuvre turns the rover where it cannot turn forward: stopped because every
     /// new plan's follower arc collided ([`StopReason::EveryPlanBlocked`] after refused
     /// predicted motions — a goal behind the rover with an obstacle in the way of a forward
-    /// U-turn), it reverses [`ESCAPE_M`] at full lock towards the goal's side, which turns
-    /// its heading towards the goal (a multi-point turn, at most [`MAX_TURN_ESCAPES`] per
-    /// waypoint), under the same checks.
+    /// U-turn), it reverses [`ESCAPE_M`] at full lock steering away from the goal's side,
+    /// which turns its heading towards the goal (a multi-point turn, at most
+    /// [`MAX_TURN_ESCAPES`] per waypoint), under the same checks.
     pub(super) fn back_out(&mut self, now: HostTime, pose: Pose2) -> DriveCommand {
         let inside = matches!(&self.state, AgentState::Stopped(r) if r.is_start_in_collision());
         let turning = self.turn_around
