@@ -147,7 +147,8 @@ async fn advertises_streams_what_is_subscribed_and_stops_on_unsubscribe() {
         (7, 1_700_000_000_123_456_789, b"{\"x\":1}".as_slice())
     );
 
-    // both channels: each frame carries its own subscription id, in log-time order
+    // both channels: each frame carries its own subscription id (log-time order holds only
+    // within one wake-up of the writer: the first publish may be sent before the second)
     send(
         &mut ws,
         serde_json::json!({"op": "subscribe", "subscriptions": [{"id": 8, "channelId": 2}]}),
@@ -158,8 +159,9 @@ async fn advertises_streams_what_is_subscribed_and_stops_on_unsubscribe() {
     h.publish(pose, 10, b"p".to_vec());
     let a = data(&next(&mut ws).await);
     let b = data(&next(&mut ws).await);
-    assert_eq!((a.0, a.1), (7, 10));
-    assert_eq!((b.0, b.1), (8, 20));
+    let mut got = [(a.0, a.1), (b.0, b.1)];
+    got.sort();
+    assert_eq!(got, [(7, 10), (8, 20)]);
 
     // unsubscribed: no longer sent
     send(
