@@ -7,13 +7,17 @@
 # recorder and zstd included), peak memory, drops and losses, then checks that the recording
 # decodes completely (`lidarnav inspect`) and that its replay gives the same map and cloud.
 # Usage: scripts/bench-live.sh [SIM_SECONDS] [SPEED] [SCENARIO]
-#   (LIDARNAV_BIN=... a prebuilt release binary; SPEED 2 streams twice as fast, for soaks)
+#   (LIDARNAV_BIN=... a prebuilt release binary; SPEED 2 streams twice as fast, for soaks;
+#    BENCH_LIVE_CLOUD=false: no cloud.las, for hour-long soaks — it grows by ≈ 3.5 MB/s)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 secs="${1:-60}"
 speed="${2:-1}"
 scenario="${3:-test-data/live/square-live.toml}"
 bin="${LIDARNAV_BIN:-}"
+cloud="${BENCH_LIVE_CLOUD:-true}"
+outputs="map.bt"
+[ "$cloud" = true ] && outputs="map.bt cloud.las"
 if [ -z "$bin" ]; then
   cargo build --release -p lidarnav >&2
   bin="$PWD/target/release/lidarnav"
@@ -38,6 +42,7 @@ baud = 115200
 timeout_s = 60
 [record]
 queue = 65536
+cloud = $cloud
 [agent]
 area_min_m = [-15.0, -15.0]
 area_max_m = [15.0, 15.0]
@@ -57,10 +62,16 @@ wait $sim
 sleep 1
 kill -INT $run
 wait $run
+# the outputs' sizes and digests; a long soak's cloud is large, so the live one is kept only as
+# its digest (the replay's is compared with it)
+du -b "$tmp/live"/* | sed "s|$tmp/||" >"$tmp/sizes.txt"
+for f in $outputs; do sha256sum <"$tmp/live/$f" | cut -d' ' -f1 >"$tmp/live/$f.sha256"; done
+rm -f "$tmp/live/cloud.las"
 "$bin" -q run "$tmp/rover.toml" --replay "$tmp/live/run.mcap" --record "$tmp/replay" >/dev/null
-python3 - "$tmp" "$secs" "$speed" <<'PY'
-import json, sys, filecmp
-d, secs, speed = sys.argv[1], float(sys.argv[2]), float(sys.argv[3])
+for f in $outputs; do sha256sum <"$tmp/replay/$f" | cut -d' ' -f1 >"$tmp/replay/$f.sha256"; done
+python3 - "$tmp" "$secs" "$speed" "$outputs" <<'PY'
+import json, sys
+d, secs, speed, outputs = sys.argv[1], float(sys.argv[2]), float(sys.argv[3]), sys.argv[4].split()
 s = json.load(open(f"{d}/live/summary.json"))
 sim = json.load(open(f"{d}/sim.json"))
 wall = s["survey_seconds"]
@@ -94,7 +105,9 @@ rp = json.load(open(f"{d}/replay/summary.json"))
 keys = ["lidar_packets", "position_packets", "imu_reads", "gnss_reads"]
 print(f"  the recording decodes completely: loss {rp['recording_loss']}, replayed messages equal "
       f"the processed ones: {all(rp['processed'][k] == p[k] for k in keys)}")
-same = all(filecmp.cmp(f"{d}/live/{f}", f"{d}/replay/{f}", shallow=False) for f in ["map.bt", "cloud.las"])
-print(f"  replay gives the same map.bt and cloud.las: {same}")
+same = all(open(f"{d}/live/{f}.sha256").read() == open(f"{d}/replay/{f}.sha256").read()
+           for f in outputs)
+print("  outputs (bytes): " + ", ".join(" ".join(l.split()[::-1]) for l in open(f"{d}/sizes.txt")))
+print(f"  replay gives the same {' and '.join(outputs)}: {same}")
 PY
 "$bin" -q inspect "$tmp/live/run.mcap" | head -8

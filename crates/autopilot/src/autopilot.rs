@@ -940,26 +940,47 @@ impl Autopilot {
         mission: Mission,
         timeout: Duration,
     ) -> Result<(), AutopilotError> {
-        let merr = |source| AutopilotError::Mission {
-            link: self.link_name(),
-            source,
-        };
-        let (u, count) =
-            MissionUpload::start(self.shared.target(), mission, Instant::now()).map_err(merr)?;
-        *lock(&self.shared.upload) = Some((u, None));
-        self.shared.send(&count);
+        self.start_upload(mission)?;
         let t0 = Instant::now();
         loop {
-            let result = lock(&self.shared.upload)
-                .as_mut()
-                .and_then(|(_, r)| r.take());
-            match result {
-                Some(Ok(_)) => return Ok(()),
-                Some(Err(e)) => return Err(merr(e)),
-                None if t0.elapsed() > timeout => return Err(merr(MissionError::Timeout(0))),
+            match self.upload_result() {
+                Some(r) => return r,
+                None if t0.elapsed() > timeout => {
+                    *lock(&self.shared.upload) = None;
+                    return Err(AutopilotError::Mission {
+                        link: self.link_name(),
+                        source: MissionError::Timeout(0),
+                    });
+                }
                 None => std::thread::sleep(Duration::from_millis(10)),
             }
         }
+    }
+
+    /// Starts uploading a mission without waiting (the link thread answers the autopilot's
+    /// requests); [`Autopilot::upload_result`] says when it ended. A new upload replaces
+    /// one in progress.
+    pub fn start_upload(&self, mission: Mission) -> Result<(), AutopilotError> {
+        let (u, count) = MissionUpload::start(self.shared.target(), mission, Instant::now())
+            .map_err(|source| AutopilotError::Mission {
+                link: self.link_name(),
+                source,
+            })?;
+        *lock(&self.shared.upload) = Some((u, None));
+        self.shared.send(&count);
+        Ok(())
+    }
+
+    /// The result of the upload started last, once (`None` while it runs or when none was
+    /// started); the link thread times a silent autopilot out.
+    pub fn upload_result(&self) -> Option<Result<(), AutopilotError>> {
+        let mut slot = lock(&self.shared.upload);
+        let r = slot.as_mut().and_then(|(_, r)| r.take())?;
+        *slot = None;
+        Some(r.map(|_| ()).map_err(|source| AutopilotError::Mission {
+            link: self.link_name(),
+            source,
+        }))
     }
 
     /// Sends a STATUSTEXT (to the ground station, through the autopilot's routing); texts

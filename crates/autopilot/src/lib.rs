@@ -23,4 +23,4 @@ pub use mavlink;
 pub use mission::{Mission, MissionItem};
 pub use mode::RoverMode;
 pub use state::{AutopilotState, FirmwareVersion, Heartbeat, Severity, StateEvent};
-pub use supervise::{Action, ApView, Fault, SensorName, Supervisor};
+pub use supervise::{Action, ApView, Fault, OperatorOrder, SensorName, Supervisor};

@@ -37,9 +37,21 @@ impl fmt::Display for SensorName {
     }
 }
 
+/// An order of the operator at lidarnav's own ground station (the web page or its API).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum OperatorOrder {
+    /// Hold until `resume`.
+    Pause,
+    /// Stop now; only `resume` (or a new mission) moves the rover again.
+    Stop,
+}
+
 /// Why lidarnav holds the rover.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Fault {
+    /// The operator paused or stopped the rover at lidarnav's ground station.
+    Operator(OperatorOrder),
     /// The sensor's valid data stopped (the liveness watch).
     SensorSilent(SensorName),
     /// The RTK solution is not fixed (float, SPP, …).
@@ -61,6 +73,8 @@ impl Fault {
     /// A stable snake_case name.
     pub fn kind(&self) -> &'static str {
         match self {
+            Fault::Operator(OperatorOrder::Pause) => "operator_pause",
+            Fault::Operator(OperatorOrder::Stop) => "operator_stop",
             Fault::SensorSilent(SensorName::Lidar) => "lidar_silent",
             Fault::SensorSilent(SensorName::Imu) => "imu_silent",
             Fault::SensorSilent(SensorName::Rtk) => "rtk_silent",
@@ -83,6 +97,8 @@ impl Fault {
 impl fmt::Display for Fault {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
+            Fault::Operator(OperatorOrder::Pause) => f.write_str("paused by the operator"),
+            Fault::Operator(OperatorOrder::Stop) => f.write_str("stopped by the operator"),
             Fault::SensorSilent(s) => write!(f, "{s} stream stopped"),
             Fault::RtkNotFixed(m) => write!(f, "RTK not fixed ({m:?})"),
             Fault::AutopilotLink => f.write_str("autopilot link lost"),
@@ -130,6 +146,9 @@ pub struct Supervisor {
     hold_sent: Option<Instant>,
     /// The fault in force, and since when.
     current: Option<(Fault, Instant)>,
+    /// The operator clicked `resume`: hand GUIDED back once after lidarnav's own hold even
+    /// when `resume` is not configured (the click is the operator's decision).
+    resume_once: bool,
 }
 
 /// How often a GUIDED request is repeated while the heartbeat still shows HOLD.
@@ -144,7 +163,14 @@ impl Supervisor {
             last_resume: None,
             hold_sent: None,
             current: None,
+            resume_once: false,
         }
+    }
+
+    /// The operator asked to go on (lidarnav's ground station): the next tick without a
+    /// fault in lidarnav's own HOLD asks for GUIDED, whatever `resume` says.
+    pub fn operator_resume(&mut self) {
+        self.resume_once = true;
     }
 
     /// Whether lidarnav holds the rover for a fault now (in GUIDED or in its own HOLD).
@@ -191,6 +217,7 @@ impl Supervisor {
             (RoverMode::Guided, None) => {
                 self.held_by_us = false;
                 self.last_resume = None;
+                self.resume_once = false;
                 if ap.armed {
                     Action::Drive(cmd)
                 } else {
@@ -208,10 +235,12 @@ impl Supervisor {
                 }
             }
             (RoverMode::Hold, None) if self.held_by_us => {
-                if !self.resume || !ap.armed {
+                if !(self.resume || self.resume_once) || !ap.armed {
                     self.held_by_us = false;
+                    self.resume_once = false;
                     return Action::Nothing;
                 }
+                self.resume_once = false;
                 let again = self
                     .last_resume
                     .is_none_or(|t| now.duration_since(t) >= RESUME_REPEAT);
@@ -379,6 +408,40 @@ mod tests {
         let done = Fault::Agent(StopReason::MissionDone);
         s.decide(t, view(RoverMode::Guided, true), Some(done.clone()), GO);
         s.decide(t, view(RoverMode::Hold, true), Some(done), GO);
+        assert_eq!(
+            s.decide(t, view(RoverMode::Hold, true), None, GO),
+            Action::Nothing
+        );
+    }
+
+    #[test]
+    fn the_operators_resume_hands_guided_back_even_without_the_setting() {
+        let t = Instant::now();
+        let pause = Fault::Operator(OperatorOrder::Pause);
+        let mut s = Supervisor::new(false);
+        assert_eq!(
+            s.decide(t, view(RoverMode::Guided, true), Some(pause.clone()), GO),
+            Action::Hold(pause.clone())
+        );
+        // paused: the autopilot holds, lidarnav keeps saying why
+        assert_eq!(
+            s.decide(t, view(RoverMode::Hold, true), Some(pause.clone()), GO),
+            Action::Hold(pause)
+        );
+        // the click: GUIDED once, although `resume` is off
+        s.operator_resume();
+        assert_eq!(
+            s.decide(t, view(RoverMode::Hold, true), None, GO),
+            Action::Resume
+        );
+        assert_eq!(
+            s.decide(t, view(RoverMode::Guided, true), None, GO),
+            Action::Drive(GO)
+        );
+        // a later fault's end does not resume by itself: the click was used up
+        let f = Fault::GcsLink;
+        s.decide(t, view(RoverMode::Guided, true), Some(f.clone()), GO);
+        s.decide(t, view(RoverMode::Hold, true), Some(f), GO);
         assert_eq!(
             s.decide(t, view(RoverMode::Hold, true), None, GO),
             Action::Nothing

@@ -124,7 +124,7 @@ pub(crate) fn token_is_well_formed(t: &str) -> bool {
 }
 
 /// A fresh random token: 32 hex digits (128 bits).
-pub(crate) fn generate_token() -> String {
+pub fn generate_token() -> String {
     use rand::RngCore;
     let mut b = [0u8; 16];
     rand::rngs::OsRng.fill_bytes(&mut b);

@@ -23,7 +23,7 @@ mod server;
 mod state;
 pub mod wire;
 
-pub use config::{GcsConfig, GcsError};
+pub use config::{generate_token, GcsConfig, GcsError};
 pub use foxglove::{
     ChannelId, FoxgloveChannel, FoxgloveConfig, FoxgloveHandle, FoxgloveServer, FoxgloveStats,
 };

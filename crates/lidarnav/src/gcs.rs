@@ -92,6 +92,10 @@ pub struct LoopView<'a> {
     pub applied: &'a [Control],
     /// A survey: lidarnav drives nothing (the state is `surveying`).
     pub survey: bool,
+    /// The state as the caller knows it better than the agent does (`run` through the
+    /// autopilot: lidarnav's hold for a fault, the operator's mode), unless paused or
+    /// stopped.
+    pub status: Option<AgentStatus>,
 }
 
 impl<'a> From<&'a TickView<'a>> for LoopView<'a> {
@@ -106,6 +110,7 @@ impl<'a> From<&'a TickView<'a>> for LoopView<'a> {
             hold: v.hold,
             applied: v.applied,
             survey: false,
+            status: None,
         }
     }
 }
@@ -316,6 +321,7 @@ impl Bridge {
                 state: AgentStateKind::Stopped,
                 reason: Some("stopped by the operator".into()),
             },
+            _ if v.status.is_some() => v.status.clone().unwrap_or_default(),
             (None, AgentState::Initialising) => AgentStatus {
                 state: AgentStateKind::Initialising,
                 reason: Some("waiting for every sensor and a first map".into()),

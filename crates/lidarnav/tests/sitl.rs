@@ -310,3 +310,144 @@ fn no_heartbeat_at_start_up_is_an_error_naming_the_link() {
         "{err}"
     );
 }
+
+/// One HTTP/1.1 request with the token to a loopback server; (status, body). `None` while
+/// nothing listens yet.
+fn http(port: u16, method: &str, path: &str, token: &str, body: &str) -> Option<(u16, String)> {
+    use std::io::{Read, Write};
+    let mut s = std::net::TcpStream::connect(("127.0.0.1", port)).ok()?;
+    s.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+    let req = format!(
+        "{method} {path} HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nAuthorization: Bearer {token}\r\n\
+         Content-Type: application/json\r\nConnection: close\r\nContent-Length: {}\r\n\r\n{body}",
+        body.len()
+    );
+    s.write_all(req.as_bytes()).ok()?;
+    let mut out = String::new();
+    s.read_to_string(&mut out).ok()?;
+    let status = out.get(9..12)?.parse().ok()?;
+    let body = out.split_once("\r\n\r\n").map(|x| x.1.to_string())?;
+    Some((status, body))
+}
+
+#[test]
+fn lidarnavs_own_ground_station_pauses_resumes_and_replaces_the_mission_through_the_autopilot() {
+    const TOKEN: &str = "sitl-gcs-token-0123456789";
+    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("out");
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let mut exp = Command::new(bin())
+        .args(["-q", "experiment", "sitl", "crossing", "--max-time", "100"])
+        .args(["--gcs", &format!("127.0.0.1:{port}")])
+        .env("LIDARNAV_GCS_TOKEN", TOKEN)
+        .arg("-o")
+        .arg(&dir)
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap();
+    let state = || -> Option<serde_json::Value> {
+        let (st, body) = http(port, "GET", "/api/state", TOKEN, "")?;
+        (st == 200).then(|| serde_json::from_str(&body).unwrap())
+    };
+    // an accepted command is 202: the control loop applies it in its next cycle
+    let post = |path: &str, body: &str| http(port, "POST", path, TOKEN, body).map(|r| r.0);
+    let wait = |what: &str, f: &dyn Fn(&serde_json::Value) -> bool| -> f64 {
+        let t0 = Instant::now();
+        loop {
+            if let Some(s) = state() {
+                if f(&s) {
+                    return unix_now();
+                }
+            }
+            assert!(
+                t0.elapsed() < Duration::from_secs(70),
+                "{what}: never; last state {:?}\n{}",
+                state(),
+                logs(&dir)
+            );
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    };
+    // lidarnav drives the scenario's mission through the autopilot (GUIDED)
+    wait("driving", &|s| {
+        s["state"] == "driving" && s["command_speed_mps"].as_f64().unwrap_or(0.0) > 0.2
+    });
+    // pause: lidarnav holds the autopilot, the page says so
+    assert_eq!(post("/api/pause", ""), Some(202));
+    let paused_at = wait("paused", &|s| s["state"] == "paused");
+    // a new mission while paused goes to the autopilot and moves nothing by itself
+    // (the page's map frame has the base station at its origin: the scenario's waypoint
+    // (6, 0), then 2 m back and 3 m to the right of it)
+    let w = state().unwrap()["waypoints"][0].clone();
+    let (wx, wy) = (w[0].as_f64().unwrap(), w[1].as_f64().unwrap());
+    let body = format!(
+        r#"{{"waypoints": [[{wx}, {wy}], [{}, {}]]}}"#,
+        wx - 2.0,
+        wy - 3.0
+    );
+    assert_eq!(post("/api/mission", &body), Some(202));
+    wait("the new mission taken", &|s| {
+        s["waypoints"].as_array().is_some_and(|w| w.len() == 2) && s["state"] == "paused"
+    });
+    std::thread::sleep(Duration::from_secs(1));
+    let resumed_at = unix_now();
+    assert_eq!(post("/api/resume", ""), Some(202));
+    wait("driving again", &|s| s["state"] == "driving");
+    let st = exp.wait().unwrap();
+    assert!(st.success(), "{}", logs(&dir));
+    let m = json(&dir.join("metrics.json"));
+    let truth = json(&dir.join("truth.json"));
+    let summary = json(&dir.join("run/summary.json"));
+    let ctx = format!("{m:#}\n{}", logs(&dir));
+    // the pause was a HOLD of the autopilot, commanded in GUIDED, within 0.5 s
+    let h = m["holds"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|h| h["kind"] == "operator_pause")
+        .unwrap_or_else(|| panic!("no hold for the pause\n{ctx}"));
+    assert_eq!(h["mode"], "GUIDED", "{ctx}");
+    let lat = h["latency_s"].as_f64().unwrap();
+    assert!(
+        (0.0..=0.5).contains(&lat),
+        "HOLD {lat:.3} s after the pause\n{ctx}"
+    );
+    // the ground truth: the rover stood from 1 s after the pause until the resume
+    let t0 = truth["start_unix_s"].as_f64().unwrap();
+    let traj = truth["trajectory"].as_array().unwrap();
+    let at = |t: f64| {
+        traj.iter()
+            .find(|p| t0 + p[0].as_f64().unwrap() >= t)
+            .map(|p| (p[1].as_f64().unwrap(), p[2].as_f64().unwrap()))
+            .unwrap()
+    };
+    let (a, b) = (at(paused_at + 1.0), at(resumed_at - 0.1));
+    let drift = (a.0 - b.0).hypot(a.1 - b.1);
+    assert!(
+        drift < 0.05,
+        "the rover moved {drift:.2} m while paused\n{ctx}"
+    );
+    // the page's mission, driven to its end with 0 collisions
+    assert!(
+        summary["autopilot"]["missions"].as_u64().unwrap() >= 2,
+        "{ctx}"
+    );
+    assert_eq!(m["waypoints_total"], 2, "{ctx}");
+    assert_eq!(m["waypoints_reached"], 2, "{ctx}");
+    assert_eq!(m["collisions"], 0, "{ctx}");
+    assert_eq!(m["success"], true, "{ctx}");
+    assert!(m["final_distance_m"].as_f64().unwrap() < 0.6, "{ctx}");
+    assert_eq!(m["moved_outside_guided_s"].as_f64(), Some(0.0), "{ctx}");
+}
+
+fn unix_now() -> f64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .as_secs_f64()
+}

@@ -191,6 +191,9 @@ pub struct RecordSection {
     pub on_error: OnError,
     /// Messages the writer may queue before it drops (counted), ≈ 8 s at full sensor rate.
     pub queue: usize,
+    /// Write the georeferenced cloud (`cloud.las`, ≈ 13 GB an hour in an open field) beside
+    /// the recording; without it `lidarnav cloud` makes it from the recording afterwards.
+    pub cloud: bool,
 }
 
 impl Default for RecordSection {
@@ -199,6 +202,7 @@ impl Default for RecordSection {
             dir: PathBuf::from("recordings"),
             on_error: OnError::Continue,
             queue: 8192,
+            cloud: true,
         }
     }
 }

@@ -277,7 +277,13 @@ pub fn run(ctx: &Ctx, args: Args) -> anyhow::Result<()> {
     let (gcs, fox) = live_view_args(&args, file.gcs.as_ref());
     let a = &file.agent;
     let area = [a.area_min_m, a.area_max_m];
-    let views = views::Views::start(&gcs, &fox, area, file.map.resolution_m)?;
+    let views = views::Views::start(
+        &gcs,
+        &fox,
+        area,
+        file.map.resolution_m,
+        file.autopilot.is_some(),
+    )?;
     live(ctx, &file, &out, args.duration, views, args.until_done)
 }
 
@@ -303,7 +309,7 @@ fn live_view_args(
 
 fn replay(ctx: &Ctx, file: &RunFile, rec: &Path, out: &Path) -> anyhow::Result<()> {
     let started = Instant::now();
-    let mut p = Pipeline::new(file.agent_config(), out, None)?;
+    let mut p = Pipeline::new(file.agent_config(), out, None, file.record.cloud)?;
     let mut r = McapReader::open(rec).with_context(|| format!("opening {}", rec.display()))?;
     while let Some(m) = r.next_message() {
         let m = m.with_context(|| format!("reading {}", rec.display()))?;
@@ -447,7 +453,7 @@ fn live(
     let writer = RecordWriter::create(&rec_path)
         .with_context(|| format!("creating {}", rec_path.display()))?;
     let recorder = Recorder::start(writer, file.record.queue);
-    let mut p = Pipeline::new(file.agent_config(), out, Some(recorder))?;
+    let mut p = Pipeline::new(file.agent_config(), out, Some(recorder), file.record.cloud)?;
     // the autopilot: its link thread starts now, so its heartbeat arrives while the sensors
     // are checked; its bytes are recorded with the sensors'
     let ap = match &file.autopilot {
@@ -499,7 +505,7 @@ fn live(
         |m| {
             if err.is_none() {
                 err = p.process(m).err();
-                views.step(&p, m);
+                views.step(&p, m, None);
             }
         },
     );
@@ -594,7 +600,7 @@ fn live(
                 views.health(&health);
                 events.extend(health);
                 p.process(&m)?;
-                views.step(&p, &m);
+                views.step(&p, &m, drive.as_ref().map(drive::Drive::page));
                 m.log_time
             }
             None => HostTime::now(),
@@ -615,6 +621,14 @@ fn live(
                     "clocks synchronised: the rover may move (survey: drive it by hand)"
                 },
             );
+        }
+        for c in views.commands() {
+            match drive.as_mut() {
+                Some(d) => d.apply(&p, &c, &|s| say(ctx, s)),
+                None => {
+                    tracing::warn!("ground station order {c:?} ignored: a survey drives nothing")
+                }
+            }
         }
         if let Some(d) = drive.as_mut() {
             if d.due() {

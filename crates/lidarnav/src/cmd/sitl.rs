@@ -40,13 +40,25 @@ pub struct SitlArgs {
     /// ArduPilot's own rover defaults plus docs/autopilot.md's parameters).
     #[arg(long, value_name = "FILES", requires = "ardupilot")]
     pub ardupilot_defaults: Option<String>,
-    /// Also send the autopilot's MAVLink to a ground station listening there (MAVProxy
-    /// `--master udpin:HOST:PORT`, QGroundControl's 14550) and take its replies.
-    #[arg(long, value_name = "udp:HOST:PORT")]
-    pub gcs: Option<String>,
-    /// Wait for the ground station (--gcs) to upload the mission, arm and switch to GUIDED,
-    /// instead of doing it here.
-    #[arg(long, requires = "gcs")]
+    /// A ground station (repeatable). `udp:HOST:PORT`: send the autopilot's MAVLink to a
+    /// MAVLink ground station listening there (MAVProxy `--master udpin:HOST:PORT`,
+    /// QGroundControl's 14550) and take its replies. A bare `HOST:PORT` (e.g.
+    /// 127.0.0.1:8080): lidarnav's own ground station (live page, JSON API) served by the
+    /// onboard `lidarnav run`; its URL with the token is printed.
+    #[arg(long, value_name = "udp:HOST:PORT | HOST:PORT")]
+    pub gcs: Vec<String>,
+    /// Allow lidarnav's ground station (a bare --gcs HOST:PORT) on an address other than
+    /// loopback (the token is then all that guards it).
+    #[arg(long)]
+    pub gcs_allow_remote: bool,
+    /// lidarnav's ground-station token (16–128 of A–Z a–z 0–9 - _); generated if not given.
+    #[arg(long, value_name = "TOKEN", env = "LIDARNAV_GCS_TOKEN")]
+    pub gcs_token: Option<String>,
+    #[command(flatten)]
+    pub foxglove: crate::foxglove::FoxgloveArgs,
+    /// Wait for the MAVLink ground station (--gcs udp:…) to upload the mission, arm and
+    /// switch to GUIDED, instead of doing it here.
+    #[arg(long)]
     pub mission_from_gcs: bool,
     /// Seed of the simulation (noise) and of the planner.
     #[arg(long, default_value_t = 1)]
@@ -252,18 +264,54 @@ pub fn run(ctx: &Ctx, a: &SitlArgs) -> anyhow::Result<SitlMetrics> {
         a.max_time.is_finite() && a.max_time > 10.0,
         "--max-time must be more than 10 s"
     );
-    let gcs_addr = match &a.gcs {
-        Some(g) => {
-            let rest = g
-                .strip_prefix("udp:")
-                .with_context(|| format!("--gcs {g}: expected udp:HOST:PORT"))?;
-            let addr: std::net::SocketAddr = rest
-                .parse()
-                .with_context(|| format!("--gcs {g}: {rest} is not HOST:PORT (numeric host)"))?;
-            Some(addr)
+    let mut gcs_addr = None;
+    let mut web_gcs = None;
+    for g in &a.gcs {
+        match g.strip_prefix("udp:") {
+            Some(rest) => {
+                anyhow::ensure!(
+                    gcs_addr.is_none(),
+                    "--gcs {g}: one MAVLink ground station (udp:HOST:PORT) at most"
+                );
+                let addr: std::net::SocketAddr = rest.parse().with_context(|| {
+                    format!("--gcs {g}: {rest} is not HOST:PORT (numeric host)")
+                })?;
+                gcs_addr = Some(addr);
+            }
+            None => {
+                let addr: std::net::SocketAddr = g.parse().with_context(|| {
+                    format!(
+                        "--gcs {g}: expected udp:HOST:PORT (a MAVLink ground station) or \
+                         HOST:PORT (lidarnav's own, e.g. 127.0.0.1:8080)"
+                    )
+                })?;
+                anyhow::ensure!(
+                    web_gcs.is_none(),
+                    "--gcs {g}: one of lidarnav's own ground stations (HOST:PORT) at most"
+                );
+                web_gcs = Some(addr);
+            }
         }
-        None => None,
-    };
+    }
+    anyhow::ensure!(
+        !a.mission_from_gcs || gcs_addr.is_some(),
+        "--mission-from-gcs needs a MAVLink ground station: --gcs udp:HOST:PORT"
+    );
+    anyhow::ensure!(
+        !a.gcs_allow_remote || web_gcs.is_some(),
+        "--gcs-allow-remote needs lidarnav's own ground station: --gcs HOST:PORT"
+    );
+    let web_token = web_gcs.map(|_| {
+        a.gcs_token
+            .clone()
+            .unwrap_or_else(lidarnav_gcs::generate_token)
+    });
+    let fox_token = a.foxglove.foxglove.map(|_| {
+        a.foxglove
+            .foxglove_token
+            .clone()
+            .unwrap_or_else(lidarnav_gcs::generate_token)
+    });
     let dir = &a.out;
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     for stale in ["imu", "rtk"] {
@@ -442,19 +490,46 @@ pub fn run(ctx: &Ctx, a: &SitlArgs) -> anyhow::Result<SitlMetrics> {
 
     // 4. lidarnav run
     let run_dir = dir.join("run");
+    let mut run_cmd = Command::new(&exe);
+    run_cmd
+        .arg("run")
+        .arg(&cfg_path)
+        .arg("--record")
+        .arg(&run_dir)
+        .arg("--until-done")
+        .stdout(log_file(dir, "run.out")?)
+        .stderr(log_file(dir, "run.log")?);
+    // the live views are the onboard process's, as on the rover; the tokens go through the
+    // environment (not the command line, which other users of the machine can read)
+    if let (Some(addr), Some(t)) = (web_gcs, &web_token) {
+        run_cmd
+            .arg("--gcs")
+            .arg(addr.to_string())
+            .env("LIDARNAV_GCS_TOKEN", t);
+        if a.gcs_allow_remote {
+            run_cmd.arg("--gcs-allow-remote");
+        }
+    }
+    if let (Some(addr), Some(t)) = (a.foxglove.foxglove, &fox_token) {
+        run_cmd
+            .arg("--foxglove")
+            .arg(addr.to_string())
+            .env("LIDARNAV_FOXGLOVE_TOKEN", t);
+        if a.foxglove.foxglove_allow_remote {
+            run_cmd.arg("--foxglove-allow-remote");
+        }
+    }
     let mut run = Proc {
         name: "lidarnav run",
-        child: Command::new(&exe)
-            .arg("run")
-            .arg(&cfg_path)
-            .arg("--record")
-            .arg(&run_dir)
-            .arg("--until-done")
-            .stdout(log_file(dir, "run.out")?)
-            .stderr(log_file(dir, "run.log")?)
-            .spawn()
-            .context("starting lidarnav run")?,
+        child: run_cmd.spawn().context("starting lidarnav run")?,
     };
+    // printed whatever the verbosity: the operator needs them to open the views
+    if let (Some(addr), Some(t)) = (web_gcs, &web_token) {
+        eprintln!("ground station: http://{addr}/?token={t}");
+    }
+    if let (Some(addr), Some(t)) = (a.foxglove.foxglove, &fox_token) {
+        eprintln!("foxglove: ws://{addr}/?token={t}");
+    }
     say(&format!(
         "experiment sitl: {} autopilot up; lidarnav run started (log {}/run.log)",
         autopilot_kind,
@@ -465,7 +540,7 @@ pub fn run(ctx: &Ctx, a: &SitlArgs) -> anyhow::Result<SitlMetrics> {
     if a.mission_from_gcs {
         say(&format!(
             "experiment sitl: waiting for the ground station on {} to upload the mission, arm and switch to GUIDED",
-            a.gcs.as_deref().unwrap_or("?")
+            gcs_addr.map_or("?".into(), |g| format!("udp:{g}"))
         ));
     } else {
         wait_until(
@@ -692,10 +767,37 @@ fn metrics(
             });
         }
     }
-    let total = sc.mission.waypoints.len();
-    let reached = summary["waypoints_reached"].as_u64().unwrap_or(0) as usize;
+    // the mission driven last: the scenario's, or one the operator gave at lidarnav's
+    // ground station (then its waypoints are the ones to reach); `run`'s map frame has the
+    // base station at its origin
+    let b = sc.base_station_enu;
+    let driven: Vec<[f64; 2]> =
+        serde_json::from_value::<Vec<[f64; 2]>>(summary["autopilot"]["mission"].clone())
+            .unwrap_or_default()
+            .into_iter()
+            .map(|w| [w[0] + b[0], w[1] + b[1]])
+            .collect();
+    let same = driven.len() == sc.mission.waypoints.len()
+        && driven
+            .iter()
+            .zip(&sc.mission.waypoints)
+            .all(|(a, b)| (a[0] - b[0]).hypot(a[1] - b[1]) < 0.05);
+    let (total, reached, last) = if driven.is_empty() || same {
+        (
+            sc.mission.waypoints.len(),
+            summary["waypoints_reached"].as_u64().unwrap_or(0) as usize,
+            sc.mission.waypoints.last().copied().unwrap_or([0.0, 0.0]),
+        )
+    } else {
+        (
+            driven.len(),
+            summary["autopilot"]["waypoints_reached"]
+                .as_u64()
+                .unwrap_or(0) as usize,
+            driven.last().copied().unwrap_or([0.0, 0.0]),
+        )
+    };
     let collisions = truth["collisions"].as_u64().unwrap_or(0) as usize;
-    let last = sc.mission.waypoints.last().copied().unwrap_or([0.0, 0.0]);
     let final_distance_m = traj
         .last()
         .map_or(f64::NAN, |p| (p[1] - last[0]).hypot(p[2] - last[1]));

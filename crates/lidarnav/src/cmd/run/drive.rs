@@ -9,10 +9,11 @@
 //! lidarnav's own hold, or nothing (the operator has the rover).
 use lidarnav_autonomy::{AgentState, DriveCommand, Mission, StopReason};
 use lidarnav_autopilot::{
-    Action, ApView, Autopilot, AutopilotEvent, Fault, LinkStatus, RoverMode, SensorName, Severity,
-    Supervisor,
+    Action, ApView, Autopilot, AutopilotEvent, Fault, LinkStatus, OperatorOrder, RoverMode,
+    SensorName, Severity, Supervisor,
 };
 use lidarnav_core::{EnuFrame, FixMode, HostTime, Llh};
+use lidarnav_experiment::Control;
 use lidarnav_live::liveness::Monitor;
 use lidarnav_live::Sensor;
 use serde::Serialize;
@@ -75,6 +76,28 @@ pub struct Drive {
     /// A mission read back but not yet taken over (no geodetic origin yet).
     waiting: Option<lidarnav_autopilot::Mission>,
     pub missions: u64,
+    /// The operator's pause or stop at lidarnav's ground station (`--gcs`).
+    operator: Option<OperatorOrder>,
+    /// A mission from lidarnav's ground station being uploaded to the autopilot.
+    uploading: Option<lidarnav_autopilot::Mission>,
+    /// The waypoints of the last mission lidarnav uploaded and took: its read-back (the
+    /// autopilot's mission changed) is the same mission, not a new one.
+    uploaded: Option<Vec<(u16, f64, f64)>>,
+    /// The last command sent while lidarnav had the rover (for the page).
+    last_speed_mps: f64,
+    /// The mission driven now, in the map frame.
+    local: Vec<[f64; 2]>,
+}
+
+/// What the ground station's page shows of the drive.
+#[derive(Clone, Debug, Default)]
+pub struct DrivePage {
+    pub operator: Option<OperatorOrder>,
+    /// The autopilot's mode (`None`: no heartbeat yet).
+    pub mode: Option<RoverMode>,
+    /// Why lidarnav holds the rover now.
+    pub holding: Option<String>,
+    pub command_speed_mps: f64,
 }
 
 fn sensor_of(s: SensorName) -> Sensor {
@@ -108,6 +131,103 @@ impl Drive {
             base_llh,
             waiting: None,
             missions: 0,
+            operator: None,
+            uploading: None,
+            uploaded: None,
+            last_speed_mps: 0.0,
+            local: Vec::new(),
+        }
+    }
+
+    /// What the ground station's page shows.
+    pub fn page(&self) -> DrivePage {
+        DrivePage {
+            operator: self.operator,
+            mode: self.mode,
+            holding: self.holding.clone(),
+            command_speed_mps: self.last_speed_mps,
+        }
+    }
+
+    /// An order of the operator at lidarnav's own ground station. Pause and stop hold the
+    /// rover (HOLD, like a fault) until resume; resume hands GUIDED back once the other
+    /// faults are gone; a new mission is uploaded to the autopilot (the mission lives
+    /// there) and taken over when the autopilot acknowledged it — it moves nothing by
+    /// itself after a pause or a stop.
+    pub fn apply(&mut self, p: &Pipeline, c: &Control, say: &dyn Fn(&str)) {
+        match c {
+            Control::Stop => {
+                self.operator = Some(OperatorOrder::Stop);
+                self.note(say, "ground station: stop".into());
+            }
+            Control::Pause => {
+                if self.operator != Some(OperatorOrder::Stop) {
+                    self.operator = Some(OperatorOrder::Pause);
+                }
+                self.note(say, "ground station: pause".into());
+            }
+            Control::Resume => {
+                self.operator = None;
+                self.sup.operator_resume();
+                self.note(say, "ground station: resume".into());
+            }
+            Control::SetMission(m) => {
+                let origin = p.agent.georef().core().origin().or(self.base_llh);
+                let Some(origin) = origin else {
+                    self.note(
+                        say,
+                        "ground station: mission refused: the map frame has no geodetic origin \
+                         yet (no RTK position and no [base] llh)"
+                            .into(),
+                    );
+                    return;
+                };
+                let frame = EnuFrame::new(origin);
+                let o = p.agent.config().frame_offset;
+                let global: Vec<(f64, f64)> = m
+                    .waypoints
+                    .iter()
+                    .map(|w| {
+                        let g = frame.to_llh([w[0] - o[0], w[1] - o[1], 0.0]);
+                        (g.lat_deg, g.lon_deg)
+                    })
+                    .collect();
+                let mission = lidarnav_autopilot::Mission::from_waypoints(
+                    (origin.lat_deg, origin.lon_deg),
+                    &global,
+                );
+                match self.ap.start_upload(mission.clone()) {
+                    Ok(()) => {
+                        self.uploading = Some(mission);
+                        self.note(
+                            say,
+                            format!(
+                                "ground station: mission of {} waypoints: uploading it to the \
+                                 autopilot",
+                                global.len()
+                            ),
+                        );
+                    }
+                    Err(e) => self.note(say, format!("ground station: mission refused: {e}")),
+                }
+            }
+        }
+    }
+
+    /// The end of an upload from the ground station: the mission is the autopilot's now.
+    fn upload_done(&mut self, p: &mut Pipeline, now: HostTime, say: &dyn Fn(&str)) {
+        let Some(r) = self.ap.upload_result() else {
+            return;
+        };
+        let Some(m) = self.uploading.take() else {
+            return;
+        };
+        match r {
+            Ok(()) => {
+                self.uploaded = Some(m.waypoints());
+                self.take_mission(p, now, m, say);
+            }
+            Err(e) => self.note(say, format!("uploading the mission failed: {e}")),
         }
     }
 
@@ -175,6 +295,7 @@ impl Drive {
             }
         };
         self.seqs = wps.iter().map(|w| w.0).collect();
+        self.local = local.clone();
         self.reached_base = p.agent.metrics().waypoints_reached;
         self.reported_reached = 0;
         self.reported_current = None;
@@ -202,7 +323,16 @@ impl Drive {
     fn events(&mut self, p: &mut Pipeline, now: HostTime, say: &dyn Fn(&str)) {
         for ev in self.ap.events() {
             match ev {
-                AutopilotEvent::MissionLoaded(m) => self.take_mission(p, now, m, say),
+                AutopilotEvent::MissionLoaded(m)
+                    if self.uploaded.as_ref() == Some(&m.waypoints()) =>
+                {
+                    // the read-back of lidarnav's own upload: already taken
+                    self.uploaded = None;
+                }
+                AutopilotEvent::MissionLoaded(m) => {
+                    self.uploaded = None;
+                    self.take_mission(p, now, m, say)
+                }
                 AutopilotEvent::MissionFailed(e) => {
                     self.note(say, format!("reading the mission back failed: {e}"))
                 }
@@ -227,6 +357,7 @@ impl Drive {
         if let Some(m) = self.waiting.take() {
             self.take_mission(p, now, m, say);
         }
+        self.upload_done(p, now, say);
         let g = self.ap.ground_station();
         if g != self.gcs {
             match g {
@@ -245,6 +376,9 @@ impl Drive {
         monitor: &Monitor,
         recording_failed: bool,
     ) -> Option<(Fault, Option<f64>)> {
+        if let Some(o) = self.operator {
+            return Some((Fault::Operator(o), None));
+        }
         if self.ap.link_silent() {
             return Some((Fault::AutopilotLink, None));
         }
@@ -318,11 +452,13 @@ impl Drive {
         match action {
             Action::Drive(c) => {
                 self.holding = None;
+                self.last_speed_mps = c.speed_mps;
                 if self.ap.drive(c).is_ok() {
                     self.targets += 1;
                 }
             }
             Action::Hold(f) => {
+                self.last_speed_mps = 0.0;
                 let reason = f.to_string();
                 let sent = HostTime::now().as_secs_f64();
                 let _ = self.ap.hold(&reason);
@@ -360,6 +496,7 @@ impl Drive {
                 self.note(say, "fault gone: asking for GUIDED again".into());
             }
             Action::Nothing => {
+                self.last_speed_mps = 0.0;
                 if fault.is_none() {
                     self.holding = None;
                 }
@@ -407,6 +544,7 @@ impl Drive {
             "link": self.ap.link_name(),
             "missions": self.missions,
             "waypoints": self.seqs.len(),
+            "mission": self.local,
             "waypoints_reached": self.reported_reached,
             "targets_sent": c.targets_sent.load(Relaxed),
             "frames_out": c.frames_out.load(Relaxed),

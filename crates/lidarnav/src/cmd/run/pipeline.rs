@@ -54,7 +54,8 @@ pub struct StageTimes {
 /// Agent + cloud writer (+ the recording, live).
 pub struct Pipeline {
     pub agent: Agent,
-    cloud: Box<dyn CloudWriter>,
+    /// `None`: `[record] cloud = false`.
+    cloud: Option<Box<dyn CloudWriter>>,
     cloud_path: PathBuf,
     pub counts: PipelineCounts,
     recorder: Option<Recorder>,
@@ -63,7 +64,13 @@ pub struct Pipeline {
 }
 
 impl Pipeline {
-    pub fn new(cfg: AgentConfig, out: &Path, recorder: Option<Recorder>) -> anyhow::Result<Self> {
+    /// `cloud`: write `cloud.las` in `out`.
+    pub fn new(
+        cfg: AgentConfig,
+        out: &Path,
+        recorder: Option<Recorder>,
+        cloud: bool,
+    ) -> anyhow::Result<Self> {
         // a survey drives no mission; the agent needs one to exist
         let mission = Mission::new(vec![[0.0, 0.0]], 1.0)?;
         let agent = Agent::new(cfg, mission).context("setting up the mapping pipeline")?;
@@ -72,8 +79,13 @@ impl Pipeline {
             fields: Fields::ALL,
             ..Default::default()
         };
-        let cloud = create_writer(&cloud_path, &wopts)
-            .with_context(|| format!("creating {}", cloud_path.display()))?;
+        let cloud = match cloud {
+            true => Some(
+                create_writer(&cloud_path, &wopts)
+                    .with_context(|| format!("creating {}", cloud_path.display()))?,
+            ),
+            false => None,
+        };
         Ok(Pipeline {
             agent,
             cloud,
@@ -130,9 +142,10 @@ impl Pipeline {
         if !pts.is_empty() {
             self.counts.cloud_points += pts.len() as u64;
             self.counts.last_cloud_s = Some(t.as_secs_f64());
-            self.cloud
-                .write_points(&pts)
-                .with_context(|| format!("writing {}", self.cloud_path.display()))?;
+            if let Some(c) = self.cloud.as_mut() {
+                c.write_points(&pts)
+                    .with_context(|| format!("writing {}", self.cloud_path.display()))?;
+            }
             self.counts.stage_cpu_s.cloud += thread_cpu_s() - w3;
             self.fresh = pts;
         }
@@ -155,10 +168,12 @@ impl Pipeline {
 
     /// Finishes the cloud and writes the map; returns (cloud points, map leaves).
     pub fn finish(&mut self, out: &Path) -> anyhow::Result<(u64, usize)> {
-        let n = self
-            .cloud
-            .finish()
-            .with_context(|| format!("finishing {}", self.cloud_path.display()))?;
+        let n = match self.cloud.as_mut() {
+            Some(c) => c
+                .finish()
+                .with_context(|| format!("finishing {}", self.cloud_path.display()))?,
+            None => self.counts.cloud_points,
+        };
         let p = out.join("map.bt");
         let mut f = std::io::BufWriter::new(
             std::fs::File::create(&p).with_context(|| format!("creating {}", p.display()))?,

@@ -5,6 +5,12 @@ use lidarnav_core::CloudPoint;
 use lidarnav_live::liveness::{HealthEvent, HealthKind};
 use lidarnav_live::RawMessage;
 
+use lidarnav_autonomy::AgentState;
+use lidarnav_autopilot::{OperatorOrder, RoverMode};
+use lidarnav_experiment::{Control, Operator, OperatorHold};
+use lidarnav_gcs::{AgentStateKind, AgentStatus};
+
+use super::drive::DrivePage;
 use super::pipeline::Pipeline;
 use crate::foxglove::{FoxgloveArgs, FoxgloveLive};
 use crate::gcs::{Gcs, GcsServeArgs, LoopView};
@@ -22,28 +28,43 @@ pub struct Views {
     cadence: Cadence,
     last_gcs_t: f64,
     points: Vec<CloudPoint>,
+    /// The operator's orders taken since the last update (shown as events).
+    applied: Vec<Control>,
 }
 
 impl Views {
-    /// Starts what is asked for (the command line first, then `[gcs]`).
+    /// Starts what is asked for (the command line first, then `[gcs]`); `drives`: an
+    /// autopilot drives the rover (the ground station takes commands; a survey's refuses
+    /// them and says why).
     pub fn start(
         gcs: &GcsServeArgs,
         fox: &FoxgloveArgs,
         area: [[f64; 2]; 2],
         voxel_size_m: f64,
+        drives: bool,
     ) -> anyhow::Result<Views> {
         Ok(Views {
-            // a survey drives nothing: the ground station refuses commands and says why
-            gcs: crate::gcs::start(gcs, area, voxel_size_m, false)?,
+            gcs: crate::gcs::start(gcs, area, voxel_size_m, drives)?,
             fox: crate::foxglove::start(fox, &Topic::SURVEY)?,
             cadence: Cadence::default(),
             last_gcs_t: f64::NEG_INFINITY,
             points: Vec::new(),
+            applied: Vec::new(),
         })
     }
 
-    /// After the pipeline processed `m`.
-    pub fn step(&mut self, p: &Pipeline, m: &RawMessage) {
+    /// The operator's orders since the last call (none without a ground station).
+    pub fn commands(&mut self) -> Vec<Control> {
+        let Some(g) = self.gcs.as_mut() else {
+            return Vec::new();
+        };
+        let c = g.operator.poll(0.0);
+        self.applied.extend(c.iter().cloned());
+        c
+    }
+
+    /// After the pipeline processed `m`; `drive`: the autopilot's drive, if any.
+    pub fn step(&mut self, p: &Pipeline, m: &RawMessage, drive: Option<DrivePage>) {
         if self.gcs.is_none() && self.fox.is_none() {
             return;
         }
@@ -77,18 +98,31 @@ impl Views {
             }
             if t - self.last_gcs_t >= GCS_EVERY_S {
                 self.last_gcs_t = t;
-                // a survey takes no command: the server refuses them (409) and says why
+                let (hold, status, speed) = match &drive {
+                    Some(d) => (
+                        d.operator.map(|o| match o {
+                            OperatorOrder::Pause => OperatorHold::Paused,
+                            OperatorOrder::Stop => OperatorHold::Stopped,
+                        }),
+                        drive_status(d, p.agent.state()),
+                        d.command_speed_mps,
+                    ),
+                    None => (None, None, 0.0),
+                };
                 g.bridge.observe(&LoopView {
                     t,
                     host: m.log_time,
                     agent: &p.agent,
                     new_points: &self.points,
                     true_pose: None,
-                    command_speed_mps: 0.0,
-                    hold: None,
-                    applied: &[],
-                    survey: true,
+                    command_speed_mps: speed,
+                    hold,
+                    applied: &self.applied,
+                    // a survey takes no command: the server refuses them (409) and says why
+                    survey: drive.is_none(),
+                    status,
                 });
+                self.applied.clear();
                 self.points.clear();
             }
         }
@@ -121,5 +155,36 @@ impl Views {
             "gcs": self.gcs.as_ref().map(|g| g.stats()),
             "foxglove": self.fox.as_ref().map(FoxgloveLive::stats),
         })
+    }
+}
+
+/// The page's state of a drive through the autopilot where it differs from the agent's:
+/// no heartbeat yet, the operator's own mode, lidarnav's hold for a fault.
+fn drive_status(d: &DrivePage, agent: &AgentState) -> Option<AgentStatus> {
+    if matches!(agent, AgentState::Done) {
+        return None;
+    }
+    let status = |state, reason: String| {
+        Some(AgentStatus {
+            state,
+            reason: Some(reason),
+        })
+    };
+    match (d.mode, &d.holding) {
+        (None, _) => status(
+            AgentStateKind::Initialising,
+            "waiting for the autopilot's heartbeat".into(),
+        ),
+        (_, Some(r)) => status(
+            AgentStateKind::Holding,
+            format!("lidarnav holds the rover (autopilot HOLD): {r}"),
+        ),
+        (Some(RoverMode::Guided), None) => None,
+        (Some(m), None) => status(
+            AgentStateKind::Holding,
+            format!(
+                "the autopilot is in {m}: the operator has the rover (GUIDED lets lidarnav drive)"
+            ),
+        ),
     }
 }
