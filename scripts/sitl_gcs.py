@@ -4,10 +4,12 @@ pymavlink (the library MAVProxy is built on): heartbeat as a GCS at 1 Hz, the mi
 loaded with pymavlink's own waypoint loader (QGC WPL 110, as MAVProxy's `wp load`) and
 uploaded as MISSION_ITEM_INT in the global frame, arm, GUIDED — the usual flow for a rover
 with a companion computer. Optionally takes the rover back (MANUAL) while lidarnav drives
-and hands it to lidarnav again (GUIDED) a few seconds later. Writes what it saw as JSON.
+and hands it to lidarnav again (GUIDED) a few seconds later; optionally, S seconds after that,
+drops the link (no heartbeat for a while: lidarnav must hold) and brings it back. Writes what
+it saw as JSON.
 
 usage: sitl_gcs.py LISTEN MISSION_FILE REPORT.json [--takeover-after S] [--takeover-for S]
-                   [--timeout S]
+                   [--silence-after S] [--silence-for S] [--timeout S]
   LISTEN: udpin:127.0.0.1:PORT (the autopilot's telemetry comes here, as to MAVProxy)
 """
 import json
@@ -21,7 +23,8 @@ from pymavlink import mavutil, mavwp
 
 def main():
     args = sys.argv[1:]
-    opts = {"--takeover-after": None, "--takeover-for": 3.0, "--timeout": 150.0}
+    opts = {"--takeover-after": None, "--takeover-for": 3.0, "--timeout": 150.0,
+            "--silence-after": None, "--silence-for": 5.0}
     pos = []
     i = 0
     while i < len(args):
@@ -47,11 +50,15 @@ def main():
     stop = threading.Event()
     lock = threading.Lock()
 
+    quiet = threading.Event()   # the ground-station link "drops": no heartbeat while set
+
     def heartbeats():
         while not stop.is_set():
-            with lock:
-                m.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GCS,
-                                     mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+            if not quiet.is_set():
+                with lock:
+                    m.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GCS,
+                                         mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+                    report["last_heartbeat"] = time.time()
             time.sleep(1.0)
 
     state = {"mode": None, "armed": None, "lidarnav": False}
@@ -162,6 +169,20 @@ def main():
             while time.time() < t_end:
                 pump()
             set_mode("GUIDED")
+            guided_again = time.time()
+        silence = opts["--silence-after"]
+        if silence is not None and taken and "silence" not in report \
+                and time.time() - guided_again > silence:
+            with lock:
+                quiet.set()
+                last = report["last_heartbeat"]
+            event("the link drops: no more heartbeats")
+            t_end = time.time() + opts["--silence-for"]
+            while time.time() < t_end:
+                pump()
+            quiet.clear()
+            report["silence"] = {"last_heartbeat": last, "back": time.time()}
+            event("the link is back: heartbeats again")
         done = any("every waypoint reached" in t["text"] for t in report["lidarnav_texts"])
         if done and state["mode"] == "HOLD":
             event("lidarnav reports the mission done; the autopilot holds")

@@ -54,6 +54,28 @@ fn logs(dir: &Path) -> String {
     s
 }
 
+/// The first hold of `kind` in metrics.json.
+fn hold<'a>(m: &'a serde_json::Value, kind: &str, ctx: &str) -> &'a serde_json::Value {
+    m["holds"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|h| h["kind"] == kind)
+        .unwrap_or_else(|| panic!("no {kind} hold\n{ctx}"))
+}
+
+/// The true position (x, y) at unix time `t` (the first trajectory sample at or after it).
+fn true_xy_at(truth: &serde_json::Value, t: f64) -> (f64, f64) {
+    let t0 = truth["start_unix_s"].as_f64().unwrap();
+    truth["trajectory"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|p| t0 + p[0].as_f64().unwrap() >= t)
+        .map(|p| (p[1].as_f64().unwrap(), p[2].as_f64().unwrap()))
+        .unwrap()
+}
+
 /// The true trajectory's side-step where it passes the crate (x ≈ 0), m.
 fn side_step_at_crate(truth: &serde_json::Value) -> f64 {
     truth["trajectory"]
@@ -98,6 +120,10 @@ fn a_ground_station_uploads_the_mission_and_lidarnav_drives_it_through_the_autop
             "3",
             "--takeover-for",
             "3",
+            "--silence-after",
+            "0.5",
+            "--silence-for",
+            "4.5",
             "--timeout",
             "105",
         ])
@@ -160,20 +186,36 @@ fn a_ground_station_uploads_the_mission_and_lidarnav_drives_it_through_the_autop
         .map(|c| c["t"].as_f64().unwrap())
         .find(|t| *t > manual_at)
         .unwrap();
-    let t0 = truth["start_unix_s"].as_f64().unwrap();
-    let traj = truth["trajectory"].as_array().unwrap();
-    let at = |t: f64| {
-        traj.iter()
-            .find(|p| t0 + p[0].as_f64().unwrap() >= t)
-            .map(|p| (p[1].as_f64().unwrap(), p[2].as_f64().unwrap()))
-            .unwrap()
-    };
+    let at = |t: f64| true_xy_at(&truth, t);
     let (a, b) = (at(manual_at + 1.0), at(guided_again - 0.1));
     let drift = (a.0 - b.0).hypot(a.1 - b.1);
     assert!(
         drift < 0.05,
         "the rover moved {drift:.2} m while MANUAL\n{ctx}"
     );
+    // the ground-station link dropped (no heartbeat) after the takeover: lidarnav held the
+    // rover in GUIDED once the link counted as lost (`gcs_heartbeat_timeout_s`, 3 s after
+    // the last heartbeat), the autopilot was in HOLD within 0.5 s of that, and lidarnav
+    // resumed when the heartbeats came back
+    let silence = &gcs_report["silence"];
+    let last_hb = silence["last_heartbeat"]
+        .as_f64()
+        .expect("the link never dropped");
+    let h = hold(&m, "gcs_link", &ctx);
+    assert_eq!(h["mode"], "GUIDED", "{ctx}");
+    let sent = h["hold_sent_s"].as_f64().unwrap() - last_hb;
+    assert!(
+        (2.9..=3.5).contains(&sent),
+        "HOLD sent {sent:.2} s after the last heartbeat (time-out 3 s)\n{ctx}"
+    );
+    let lat = h["latency_s"]
+        .as_f64()
+        .unwrap_or_else(|| panic!("the autopilot did not go to HOLD for the lost link\n{ctx}"));
+    assert!(
+        (0.0..=0.5).contains(&lat),
+        "HOLD {lat:.3} s after the loss\n{ctx}"
+    );
+    eprintln!("ground-station link: last heartbeat → HOLD sent {sent:.2} s, autopilot HOLD {lat:.3} s later");
     // lidarnav resumed after the operator's GUIDED, ended in HOLD, and said so
     assert_eq!(m["final_mode"], "HOLD", "{ctx}");
     let texts: Vec<&str> = gcs_report["lidarnav_texts"]
@@ -226,7 +268,7 @@ fn each_sensor_fault_puts_the_autopilot_in_hold_within_half_a_second_and_the_dri
     let m = json(&dir.join("metrics.json"));
     let ctx = format!("{m:#}\n{}", logs(&dir));
     let holds = m["holds"].as_array().unwrap();
-    for kind in ["lidar_silent", "rtk_not_fixed"] {
+    for kind in ["lidar_silent", "imu_silent", "rtk_not_fixed"] {
         let h = holds
             .iter()
             .find(|h| h["kind"] == kind && h["mode"] == "GUIDED")
@@ -241,7 +283,7 @@ fn each_sensor_fault_puts_the_autopilot_in_hold_within_half_a_second_and_the_dri
         );
     }
     // each fault ended, lidarnav handed GUIDED back and the mission completed
-    assert!(m["resumes"].as_u64().unwrap() >= 2, "{ctx}");
+    assert!(m["resumes"].as_u64().unwrap() >= 3, "{ctx}");
     assert_eq!(m["success"], true, "{ctx}");
     assert_eq!(m["collisions"], 0, "{ctx}");
     assert_eq!(m["moved_outside_guided_s"].as_f64(), Some(0.0), "{ctx}");
@@ -405,12 +447,7 @@ fn lidarnavs_own_ground_station_pauses_resumes_and_replaces_the_mission_through_
     let summary = json(&dir.join("run/summary.json"));
     let ctx = format!("{m:#}\n{}", logs(&dir));
     // the pause was a HOLD of the autopilot, commanded in GUIDED, within 0.5 s
-    let h = m["holds"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|h| h["kind"] == "operator_pause")
-        .unwrap_or_else(|| panic!("no hold for the pause\n{ctx}"));
+    let h = hold(&m, "operator_pause", &ctx);
     assert_eq!(h["mode"], "GUIDED", "{ctx}");
     let lat = h["latency_s"].as_f64().unwrap();
     assert!(
@@ -418,14 +455,7 @@ fn lidarnavs_own_ground_station_pauses_resumes_and_replaces_the_mission_through_
         "HOLD {lat:.3} s after the pause\n{ctx}"
     );
     // the ground truth: the rover stood from 1 s after the pause until the resume
-    let t0 = truth["start_unix_s"].as_f64().unwrap();
-    let traj = truth["trajectory"].as_array().unwrap();
-    let at = |t: f64| {
-        traj.iter()
-            .find(|p| t0 + p[0].as_f64().unwrap() >= t)
-            .map(|p| (p[1].as_f64().unwrap(), p[2].as_f64().unwrap()))
-            .unwrap()
-    };
+    let at = |t: f64| true_xy_at(&truth, t);
     let (a, b) = (at(paused_at + 1.0), at(resumed_at - 0.1));
     let drift = (a.0 - b.0).hypot(a.1 - b.1);
     assert!(
