@@ -14,6 +14,7 @@ pub mod agent;
 pub mod follow;
 pub mod metrics;
 pub mod mission;
+pub mod monitor;
 pub mod terrain;
 pub mod vehicle;
 
@@ -25,4 +26,7 @@ pub use agent::{
 pub use follow::{DriveCommand, FollowOutput, FollowerConfig, PurePursuit};
 pub use metrics::{Latency, LatencySummary};
 pub use mission::{Mission, MissionError};
+pub use monitor::{
+    CollisionMonitor, MonitorConfig, Verdict as MonitorVerdict, Zone as MonitorZone,
+};
 pub use vehicle::{Vehicle, VehicleError};

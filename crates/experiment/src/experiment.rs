@@ -97,6 +97,17 @@ pub struct RunMetrics {
     pub points_demoted: u64,
     pub sim_time_s: f64,
     pub wall_time_s: f64,
+    /// The collision monitor (see `lidarnav_autonomy::monitor`): its stops (rising edges),
+    /// …
+    pub monitor_stops: u64,
+    /// … the commands it capped at its slow speed, …
+    pub monitor_slows: u64,
+    /// … the time it held the rover still (waiting for whatever stood in its stop zone), s, …
+    pub monitor_wait_s: f64,
+    /// … its stops that outlasted its patience and asked the planner for a way around, …
+    pub monitor_replans: u64,
+    /// … and its cost: wall time per simulated second, ms/s.
+    pub monitor_ms_per_s: f64,
     /// The final map judged against the true objects and terrain (see [`crate::map_quality`]).
     pub map_quality: MapQuality,
     /// The same for the prepared experiment's survey map (`prepared-map.bt`).
@@ -427,6 +438,11 @@ pub fn run_agent_with(
         points_demoted: m.points_demoted,
         sim_time_s: end_time,
         wall_time_s: wall0.elapsed().as_secs_f64(),
+        monitor_stops: m.monitor_stops,
+        monitor_slows: m.monitor_slows,
+        monitor_wait_s: m.monitor_wait_s,
+        monitor_replans: m.monitor_replans,
+        monitor_ms_per_s: 1e3 * m.monitor_wall_s / end_time.max(1e-9),
         map_quality: judge_map(agent.tree(), sc, &trajectory),
         prepared_map_quality: None,
         events: agent.events().to_vec(),

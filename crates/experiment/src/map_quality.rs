@@ -11,6 +11,8 @@
 //! have no part in the band, are reported but not required. The terrain's kerbs (steps of the
 //! ground, e.g. the 12 cm kerb of `park`) are true obstacles too: each is judged as an object
 //! named `kerb N` (its raised strip), so a voxel on a kerb is neither false nor unexplained.
+//! A false voxel whose centre lies within a mover's radius plus the false distance of the
+//! mover's path (horizontally) is a *ghost*: what a walking person left in the map.
 use lidarnav_core::DVec3;
 use lidarnav_octree::OcTree;
 use lidarnav_sim::scenario::{Kerb, Scenario};
@@ -67,6 +69,9 @@ pub struct MapQuality {
     pub below_terrain: usize,
     /// Required objects not in the map.
     pub missed_objects: usize,
+    /// False voxels along a mover's path (see the module's documentation): ghosts of people.
+    /// Voxels at the map's resolution, so never fewer than the occupied leaves they make.
+    pub ghosts: usize,
     pub objects: Vec<ObjectInMap>,
     /// Centres of the false voxels (for figures), at most `MAX_LISTED`.
     #[serde(skip)]
@@ -75,6 +80,9 @@ pub struct MapQuality {
     /// same order as `false_voxels`.
     #[serde(skip)]
     pub false_ranges: Vec<f64>,
+    /// Centres of the ghost voxels (for figures), at most `MAX_LISTED`.
+    #[serde(skip)]
+    pub ghost_voxels: Vec<[f64; 3]>,
 }
 
 /// How many false voxels are listed for figures.
@@ -113,6 +121,26 @@ fn kerb_distance(world: &World, k: &Kerb, q: DVec3) -> f64 {
     let top = world.terrain.height(px, py);
     let vertical = (q.z - top).max(0.0);
     horizontal.hypot(vertical)
+}
+
+/// Horizontal distance from `q` to the polyline `path`, m.
+fn path_distance(path: &[[f64; 2]], q: [f64; 2]) -> f64 {
+    if path.len() == 1 {
+        return (q[0] - path[0][0]).hypot(q[1] - path[0][1]);
+    }
+    path.windows(2)
+        .map(|w| {
+            let (a, b) = (w[0], w[1]);
+            let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+            let l2 = dx * dx + dy * dy;
+            let t = if l2 > 0.0 {
+                (((q[0] - a[0]) * dx + (q[1] - a[1]) * dy) / l2).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            (q[0] - a[0] - t * dx).hypot(q[1] - a[1] - t * dy)
+        })
+        .fold(f64::INFINITY, f64::min)
 }
 
 /// The vertical extent of a primitive.
@@ -176,6 +204,12 @@ pub fn judge(tree: &OcTree, sc: &Scenario, params: QualityParams, from: &[[f64; 
     }
     let mut q = MapQuality::default();
     let (amin, amax) = (sc.area.min, sc.area.max);
+    let movers: Vec<(&[[f64; 2]], f64)> = sc
+        .movers
+        .iter()
+        .filter(|m| !m.path.is_empty())
+        .map(|m| (m.path.as_slice(), m.radius + params.false_distance_m))
+        .collect();
     for leaf in tree.occupied_leaves() {
         let n = 1usize << (16 - u32::from(leaf.depth));
         let base = leaf.min_key.0;
@@ -198,8 +232,8 @@ pub fn judge(tree: &OcTree, sc: &Scenario, params: QualityParams, from: &[[f64; 
                         res,
                         c,
                         from,
-                        amin,
-                        amax,
+                        (amin, amax),
+                        &movers,
                     );
                 }
             }
@@ -220,8 +254,8 @@ fn judge_voxel(
     res: f64,
     c: [f64; 3],
     from: &[[f64; 2]],
-    amin: [f64; 2],
-    amax: [f64; 2],
+    (amin, amax): ([f64; 2], [f64; 2]),
+    movers: &[(&[[f64; 2]], f64)],
 ) {
     let h = world.terrain.height(c[0], c[1]);
     let (z0, z1) = (c[2] - res / 2.0, c[2] + res / 2.0);
@@ -253,6 +287,15 @@ fn judge_voxel(
     }
     if nearest > params.false_distance_m {
         q.false_in_band += 1;
+        if movers
+            .iter()
+            .any(|(path, reach)| path_distance(path, [c[0], c[1]]) <= *reach)
+        {
+            q.ghosts += 1;
+            if q.ghost_voxels.len() < MAX_LISTED {
+                q.ghost_voxels.push(c);
+            }
+        }
         if (amin[0]..=amax[0]).contains(&c[0]) && (amin[1]..=amax[1]).contains(&c[1]) {
             q.false_inside_area += 1;
         }
@@ -365,5 +408,24 @@ size = [0.2, 0.2, 0.03]
         assert!(t.num_leaf_nodes() < 8);
         let q = judge(&t, &sc, QualityParams::default(), &[]);
         assert_eq!(q.false_in_band, 8);
+    }
+
+    #[test]
+    fn false_voxels_along_a_movers_path_are_ghosts() {
+        let scene =
+            format!("{SCENE}\n[[movers]]\nname = \"walker\"\npath = [[-4.0, -3.0], [4.0, -3.0]]\n");
+        let sc = Scenario::from_toml(&scene, "test").unwrap();
+        let mut t = OcTree::new(0.2).unwrap();
+        // on the walker's path, 0.4 m beside it (within radius 0.25 + 0.3), 1 m from it, and on
+        // the box (a true object: never a ghost, even on a path)
+        hit(&mut t, [0.1, -2.95, 0.3]);
+        hit(&mut t, [1.1, -2.55, 0.3]);
+        hit(&mut t, [0.1, -1.95, 0.3]);
+        hit(&mut t, [2.05, 0.05, 0.1]);
+        let q = judge(&t, &sc, QualityParams::default(), &[]);
+        assert_eq!(q.false_in_band, 3);
+        assert_eq!(q.ghosts, 2, "{:?}", q.ghost_voxels);
+        assert_eq!(path_distance(&[[0.0, 0.0], [2.0, 0.0]], [3.0, 0.0]), 1.0);
+        assert_eq!(path_distance(&[[0.0, 0.0]], [0.0, -2.0]), 2.0);
     }
 }

@@ -281,6 +281,9 @@ pub fn park() -> Scenario {
         radius: 0.25,
         height: 1.75,
         reflectivity: 45,
+        start_s: 0.0,
+        repeat: true,
+        waits_s: Vec::new(),
     }];
     s.mission = Mission {
         start: [-16.0, -12.0, 0.0],

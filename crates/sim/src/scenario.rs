@@ -186,7 +186,9 @@ pub enum Shape {
     },
 }
 
-/// A moving object (a walking person): a vertical cylinder walking a polyline back and forth.
+/// A moving object (a walking person): a vertical cylinder walking a polyline back and forth
+/// (or once, then standing at its end), after standing at its first point until `start_s`,
+/// standing `waits_s[i]` at point `i` each time it gets there.
 /// Its object id is `objects.len() + 1 + index`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -202,6 +204,18 @@ pub struct Mover {
     pub height: f64,
     #[serde(default = "default_obj_refl")]
     pub reflectivity: u8,
+    /// Simulation time at which it starts walking, s (it stands at `path[0]` until then).
+    #[serde(default)]
+    pub start_s: f64,
+    /// Back and forth along the path for ever (`true`), or once and then standing at its end.
+    #[serde(default = "default_true")]
+    pub repeat: bool,
+    /// How long it stands at each point of the path when it gets there, s (missing: 0).
+    #[serde(default)]
+    pub waits_s: Vec<f64>,
+}
+fn default_true() -> bool {
+    true
 }
 fn default_walk() -> f64 {
     1.2
@@ -666,6 +680,17 @@ impl Scenario {
             pos(&format!("{w}.speed_mps"), m.speed_mps)?;
             pos(&format!("{w}.radius"), m.radius)?;
             pos(&format!("{w}.height"), m.height)?;
+            if !(m.start_s.is_finite() && m.start_s >= 0.0) {
+                return Err(invalid(format!("{w}.start_s"), "must be ≥ 0"));
+            }
+            if m.waits_s.len() > m.path.len()
+                || m.waits_s.iter().any(|w| !(w.is_finite() && *w >= 0.0))
+            {
+                return Err(invalid(
+                    format!("{w}.waits_s"),
+                    "one wait ≥ 0 s per path point at most",
+                ));
+            }
         }
         let mi = &self.mission;
         fin("mission.start", mi.start[0] + mi.start[1] + mi.start[2])?;

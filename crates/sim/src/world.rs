@@ -444,30 +444,63 @@ impl World {
     }
 }
 
-/// Position of a mover at time `t`: back and forth along its path.
+/// Position of a mover at time `t`: at its first point until `start_s`, then back and forth
+/// along its path (or once, then at its end, when it does not `repeat`), standing
+/// `waits_s[i]` at point `i` whenever it gets there.
 pub fn mover_xy(m: &Mover, t: f64) -> (f64, f64) {
-    let segs: Vec<f64> = m
-        .path
-        .windows(2)
-        .map(|w| ((w[1][0] - w[0][0]).powi(2) + (w[1][1] - w[0][1]).powi(2)).sqrt())
-        .collect();
-    let total: f64 = segs.iter().sum();
-    if total <= 0.0 {
-        return (m.path[0][0], m.path[0][1]);
+    let n = m.path.len();
+    let at = |i: usize| (m.path[i][0], m.path[i][1]);
+    if n < 2 || m.speed_mps <= 0.0 {
+        return at(0);
     }
-    let mut s = (t.max(0.0) * m.speed_mps) % (2.0 * total);
-    if s > total {
-        s = 2.0 * total - s;
+    let wait = |i: usize| m.waits_s.get(i).copied().unwrap_or(0.0).max(0.0);
+    let walk = |i: usize| {
+        let (a, b) = (m.path[i], m.path[i + 1]);
+        (b[0] - a[0]).hypot(b[1] - a[1]) / m.speed_mps
+    };
+    // one pass out: walk segment i, then wait at point i + 1; the pass back mirrors it
+    let out: f64 = (0..n - 1).map(|i| walk(i) + wait(i + 1)).sum();
+    let back: f64 = (0..n - 1).map(|i| walk(i) + wait(i)).sum();
+    if out + back <= 0.0 {
+        return at(0);
     }
-    for (i, l) in segs.iter().enumerate() {
-        if s <= *l || i + 1 == segs.len() {
-            let f = if *l > 0.0 { (s / l).min(1.0) } else { 0.0 };
-            let (a, b) = (m.path[i], m.path[i + 1]);
-            return (a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1]));
+    let mut s = (t - m.start_s).max(0.0);
+    if m.repeat {
+        s %= out + back;
+    } else if s >= out {
+        return at(n - 1);
+    }
+    let lerp = |i: usize, j: usize, f: f64| {
+        let (a, b) = (m.path[i], m.path[j]);
+        (a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1]))
+    };
+    if s < out {
+        for i in 0..n - 1 {
+            let w = walk(i);
+            if s < w {
+                return lerp(i, i + 1, s / w);
+            }
+            s -= w;
+            if s < wait(i + 1) {
+                return at(i + 1);
+            }
+            s -= wait(i + 1);
         }
-        s -= l;
+        return at(n - 1);
     }
-    (m.path[0][0], m.path[0][1])
+    s -= out;
+    for i in (0..n - 1).rev() {
+        let w = walk(i);
+        if s < w {
+            return lerp(i + 1, i, s / w);
+        }
+        s -= w;
+        if s < wait(i) {
+            return at(i);
+        }
+        s -= wait(i);
+    }
+    at(0)
 }
 
 /// The primitives of a shape, standing on the terrain.
@@ -663,5 +696,42 @@ mod tests {
         // the corner of a 1 m box turned 45° points at the ray: at 5 − √2/2
         assert!((t - (5.0 - 0.5f64.sqrt())).abs() < 1e-9, "{t}");
         assert!(n.x < 0.0);
+    }
+
+    #[test]
+    fn movers_wait_walk_and_stop_or_turn() {
+        let mut m = Mover {
+            name: "p".into(),
+            path: vec![[0.0, 0.0], [2.0, 0.0]],
+            speed_mps: 1.0,
+            radius: 0.25,
+            height: 1.75,
+            reflectivity: 40,
+            start_s: 3.0,
+            repeat: true,
+            waits_s: Vec::new(),
+        };
+        let x = |m: &Mover, t: f64| mover_xy(m, t).0;
+        assert_eq!(x(&m, 0.0), 0.0);
+        assert_eq!(x(&m, 3.0), 0.0);
+        assert!((x(&m, 4.5) - 1.5).abs() < 1e-12);
+        // back and forth: at the end after 2 s of walking, on the way back after 3 s
+        assert!((x(&m, 6.0) - 1.0).abs() < 1e-12);
+        m.repeat = false;
+        assert!((x(&m, 4.5) - 1.5).abs() < 1e-12);
+        assert_eq!(x(&m, 6.0), 2.0);
+        assert_eq!(x(&m, 60.0), 2.0);
+        // a stand of 1.5 s at the middle point, on the way out and back
+        m.path = vec![[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]];
+        m.waits_s = vec![0.0, 1.5];
+        assert_eq!(x(&m, 4.0), 1.0);
+        assert_eq!(x(&m, 5.4), 1.0);
+        assert!((x(&m, 6.0) - 1.5).abs() < 1e-12);
+        m.repeat = true;
+        // out: 1 + 1.5 + 1 s, back: 1 + 1.5 + 1 s
+        assert!((x(&m, 3.0 + 3.5 + 0.5) - 1.5).abs() < 1e-12);
+        assert_eq!(x(&m, 3.0 + 3.5 + 1.2), 1.0);
+        assert!((x(&m, 3.0 + 3.5 + 2.5 + 0.25) - 0.75).abs() < 1e-12);
+        assert_eq!(x(&m, 3.0 + 7.0), 0.0);
     }
 }

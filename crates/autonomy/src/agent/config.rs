@@ -1,6 +1,7 @@
 //! The agent's configuration: plain values a rover builds from its configuration file
 //! (mounts, vehicle, georeferencing, filters, map, planner, safety), with the loop's defaults.
 use crate::follow::FollowerConfig;
+use crate::monitor::MonitorConfig;
 use lidarnav_core::{Mounts, VehicleParams};
 use lidarnav_filters::ChainConfig;
 use lidarnav_georef::{BaseConfig, Settings};
@@ -160,6 +161,8 @@ pub struct SafetyConfig {
     pub max_pose_age_s: f64,
     /// Seconds of the initialisation phase: every sensor must deliver before the rover moves.
     pub init_s: f64,
+    /// The collision monitor on the newest raw returns (see [`crate::monitor`]).
+    pub monitor: MonitorConfig,
 }
 
 impl Default for SafetyConfig {
@@ -175,6 +178,7 @@ impl Default for SafetyConfig {
             ground_band_per_m: 0.013,
             max_pose_age_s: 0.3,
             init_s: 1.5,
+            monitor: MonitorConfig::default(),
         }
     }
 }

@@ -23,6 +23,7 @@
 use crate::follow::{DriveCommand, PurePursuit};
 use crate::metrics::Latency;
 use crate::mission::Mission;
+use crate::monitor::CollisionMonitor;
 use crate::terrain::GroundMap;
 use lidarnav_collision::{CollisionChecker, OccupancyGrid, UnknownSpace, Vehicle as VehicleBox};
 use lidarnav_core::{CloudPoint, DVec3, HostTime, Pose2, Pose3};
@@ -36,6 +37,7 @@ use std::time::Instant;
 pub mod config;
 mod control;
 mod map_update;
+mod monitoring;
 mod planning;
 pub mod reason;
 mod safety;
@@ -96,6 +98,16 @@ pub struct AgentMetrics {
     /// plan collide to the adoption of the new plan, s (the rest is the georeferencing wait
     /// for the pose bracket and the batching of packets into map updates).
     pub reaction_after_map: Latency,
+    /// Stops of the collision monitor (something in its stop zone, or blind): rising edges.
+    pub monitor_stops: u64,
+    /// Commands the collision monitor capped at its slow speed.
+    pub monitor_slows: u64,
+    /// Time the collision monitor held the rover still, s.
+    pub monitor_wait_s: f64,
+    /// Stops of the monitor that outlasted its patience and asked for a way around.
+    pub monitor_replans: u64,
+    /// Wall time spent in the collision monitor (every packet's returns and every command), s.
+    pub monitor_wall_s: f64,
 }
 
 /// The agent.
@@ -170,6 +182,14 @@ pub struct Agent {
     tick_wall: Option<Instant>,
     /// Host time of the first LiDAR packet since the last map update.
     update_first_packet: Option<HostTime>,
+    /// The collision monitor on the newest raw returns.
+    monitor: CollisionMonitor,
+    /// The monitor stopped the last command.
+    monitor_stopped: bool,
+    /// Host time of the last command the monitor checked.
+    monitor_last: Option<HostTime>,
+    /// Recent positions (host s, x, y) for the monitor's speed (see `monitoring.rs`).
+    monitor_track: std::collections::VecDeque<(f64, [f64; 2])>,
 }
 
 impl Agent {
@@ -244,6 +264,11 @@ impl Agent {
         let tight = CollisionChecker::new(grid.clone(), vb, UnknownSpace::Free)?;
         let checker = CollisionChecker::new(grid, vb, unknown)?;
         let follower = PurePursuit::new(cfg.follower, cfg.vehicle);
+        let monitor = CollisionMonitor::new(
+            cfg.safety.monitor,
+            &cfg.vehicle,
+            cfg.safety.ground_clearance_m,
+        );
         Ok(Agent {
             georef,
             chain,
@@ -289,6 +314,10 @@ impl Agent {
             reaction_from: None,
             tick_wall: None,
             update_first_packet: None,
+            monitor,
+            monitor_stopped: false,
+            monitor_last: None,
+            monitor_track: std::collections::VecDeque::new(),
             cfg,
         })
     }
@@ -386,7 +415,7 @@ impl Agent {
         let n0 = self.pending.len();
         self.georef
             .push_lidar_packet(host, payload, &mut self.pending);
-        self.shift_new(n0);
+        self.shift_new(host, n0);
         self.packets_since_update += 1;
     }
 
@@ -395,7 +424,7 @@ impl Agent {
         self.first_host.get_or_insert(host);
         let n0 = self.pending.len();
         self.georef.push_imu_bytes(host, bytes, &mut self.pending);
-        self.shift_new(n0);
+        self.shift_new(host, n0);
     }
 
     /// One read of the RTK receiver's serial line.
@@ -403,16 +432,19 @@ impl Agent {
         self.first_host.get_or_insert(host);
         let n0 = self.pending.len();
         self.georef.push_gnss_bytes(host, bytes, &mut self.pending);
-        self.shift_new(n0);
+        self.shift_new(host, n0);
     }
 
-    fn shift_new(&mut self, from: usize) {
+    /// Moves the returns the georeferencing just emitted (`pending[from..]`, at host time
+    /// `host`) into the map frame and hands them to the collision monitor.
+    fn shift_new(&mut self, host: HostTime, from: usize) {
         let [ox, oy, oz] = self.cfg.frame_offset.map(|v| v as f32);
         for p in &mut self.pending[from..] {
             p.x += ox;
             p.y += oy;
             p.z += oz;
         }
+        self.feed_monitor(host, from);
     }
 
     /// The body pose estimate at `host` in the map frame.
@@ -438,6 +470,7 @@ impl Agent {
     pub fn tick(&mut self, now: HostTime) -> DriveCommand {
         self.ingest(now);
         let cmd = self.control(now);
+        let cmd = self.monitored(now, cmd);
         self.last_cmd = cmd;
         cmd
     }
@@ -486,6 +519,10 @@ impl Agent {
         self.safety_replans = 0;
         self.hold_since = None;
         self.last_hold = None;
+        self.monitor.reset();
+        self.monitor_stopped = false;
+        self.monitor_last = None;
+        self.monitor_track.clear();
         Ok(())
     }
 

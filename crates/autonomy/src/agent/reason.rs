@@ -27,6 +27,12 @@ pub enum StopReason {
     /// The rover itself is within the plain safety margin of an obstacle (it replans, and
     /// backs out when it cannot).
     MarginStop,
+    /// The collision monitor found a return above the ground in the stop zone ahead of the
+    /// rover in its driving direction (`reverse`: behind it), `distance_m` along the arc
+    /// before the box would reach it; the rover waits until the zone is clear.
+    InStopZone { distance_m: f64, reverse: bool },
+    /// The collision monitor has had no LiDAR return for its source timeout.
+    MonitorBlind,
     /// Every waypoint reached.
     MissionDone,
     /// The vehicle refused a command or lost its link (the vehicle's error).
@@ -43,6 +49,8 @@ impl StopReason {
             StopReason::BlockedAhead => "blocked_ahead",
             StopReason::PredictedCollision => "predicted_collision",
             StopReason::MarginStop => "margin_stop",
+            StopReason::InStopZone { .. } => "in_stop_zone",
+            StopReason::MonitorBlind => "monitor_blind",
             StopReason::MissionDone => "mission_done",
             StopReason::Vehicle(_) => "vehicle",
         }
@@ -107,6 +115,17 @@ impl fmt::Display for StopReason {
             StopReason::PredictedCollision => f.write_str("predicted motion collides; replanning"),
             StopReason::MarginStop => {
                 f.write_str("within the safety margin of an obstacle; stopping")
+            }
+            StopReason::InStopZone {
+                distance_m,
+                reverse,
+            } => write!(
+                f,
+                "something {distance_m:.2} m {} in the collision monitor's stop zone; waiting",
+                if *reverse { "behind" } else { "ahead" }
+            ),
+            StopReason::MonitorBlind => {
+                f.write_str("the collision monitor has no LiDAR returns; stopping")
             }
             StopReason::MissionDone => f.write_str("every waypoint reached"),
             StopReason::Vehicle(e) => f.write_str(e),
@@ -302,6 +321,20 @@ mod tests {
             AgentState::Done.stop_reason().map(|r| r.kind()),
             Some("mission_done")
         );
+        let zone = StopReason::InStopZone {
+            distance_m: 0.4321,
+            reverse: true,
+        };
+        assert_eq!(zone.kind(), "in_stop_zone");
+        assert_eq!(
+            zone.to_string(),
+            "something 0.43 m behind in the collision monitor's stop zone; waiting"
+        );
+        assert!(zone.same_cause(&StopReason::InStopZone {
+            distance_m: 1.0,
+            reverse: false
+        }));
+        assert_eq!(StopReason::MonitorBlind.kind(), "monitor_blind");
     }
 
     #[test]
