@@ -134,8 +134,11 @@ pub struct CollisionMonitor {
     braking: f64,
     /// Highest return that counts, m above the ground (the top of the box plus a margin).
     top_m: f64,
-    /// Horizontal reach around the LiDAR within which returns are kept, m.
+    /// Horizontal reach around the LiDAR within which returns are kept at the top speed, m
+    /// (at the last command's speed the reach is smaller: `keep_at`).
     keep_m: f64,
+    /// Speed of the last command checked (and the rover's), m/s.
+    last_speed: f64,
     /// Kept returns (host time s, map-frame point).
     points: VecDeque<(f64, [f32; 3])>,
     /// Host time of the last packet that produced georeferenced returns.
@@ -144,6 +147,9 @@ pub struct CollisionMonitor {
     stopped_since: Option<f64>,
     last: Verdict,
 }
+
+/// The shortest step of the search along an arc (`first_contact`), m.
+const MIN_STEP_M: f64 = 0.005;
 
 /// Kept returns at most (a bound on the work per command).
 const MAX_KEPT: usize = 20_000;
@@ -170,15 +176,22 @@ impl CollisionMonitor {
             braking,
             top_m: clearance_m + vehicle.box_size_m[2] + 0.1,
             keep_m: 0.0,
+            last_speed: 0.0,
             points: VecDeque::new(),
             last_source: None,
             stopped_since: None,
             last: Verdict::default(),
         };
-        let reach = mon.slow_len(vehicle.max_speed_mps.max(cfg.slow_speed_mps));
-        let body = shape.center[0].abs() + hx + shape.center[1].abs() + hy + m;
-        mon.keep_m = reach + body + 0.5;
+        mon.keep_m = mon.keep_at(vehicle.max_speed_mps.max(cfg.slow_speed_mps));
         mon
+    }
+
+    /// The reach within which returns are kept for zones at speed `v`: the zones at `v` plus
+    /// half a metre per second of headroom, the box, and half a metre, m.
+    fn keep_at(&self, v: f64) -> f64 {
+        let sh = &self.shape;
+        let body = sh.center[0].abs() + sh.half[0] + sh.center[1].abs() + sh.half[1];
+        self.slow_len(v.abs() + 0.5) + body + 0.5
     }
 
     pub fn config(&self) -> &MonitorConfig {
@@ -234,7 +247,8 @@ impl CollisionMonitor {
             return;
         }
         self.last_source = Some(t);
-        let r2max = self.keep_m * self.keep_m;
+        let keep = self.keep_at(self.last_speed).min(self.keep_m);
+        let r2max = keep * keep;
         for p in points {
             let (x, y) = (f64::from(p.x), f64::from(p.y));
             let (dx, dy) = (x - lidar[0], y - lidar[1]);
@@ -325,6 +339,7 @@ impl CollisionMonitor {
             .last_source
             .is_none_or(|t| now - t > self.cfg.source_timeout_s);
         let v = speed.max(cmd.speed_mps.abs());
+        self.last_speed = v;
         let slow_len = self.slow_len(v);
         let mut verdict = Verdict {
             zone: Zone::Clear,
@@ -388,9 +403,10 @@ impl CollisionMonitor {
 /// forward from the origin along the arc of curvature `k`, contains the point `q` (given in
 /// the start frame); `None` when it never does. Exact for a straight motion; along an arc the
 /// box is stepped by the largest length it cannot reach `q` in (its distance to `q` over the
-/// fastest speed of a box point per metre of arc), at least 2 mm, so the first containing
-/// pose is at most 2 mm past the contact; 2 mm less is returned (the answer errs short by at
-/// most 2 mm, never long).
+/// fastest speed of a box point per metre of arc), at least 5 mm, so the first containing
+/// pose is at most 5 mm past the contact; 5 mm less is returned (the answer errs short by at
+/// most 5 mm, never long). A point outside the annulus the box sweeps about the turn's
+/// centre is never reached (most returns beside a curved zone end there).
 pub fn first_contact(q: [f64; 2], k: f64, shape: &BoxShape, len: f64) -> Option<f64> {
     let [cx, cy] = shape.center;
     let [hx, hy] = shape.half;
@@ -408,6 +424,22 @@ pub fn first_contact(q: [f64; 2], k: f64, shape: &BoxShape, len: f64) -> Option<
         }
         return Some(enter.max(0.0));
     }
+    // the annulus about the turn's centre (0, 1/k) that the box sweeps
+    let r = 1.0 / k;
+    let rho = q[0].hypot(q[1] - r);
+    let corners = [(-1.0, -1.0), (-1.0, 1.0), (1.0, -1.0), (1.0, 1.0)];
+    let far = corners
+        .iter()
+        .map(|(sx, sy)| (cx + sx * hx).hypot(cy + sy * hy - r))
+        .fold(0.0f64, f64::max);
+    let near = {
+        let ox = ((0.0 - cx).abs() - hx).max(0.0);
+        let oy = ((r - cy).abs() - hy).max(0.0);
+        ox.hypot(oy)
+    };
+    if rho > far + 1e-9 || rho < near - 1e-9 {
+        return None;
+    }
     let rmax = (cx.abs() + hx).hypot(cy.abs() + hy);
     let rate = 1.0 + k.abs() * rmax;
     let mut s = 0.0;
@@ -422,13 +454,13 @@ pub fn first_contact(q: [f64; 2], k: f64, shape: &BoxShape, len: f64) -> Option<
         let oy = (by.abs() - hy).max(0.0);
         let dist = ox.hypot(oy);
         if dist == 0.0 {
-            return Some((s - 0.002f64).max(prev));
+            return Some((s - MIN_STEP_M).max(prev));
         }
         if s >= len {
             return None;
         }
         prev = s;
-        s = (s + (dist / rate).max(0.002)).min(len);
+        s = (s + (dist / rate).max(MIN_STEP_M)).min(len);
         // a full circle of the turn brings nothing new
         if s * k.abs() > std::f64::consts::TAU + 1e-9 {
             return None;
@@ -495,8 +527,8 @@ mod tests {
             if let Some(g) = got {
                 let b = brute(q, k, &grown(&sh, 0.005), len + 0.01);
                 prop_assert!(b.is_some(), "phantom contact at {g}");
-                // errs short by at most 2 mm (and the dense search's 1 mm)
-                prop_assert!(g >= b.unwrap_or(0.0) - 0.0031, "{g} long before {b:?}");
+                // errs short by at most 5 mm (and the dense search's 1 mm)
+                prop_assert!(g >= b.unwrap_or(0.0) - 0.0061, "{g} long before {b:?}");
             }
         }
     }

@@ -232,6 +232,61 @@ pub fn batch_world(
     Ok((sc, placed))
 }
 
+/// Adds `n` walking people (seeded by `seed`) to a batch world: each walks to and fro across
+/// one leg of the mission (3 m to either side of it) or along it (up to 6 m of its line,
+/// up to 0.4 m beside it), at 0.5–1.5 m/s, starting at a time drawn in the first 20 s, never
+/// within 3 m of the start or a waypoint (where the rover must stand). People do not change
+/// feasibility: the corridor check is of static objects.
+pub fn add_movers(sc: &mut Scenario, n: usize, seed: u64) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x9E0_71E5);
+    let mut legs = Vec::new();
+    let mut from = [sc.mission.start[0], sc.mission.start[1]];
+    for w in &sc.mission.waypoints {
+        legs.push((from, *w));
+        from = *w;
+    }
+    let long: Vec<_> = legs
+        .into_iter()
+        .filter(|(a, b)| (b[0] - a[0]).hypot(b[1] - a[1]) >= 8.0)
+        .collect();
+    if long.is_empty() {
+        return;
+    }
+    for i in 0..n {
+        let (a, b) = long[rng.gen_range(0..long.len())];
+        let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+        let len = dx.hypot(dy);
+        let (ux, uy) = (dx / len, dy / len);
+        let (nx, ny) = (-uy, ux);
+        let across = rng.gen_bool(0.6);
+        let path = if across {
+            let f = rng.gen_range(3.0..len - 3.0);
+            let c = [a[0] + f * ux, a[1] + f * uy];
+            vec![
+                [c[0] - 3.0 * nx, c[1] - 3.0 * ny],
+                [c[0] + 3.0 * nx, c[1] + 3.0 * ny],
+            ]
+        } else {
+            let walk = rng.gen_range(3.0..6.0f64).min(len - 6.0);
+            let f = rng.gen_range(3.0..(len - 3.0 - walk).max(3.0 + 1e-6));
+            let off = rng.gen_range(-0.4..0.4);
+            let p = |s: f64| [a[0] + s * ux + off * nx, a[1] + s * uy + off * ny];
+            vec![p(f), p(f + walk.max(1.0))]
+        };
+        sc.movers.push(lidarnav_sim::scenario::Mover {
+            name: format!("person {}", i + 1),
+            path,
+            speed_mps: rng.gen_range(0.5..1.5),
+            radius: 0.25,
+            height: 1.75,
+            reflectivity: rng.gen_range(20..70),
+            start_s: rng.gen_range(0.0..20.0),
+            repeat: true,
+            waits_s: Vec::new(),
+        });
+    }
+}
+
 /// The straight-line length of a mission's route: start → waypoint 1 → … → last, m.
 pub fn route_length_m(sc: &Scenario) -> f64 {
     let mut from = [sc.mission.start[0], sc.mission.start[1]];
@@ -501,5 +556,28 @@ mod tests {
             reason_pattern("the start (4.413, -11.175) is outside")
         );
         assert_ne!(reason_pattern("waypoint 1"), reason_pattern("pose 1"));
+    }
+
+    #[test]
+    fn movers_walk_across_and_along_the_legs_away_from_the_waypoints() {
+        let (mut sc, _) = batch_world(3, 2).unwrap();
+        add_movers(&mut sc, 4, 3);
+        assert_eq!(sc.movers.len(), 4);
+        sc.validate().unwrap();
+        let mut stops = vec![[sc.mission.start[0], sc.mission.start[1]]];
+        stops.extend(sc.mission.waypoints.iter().copied());
+        for m in &sc.movers {
+            assert!((0.5..1.5).contains(&m.speed_mps));
+            for p in &m.path {
+                let near = stops
+                    .iter()
+                    .map(|w| (w[0] - p[0]).hypot(w[1] - p[1]))
+                    .fold(f64::INFINITY, f64::min);
+                assert!(near > 2.0, "{} passes {near:.1} m from a stop", m.name);
+            }
+        }
+        let (mut again, _) = batch_world(3, 2).unwrap();
+        add_movers(&mut again, 4, 3);
+        assert_eq!(again.movers, sc.movers);
     }
 }

@@ -62,8 +62,18 @@ pub struct RunMetrics {
     pub waypoints_reached: usize,
     /// Ground-truth contacts of the vehicle box with an obstacle (rising edges).
     pub collisions: usize,
+    /// Of the collisions, those in which the rover moved (true speed above 2 cm/s) …
+    pub collisions_rover_moving: usize,
+    /// … and those in which a person (a mover) walked into the rover standing still.
+    pub collisions_walked_into: usize,
     /// Smallest ground-truth distance from the vehicle box to any obstacle, m.
     pub min_clearance_m: f64,
+    /// Smallest ground-truth distance from the vehicle box to a person (a mover), m (−1
+    /// without movers).
+    pub min_distance_to_people_m: f64,
+    /// Simulated time the rover stood still (after it first moved) with a person within
+    /// [`WAITING_NEAR_M`] of its box: waiting for people, s.
+    pub waiting_for_people_s: f64,
     /// Simulated time from the first command to the last waypoint (or the end), s.
     pub mission_time_s: f64,
     /// Driven distance (true trajectory), m.
@@ -115,6 +125,17 @@ pub struct RunMetrics {
     pub prepared_map_quality: Option<MapQuality>,
     pub events: Vec<Event>,
 }
+
+/// The figure's colours of people's paths and of the ghosts they left in the map.
+const MOVER_PATH: Color = Color(0, 160, 160, 200);
+const GHOST: Color = Color(255, 140, 0, 255);
+
+/// A rover standing still with a person this close to its box (ground truth) is waiting for
+/// them (`RunMetrics::waiting_for_people_s`), m.
+pub const WAITING_NEAR_M: f64 = 1.5;
+
+/// The rover counts as standing still below this true speed, m/s.
+const STILL_MPS: f64 = 0.02;
 
 /// Everything a run produced, for the output files.
 pub struct RunResult {
@@ -272,8 +293,12 @@ pub fn run_agent_with(
     let mut plans: Vec<(f64, Vec<Pose2>)> = Vec::new();
     let mut last_seq = 0;
     let mut collisions = 0;
+    let (mut collisions_moving, mut collisions_walked_into) = (0, 0);
     let mut in_contact = false;
     let mut min_clear = f64::INFINITY;
+    let mut min_people = f64::INFINITY;
+    let mut waiting_people = 0.0;
+    let mut last_t = 0.0;
     let mut path_len = 0.0;
     let mut last_true: Option<Pose2> = None;
     let mut first_move: Option<f64> = None;
@@ -339,27 +364,48 @@ pub fn run_agent_with(
         let tb = TrueBox::at(p2, tp.translation.z, size, center);
         let movers = world.movers_at(t);
         let mut touching = false;
-        for prim in statics
+        let mut touching_mover = false;
+        let mut nearest_person = f64::INFINITY;
+        for (i, prim) in statics
             .iter()
             .map(|(_, p)| p)
             .chain(movers.iter().map(|(_, p, _)| p))
+            .enumerate()
         {
             let d = tb.distance(prim);
             min_clear = min_clear.min(d);
+            let mover = i >= statics.len();
+            if mover {
+                nearest_person = nearest_person.min(d);
+            }
             if d == 0.0 {
                 touching = true;
+                touching_mover |= mover;
             }
         }
+        min_people = min_people.min(nearest_person);
+        let still = sim.state().speed_mps.abs() <= STILL_MPS;
         if touching && !in_contact {
             collisions += 1;
+            if !still {
+                collisions_moving += 1;
+            } else if touching_mover {
+                collisions_walked_into += 1;
+            }
             tracing::error!(
                 t,
                 x = p2.x,
                 y = p2.y,
+                rover_moving = !still,
+                mover = touching_mover,
                 "ground truth: the vehicle touches an obstacle"
             );
         }
         in_contact = touching;
+        if first_move.is_some() && still && nearest_person <= WAITING_NEAR_M {
+            waiting_people += t - last_t;
+        }
+        last_t = t;
         if let Some(l) = last_true {
             path_len += l.distance(&p2);
         }
@@ -413,11 +459,19 @@ pub fn run_agent_with(
         waypoints_total,
         waypoints_reached,
         collisions,
+        collisions_rover_moving: collisions_moving,
+        collisions_walked_into,
         min_clearance_m: if min_clear.is_finite() {
             min_clear
         } else {
             -1.0
         },
+        min_distance_to_people_m: if min_people.is_finite() {
+            min_people
+        } else {
+            -1.0
+        },
+        waiting_for_people_s: waiting_people,
         mission_time_s: end_time - first_move.unwrap_or(end_time),
         path_length_m: path_len,
         replans: m.replans,
@@ -557,6 +611,17 @@ pub fn figure(r: &RunResult) -> Result<Vec<u8>, ExperimentError> {
             Color(230, 30, 200, 255),
         );
     }
+    // ghosts: false voxels along a person's path, in a colour of their own, and the paths
+    for v in &r.metrics.map_quality.ghost_voxels {
+        c.rect(
+            [v[0] - res / 2.0, v[1] - res / 2.0],
+            [v[0] + res / 2.0, v[1] + res / 2.0],
+            GHOST,
+        );
+    }
+    for m in &r.scenario.movers {
+        c.polyline(&m.path, MOVER_PATH, 2.0);
+    }
     // true obstacles: outlines (red and bold where the final map misses one)
     let world = lidarnav_sim::World::new(&r.scenario);
     for id in 1..=world.object_count() as u16 {
@@ -634,6 +699,8 @@ pub fn figure(r: &RunResult) -> Result<Vec<u8>, ExperimentError> {
             "false occupied voxel (no object there)",
             Color(230, 30, 200, 255),
         ),
+        ("person's path", MOVER_PATH),
+        ("ghost: false voxel on a person's path", GHOST),
         ("plans (last bold)", Color::PURPLE),
         ("driven trajectory", Color::BLUE),
         ("waypoints", Color::RED),

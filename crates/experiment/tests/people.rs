@@ -274,3 +274,106 @@ fn a_person_crossing_behind_a_reversing_rover_stops_it() {
         with.end_x
     );
 }
+
+/// A person walking to and fro beside the route leaves no ghost in the final map once the
+/// firings without a return clear it (`MapConfig::no_return_clear_m`), while the true
+/// objects beside the route — a box, a 7 cm brick — stay in it. Without that clearing the
+/// same run keeps voxels of the person in the band above the LiDAR's height, where no
+/// return's ray passes in the open.
+#[test]
+fn a_walker_leaves_no_ghost_in_the_map() {
+    let scene = r#"
+name = "walker"
+description = "a person walking to and fro beside the route, a box and a low brick"
+[area]
+min = [-2.0, -5.0]
+max = [14.0, 6.0]
+[[objects]]
+name = "box"
+reflectivity = 60
+[objects.shape]
+kind = "box"
+center = [8.0, -1.8]
+size = [0.6, 0.6, 0.5]
+yaw_deg = 10.0
+[[objects]]
+name = "low brick"
+reflectivity = 45
+[objects.shape]
+kind = "box"
+center = [4.0, 1.4]
+size = [0.25, 0.12, 0.07]
+yaw_deg = 35.0
+[[movers]]
+name = "walker"
+path = [[6.0, 2.0], [6.0, 5.0], [9.0, 5.0]]
+speed_mps = 1.0
+[mission]
+start = [0.5, 0.0, 0.0]
+waypoints = [[12.0, 0.0]]
+speed_mps = 1.0
+"#;
+    let sc = Scenario::from_toml(scene, "people.rs").unwrap();
+    let run = |clear_m: f64| {
+        let mut cfg = agent_config_for(&sc);
+        cfg.map.no_return_clear_m = clear_m;
+        let r = lidarnav_experiment::run_on_the_fly(
+            &sc,
+            cfg,
+            &lidarnav_experiment::RunOptions {
+                seed: 2,
+                max_time_s: 30.0,
+            },
+            &mut |_| Ok(()),
+            &mut |_| Ok(()),
+            &mut |_, _| {},
+        )
+        .unwrap();
+        let m = &r.metrics;
+        assert_eq!(m.collisions, 0);
+        assert!(m.success, "{:?}", m.events);
+        // the walker never came into the rover's way
+        assert!(
+            m.min_distance_to_people_m > 1.0,
+            "{}",
+            m.min_distance_to_people_m
+        );
+        assert_eq!(m.waiting_for_people_s, 0.0);
+        eprintln!(
+            "clear {clear_m} m: map update p50 {:.2} ms, p99 {:.2} ms; {} clearing rays",
+            m.map_update_ms.p50_ms,
+            m.map_update_ms.p99_ms,
+            r.agent.metrics().no_return_rays
+        );
+        m.map_quality.clone()
+    };
+    let off = run(0.0);
+    eprintln!(
+        "no clearing: {} ghosts, {} false",
+        off.ghosts, off.false_in_band
+    );
+    assert!(
+        off.ghosts > 3,
+        "the scene no longer leaves ghosts ({})",
+        off.ghosts
+    );
+    let on = run(lidarnav_autonomy::MapConfig::default()
+        .no_return_clear_m
+        .max(15.0));
+    eprintln!(
+        "clearing: {} ghosts {:?}, {} false",
+        on.ghosts, on.ghost_voxels, on.false_in_band
+    );
+    assert!(
+        on.ghosts == 0,
+        "{} ghosts: {:?}",
+        on.ghosts,
+        on.ghost_voxels
+    );
+    let missed: Vec<_> = on
+        .objects
+        .iter()
+        .filter(|o| o.required && !o.found)
+        .collect();
+    assert!(missed.is_empty(), "true objects cleared: {missed:?}");
+}

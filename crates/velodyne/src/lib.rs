@@ -28,9 +28,9 @@ pub use encode::{
 /// Re-exported: the return type of every [`Point`].
 pub use lidarnav_core::ReturnType;
 pub use packet::{
-    packet_toh_us, validate_packet, Decoder, DecoderConfig, PacketError, PacketInfo, Point,
-    ReturnMode, DATA_PACKET_SIZE, DATA_PORT, MODEL_PUCK_HIRES, MODEL_VLP16, POSITION_PACKET_SIZE,
-    POSITION_PORT,
+    packet_toh_us, validate_packet, Decoder, DecoderConfig, NoReturn, PacketError, PacketInfo,
+    Point, ReturnMode, DATA_PACKET_SIZE, DATA_PORT, MODEL_PUCK_HIRES, MODEL_VLP16,
+    POSITION_PACKET_SIZE, POSITION_PORT,
 };
 pub use pcap::{Datagram, PcapError, PcapReader};
 pub use position::{

@@ -175,6 +175,19 @@ pub struct PacketInfo {
     pub rate_measured: bool,
 }
 
+/// A laser firing without any echo (raw distance 0 in every return of the firing): the
+/// sensor saw nothing along the beam within its range — evidence of free space.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NoReturn {
+    /// Unit direction of the beam in the sensor frame (x forward, y left, z up).
+    pub dir: [f32; 3],
+    /// Laser id (0–15) and its rank by elevation.
+    pub laser_id: u8,
+    pub ring: u8,
+    /// Elevation of the beam, radians.
+    pub elevation: f32,
+}
+
 /// Decoder settings.
 #[derive(Clone, Debug, PartialEq)]
 pub struct DecoderConfig {
@@ -539,6 +552,55 @@ impl Decoder {
             rate_deg_per_s: rate * 0.01 * 1e6,
             rate_measured: measured,
         })
+    }
+
+    /// The firings of one data packet that saw no echo (see [`NoReturn`]), of every
+    /// `every`-th azimuth column (1 = all), appended to `out`; returns how many. The beam's
+    /// azimuth is its column's plus the firing's offset at the last rotation rate measured by
+    /// [`Decoder::decode`] (nominal 10 Hz before any). On error nothing is appended.
+    pub fn no_returns(
+        &self,
+        payload: &[u8],
+        every: usize,
+        out: &mut Vec<NoReturn>,
+    ) -> Result<usize, PacketError> {
+        let (mode, _, _) = self.validate(payload)?;
+        let dual = mode == ReturnMode::Dual;
+        let step = if dual { 2 } else { 1 };
+        let rate = self
+            .last_rate_cdeg_per_us
+            .unwrap_or(NOMINAL_RATE_CDEG_PER_US);
+        let start = out.len();
+        let columns = BLOCKS / step;
+        for col in (0..columns).step_by(every.max(1)) {
+            let blk = col * step;
+            let o = blk * BLOCK_SIZE;
+            let block_az = u16::from_le_bytes([payload[o + 2], payload[o + 3]]);
+            let data = &payload[o + 4..o + 4 + 3 * CHANNELS_PER_BLOCK];
+            for (ch, m) in data.chunks_exact(3).enumerate() {
+                if u16::from_le_bytes([m[0], m[1]]) != 0 {
+                    continue;
+                }
+                if dual {
+                    let m2 = &payload[o + BLOCK_SIZE + 4 + 3 * ch..o + BLOCK_SIZE + 6 + 3 * ch];
+                    if u16::from_le_bytes([m2[0], m2[1]]) != 0 {
+                        continue;
+                    }
+                }
+                let laser_id = ch & (VLP16_LASERS - 1);
+                let cal = &self.config.calibration.lasers[laser_id];
+                let l = &self.lasers[laser_id];
+                let az_deg = (f64::from(block_az) + rate * self.firing_us[ch]) * 0.01;
+                let (s, c) = (az_deg.to_radians() - cal.rot_correction).sin_cos();
+                out.push(NoReturn {
+                    dir: [l.cos_el * c as f32, -l.cos_el * s as f32, l.sin_el],
+                    laser_id: laser_id as u8,
+                    ring: l.ring,
+                    elevation: cal.vert_correction as f32,
+                });
+            }
+        }
+        Ok(out.len() - start)
     }
 
     /// [`Decoder::decode`] for pipelines: a bad packet is counted in `skips` under

@@ -164,3 +164,53 @@ proptest! {
         }
     }
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(32))]
+
+    /// Every firing without an echo is listed, with the direction its echo would have had:
+    /// the same packet with every range set decodes to points along those directions.
+    #[test]
+    fn no_return_firings_point_where_their_echoes_would(
+        start in 0u32..36000, step in 20u32..80, dual in any::<bool>(), ch in channels()
+    ) {
+        let blocks = blocks_from(start, step, &ch, dual);
+        let mode = if dual { ReturnMode::Dual } else { ReturnMode::Strongest };
+        let bytes = encode_data_packet(&blocks, 1000, mode, MODEL_VLP16).unwrap();
+        let mut dec = Decoder::new(DecoderConfig::default());
+        let mut pts = Vec::new();
+        let info = dec.decode(&bytes, 0.0, &mut pts).unwrap();
+        let mut none = Vec::new();
+        prop_assert_eq!(dec.no_returns(&bytes, 1, &mut none).unwrap(), info.no_return);
+        // the same firings at 10 m (all of them: the reference directions)
+        let full: Vec<(u16, u8)> = ch.iter().map(|_| (5000u16, 10u8)).collect();
+        let fb = encode_data_packet(&blocks_from(start, step, &full, dual), 1000, mode, MODEL_VLP16).unwrap();
+        let mut dec2 = Decoder::new(DecoderConfig::default());
+        let mut ref_pts = Vec::new();
+        dec2.decode(&fb, 0.0, &mut ref_pts).unwrap();
+        // in dual mode equal echoes merge into one point per firing
+        let cols = if dual { 6 } else { 12 };
+        prop_assert_eq!(ref_pts.len(), cols * 32);
+        let mut k = 0;
+        for col in 0..cols {
+            for c in 0..32 {
+                let b = if dual { 2 * col } else { col };
+                let empty = ch[b * 32 + c].0 == 0 && (!dual || ch[(b + 1) * 32 + c].0 == 0);
+                if !empty { continue; }
+                let r = &none[k];
+                k += 1;
+                let p = &ref_pts[col * 32 + c];
+                prop_assert_eq!(r.laser_id, p.laser_id);
+                let off = VLP16_VERTICAL_OFFSET_MM[c % 16] as f32 * 1e-3;
+                let d = [p.x / 10.0, p.y / 10.0, (p.z - off) / 10.0];
+                let e = (0..3).map(|i| (d[i] - r.dir[i]).powi(2)).sum::<f32>().sqrt();
+                prop_assert!(e < 1e-4, "direction {:?} vs {:?}", r.dir, d);
+            }
+        }
+        prop_assert_eq!(k, none.len());
+        // every third column only
+        let mut some = Vec::new();
+        dec.no_returns(&bytes, 3, &mut some).unwrap();
+        prop_assert!(some.len() <= none.len());
+    }
+}

@@ -47,6 +47,25 @@ pub struct MapConfig {
     /// Occupancy from which a floor voxel is confirmed (see `floor_protect_m`): 0.88 is
     /// log-odds 2, four net hits at the loop's hit probability.
     pub floor_confirmed_p: f64,
+    /// Laser firings with no return (the VLP-16's distance 0: nothing within its range) lower
+    /// the occupied voxels along their ray up to this range, m (0 = off; see ARCHITECTURE.md,
+    /// "No ghosts in the map"). They never touch unknown space.
+    #[serde(default = "default_no_return_clear_m")]
+    pub no_return_clear_m: f64,
+    /// The miss probability of such a ray on a *confirmed* voxel (occupancy at least
+    /// `floor_confirmed_p`; below it the map's `prob_miss`): weaker, so that a thin post a
+    /// beam passes beside in the same voxel keeps its hit of every revolution, while a
+    /// person who stood still and left fades within a couple of seconds of such rays.
+    #[serde(default = "default_no_return_miss_p")]
+    pub no_return_miss_p: f64,
+}
+
+fn default_no_return_clear_m() -> f64 {
+    15.0
+}
+
+fn default_no_return_miss_p() -> f64 {
+    0.45
 }
 
 impl Default for MapConfig {
@@ -60,6 +79,8 @@ impl Default for MapConfig {
             max_range_m: 60.0,
             floor_protect_m: 0.1,
             floor_confirmed_p: 0.88,
+            no_return_clear_m: default_no_return_clear_m(),
+            no_return_miss_p: default_no_return_miss_p(),
         }
     }
 }

@@ -140,6 +140,16 @@ impl Agent {
         let ko = self.tree.compute_update(&obstacles, o, max_range, false, 1);
         let kg = self.tree.compute_update(&ground, o, max_range, false, 1);
         let kd = self.tree.compute_update(&demoted, o, max_range, false, 1);
+        // firings without a return: their rays' voxels, end included (see `clearing.rs`)
+        let kn = if self.no_return_ends.is_empty() {
+            None
+        } else {
+            let ends = std::mem::take(&mut self.no_return_ends);
+            let k = self.tree.compute_update(&ends, o, max_range, false, 1);
+            self.no_return_ends = ends;
+            self.no_return_ends.clear();
+            Some(k)
+        };
         let mut free = ko.free;
         free.extend_from_slice(&kg.free);
         free.extend_from_slice(&kg.occupied);
@@ -160,11 +170,15 @@ impl Agent {
         self.tree.apply_scan_keys(
             &ScanKeys {
                 free,
-                occupied: occ,
+                occupied: occ.clone(),
                 rays_out_of_bounds: 0,
             },
             false,
         );
+        if let Some(kn) = kn {
+            self.clear_along_no_returns(kn, &occ);
+        }
+        self.track_occupied();
         cols.extend(self.tree.changed_keys().into_iter().map(|(k, _)| {
             let v = voxel_index(k);
             (v[0], v[1])
@@ -213,7 +227,7 @@ impl Agent {
     /// Drops from `free` the voxels that misses must not lower (see
     /// [`MapConfig::floor_protect_m`]): those whose bottom lies less than the protected height
     /// above their column's ground (where no ground is known, the rover's own height).
-    fn protect_floor(&self, free: &mut Vec<u64>) {
+    pub(super) fn protect_floor(&self, free: &mut Vec<u64>) {
         let protect = self.cfg.map.floor_protect_m;
         if protect <= 0.0 {
             return;

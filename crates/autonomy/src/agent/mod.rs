@@ -34,6 +34,7 @@ use lidarnav_planning::Plan;
 use std::collections::HashSet;
 use std::time::Instant;
 
+mod clearing;
 pub mod config;
 mod control;
 mod map_update;
@@ -108,6 +109,9 @@ pub struct AgentMetrics {
     pub monitor_replans: u64,
     /// Wall time spent in the collision monitor (every packet's returns and every command), s.
     pub monitor_wall_s: f64,
+    /// Clearing rays of firings without a return put into the map (see
+    /// [`MapConfig::no_return_clear_m`]).
+    pub no_return_rays: u64,
 }
 
 /// The agent.
@@ -190,6 +194,13 @@ pub struct Agent {
     monitor_last: Option<HostTime>,
     /// Recent positions (host s, x, y) for the monitor's speed (see `monitoring.rs`).
     monitor_track: std::collections::VecDeque<(f64, [f64; 2])>,
+    /// Finds the firings without a return in the raw packets (see `clearing.rs`).
+    nr_decoder: lidarnav_velodyne::Decoder,
+    no_return_dirs: Vec<lidarnav_velodyne::NoReturn>,
+    /// End points (map frame) of the clearing rays since the last map update.
+    no_return_ends: Vec<[f32; 3]>,
+    /// The map's occupied voxels (Morton codes of depth-16 keys), kept from its changes.
+    occupied_keys: std::collections::BTreeSet<u64>,
 }
 
 impl Agent {
@@ -318,6 +329,10 @@ impl Agent {
             monitor_stopped: false,
             monitor_last: None,
             monitor_track: std::collections::VecDeque::new(),
+            nr_decoder: lidarnav_velodyne::Decoder::new(lidarnav_velodyne::DecoderConfig::default()),
+            no_return_dirs: Vec::new(),
+            no_return_ends: Vec::new(),
+            occupied_keys: std::collections::BTreeSet::new(),
             cfg,
         })
     }
@@ -416,6 +431,7 @@ impl Agent {
         self.georef
             .push_lidar_packet(host, payload, &mut self.pending);
         self.shift_new(host, n0);
+        self.collect_no_returns(host, payload);
         self.packets_since_update += 1;
     }
 
@@ -523,6 +539,7 @@ impl Agent {
         self.monitor_stopped = false;
         self.monitor_last = None;
         self.monitor_track.clear();
+        self.no_return_ends.clear();
         Ok(())
     }
 

@@ -28,6 +28,10 @@ pub struct BatchArgs {
     /// the mission stays feasible, so that the rover meets obstacles in its plan's way.
     #[arg(long, default_value_t = 2)]
     pub blockers: usize,
+    /// People walking to and fro across and along the route's legs in every world (seeded,
+    /// 0.5–1.5 m/s, away from the start and the waypoints; `batch::add_movers`).
+    #[arg(long, default_value_t = 0)]
+    pub movers: usize,
     /// Runs in parallel (threads).
     #[arg(long, default_value_t = 1)]
     pub jobs: usize,
@@ -58,7 +62,17 @@ struct RunLine {
     waypoints_reached: usize,
     waypoints_total: usize,
     collisions: usize,
+    /// Collisions in which the rover moved, and those where a person walked into it standing.
+    collisions_rover_moving: usize,
+    collisions_walked_into: usize,
     min_clearance_m: f64,
+    /// People: how many, the closest the box came to one, time stood waiting near one (s).
+    movers: usize,
+    min_distance_to_people_m: f64,
+    waiting_for_people_s: f64,
+    /// Stops of the collision monitor and the time it held the rover, s.
+    monitor_stops: u64,
+    monitor_wait_s: f64,
     mission_time_s: f64,
     path_length_m: f64,
     replans: usize,
@@ -78,6 +92,8 @@ struct RunLine {
     map_occupied_in_band: usize,
     map_false_in_band: usize,
     map_below_terrain: usize,
+    /// False voxels along a person's path: what people left in the map.
+    map_ghosts: usize,
     /// Objects at least 5 cm tall that the final map lacks, by name.
     map_missed_objects: Vec<String>,
     sim_time_s: f64,
@@ -102,6 +118,16 @@ pub struct BatchSummary {
     pub success_rate_feasible: f64,
     pub collisions: usize,
     pub runs_with_collisions: Vec<u64>,
+    /// People per world (`--movers`), collisions in which the rover moved (and their seeds),
+    /// collisions where a person walked into the standing rover, the smallest distance to a
+    /// person, the time spent standing near people and the collision monitor's stops.
+    pub movers_per_world: usize,
+    pub collisions_rover_moving: usize,
+    pub runs_with_moving_collisions: Vec<u64>,
+    pub collisions_walked_into: usize,
+    pub min_distance_to_people_m: f64,
+    pub waiting_for_people_s: f64,
+    pub monitor_stops: u64,
     pub failed_feasible: Vec<u64>,
     pub min_clearance_m: f64,
     pub stops: usize,
@@ -127,6 +153,9 @@ pub struct BatchSummary {
     pub map_false_in_band: usize,
     pub seeds_with_false_voxels: Vec<u64>,
     pub map_below_terrain: usize,
+    /// Ghosts: false voxels along a person's path (and the seeds with any).
+    pub map_ghosts: usize,
+    pub seeds_with_ghosts: Vec<u64>,
     pub map_missed_objects: usize,
     pub seeds_with_missed_objects: Vec<u64>,
     pub sim_time_s: f64,
@@ -301,6 +330,17 @@ pub fn run(ctx: &Ctx, a: &BatchArgs) -> anyhow::Result<BatchSummary> {
         },
         collisions: ok.iter().map(|l| l.collisions).sum(),
         runs_with_collisions: seeds_where(|l| l.collisions > 0),
+        movers_per_world: a.movers,
+        collisions_rover_moving: ok.iter().map(|l| l.collisions_rover_moving).sum(),
+        runs_with_moving_collisions: seeds_where(|l| l.collisions_rover_moving > 0),
+        collisions_walked_into: ok.iter().map(|l| l.collisions_walked_into).sum(),
+        min_distance_to_people_m: ok
+            .iter()
+            .map(|l| l.min_distance_to_people_m)
+            .filter(|c| *c >= 0.0)
+            .fold(f64::INFINITY, f64::min),
+        waiting_for_people_s: ok.iter().map(|l| l.waiting_for_people_s).sum(),
+        monitor_stops: ok.iter().map(|l| l.monitor_stops).sum(),
         failed_feasible: seeds_where(|l| l.feasible && !l.success),
         min_clearance_m: ok
             .iter()
@@ -320,6 +360,8 @@ pub fn run(ctx: &Ctx, a: &BatchArgs) -> anyhow::Result<BatchSummary> {
         map_false_in_band: ok.iter().map(|l| l.map_false_in_band).sum(),
         seeds_with_false_voxels: seeds_where(|l| l.map_false_in_band > 0),
         map_below_terrain: ok.iter().map(|l| l.map_below_terrain).sum(),
+        map_ghosts: ok.iter().map(|l| l.map_ghosts).sum(),
+        seeds_with_ghosts: seeds_where(|l| l.map_ghosts > 0),
         map_missed_objects: ok.iter().map(|l| l.map_missed_objects.len()).sum(),
         seeds_with_missed_objects: seeds_where(|l| !l.map_missed_objects.is_empty()),
         sim_time_s,
@@ -372,6 +414,7 @@ type RunOut = (RunLine, Latency, Latency, Latency, Latency, Option<Vec<u8>>);
 fn one_run(a: &BatchArgs, seed: u64, faults: &Faults) -> anyhow::Result<RunOut> {
     let (mut sc, blockers) = batch_world(seed, a.blockers).context("building the world")?;
     let feasible = corridor_feasible(&sc, &sc.rover.vehicle).is_ok();
+    lidarnav_experiment::batch::add_movers(&mut sc, a.movers, seed);
     let injected = apply_faults(&mut sc, faults, seed);
     let mut cfg = agent_config_for(&sc);
     cfg.planner.seed = seed;
@@ -418,7 +461,14 @@ fn one_run(a: &BatchArgs, seed: u64, faults: &Faults) -> anyhow::Result<RunOut> 
         waypoints_reached: m.waypoints_reached,
         waypoints_total: m.waypoints_total,
         collisions: m.collisions,
+        collisions_rover_moving: m.collisions_rover_moving,
+        collisions_walked_into: m.collisions_walked_into,
         min_clearance_m: m.min_clearance_m,
+        movers: sc.movers.len(),
+        min_distance_to_people_m: m.min_distance_to_people_m,
+        waiting_for_people_s: m.waiting_for_people_s,
+        monitor_stops: m.monitor_stops,
+        monitor_wait_s: m.monitor_wait_s,
         mission_time_s: m.mission_time_s,
         path_length_m: m.path_length_m,
         replans: m.replans,
@@ -443,6 +493,7 @@ fn one_run(a: &BatchArgs, seed: u64, faults: &Faults) -> anyhow::Result<RunOut> 
         map_occupied_in_band: m.map_quality.occupied_in_band,
         map_false_in_band: m.map_quality.false_in_band,
         map_below_terrain: m.map_quality.below_terrain,
+        map_ghosts: m.map_quality.ghosts,
         map_missed_objects: m
             .map_quality
             .objects
@@ -477,7 +528,14 @@ fn error_line(seed: u64, e: &anyhow::Error) -> RunLine {
         waypoints_reached: 0,
         waypoints_total: 0,
         collisions: 0,
+        collisions_rover_moving: 0,
+        collisions_walked_into: 0,
         min_clearance_m: -1.0,
+        movers: 0,
+        min_distance_to_people_m: -1.0,
+        waiting_for_people_s: 0.0,
+        monitor_stops: 0,
+        monitor_wait_s: 0.0,
         mission_time_s: 0.0,
         path_length_m: 0.0,
         replans: 0,
@@ -494,6 +552,7 @@ fn error_line(seed: u64, e: &anyhow::Error) -> RunLine {
         map_occupied_in_band: 0,
         map_false_in_band: 0,
         map_below_terrain: 0,
+        map_ghosts: 0,
         map_missed_objects: Vec::new(),
         sim_time_s: 0.0,
         wall_time_s: 0.0,

@@ -9,6 +9,8 @@ fuzz_target!(|data: &[u8]| {
     let mut out = Vec::new();
     if dec.decode(data, 0.0, &mut out).is_err() {
         assert!(out.is_empty());
+        let mut none = Vec::new();
+        assert!(dec.no_returns(data, 1, &mut none).is_err() && none.is_empty());
     }
     // the same bytes padded to a data packet with valid factory bytes, to reach the point loop
     let mut pkt = [0u8; DATA_PACKET_SIZE];
@@ -26,6 +28,13 @@ fuzz_target!(|data: &[u8]| {
     let before = out.len();
     if let Ok(info) = lax.decode(&pkt, 1.7e9, &mut out) {
         assert_eq!(out.len() - before, info.points);
+        // the firings without an echo are the ones the decoder counted
+        let mut none = Vec::new();
+        assert_eq!(lax.no_returns(&pkt, 1, &mut none).ok(), Some(info.no_return));
+        for r in &none {
+            let n = r.dir.iter().map(|v| v * v).sum::<f32>();
+            assert!((n - 1.0).abs() < 1e-3);
+        }
         for p in &out[before..] {
             assert!(p.x.is_finite() && p.y.is_finite() && p.z.is_finite());
             assert!((0.0..360.0).contains(&p.azimuth));
