@@ -530,7 +530,8 @@ pub fn judge_map(
         .step_by(step)
         .map(|(_, p, _)| [p.x, p.y])
         .collect();
-    map_quality::judge(tree, sc, QualityParams::default(), &from)
+    let t = track.last().map(|(t, _, _)| *t);
+    map_quality::judge_at(tree, sc, QualityParams::default(), &from, t)
 }
 
 /// The stations of a survey in `parts` parts, for the prepared experiment: the mission's start

@@ -12,7 +12,10 @@
 //! ground, e.g. the 12 cm kerb of `park`) are true obstacles too: each is judged as an object
 //! named `kerb N` (its raised strip), so a voxel on a kerb is neither false nor unexplained.
 //! A false voxel whose centre lies within a mover's radius plus the false distance of the
-//! mover's path (horizontally) is a *ghost*: what a walking person left in the map.
+//! mover's path (horizontally) is a *ghost*: what a walking person left in the map — unless
+//! it lies that close to where a mover stood in the last second before the map's time
+//! (`judge_at`): that is the person, still there or just gone (counted in `people_in_map`,
+//! not as false).
 use lidarnav_core::DVec3;
 use lidarnav_octree::OcTree;
 use lidarnav_sim::scenario::{Kerb, Scenario};
@@ -72,6 +75,9 @@ pub struct MapQuality {
     /// False voxels along a mover's path (see the module's documentation): ghosts of people.
     /// Voxels at the map's resolution, so never fewer than the occupied leaves they make.
     pub ghosts: usize,
+    /// Occupied voxels in the band where a mover stood in the last second before the map's
+    /// time: people still there (or just gone).
+    pub people_in_map: usize,
     pub objects: Vec<ObjectInMap>,
     /// Centres of the false voxels (for figures), at most `MAX_LISTED`.
     #[serde(skip)]
@@ -163,6 +169,18 @@ fn prim_xy(p: &Prim) -> (f64, f64) {
 /// Judges `tree` against the true world of `sc`. `from` are points (x, y) the ranges of false
 /// voxels are measured from (the driven track; empty: ranges are NaN).
 pub fn judge(tree: &OcTree, sc: &Scenario, params: QualityParams, from: &[[f64; 2]]) -> MapQuality {
+    judge_at(tree, sc, params, from, None)
+}
+
+/// [`judge`] for a map of simulation time `t` (s): voxels where a mover stands then are the
+/// person, not a ghost (`None`: every voxel along a path is a ghost).
+pub fn judge_at(
+    tree: &OcTree,
+    sc: &Scenario,
+    params: QualityParams,
+    from: &[[f64; 2]],
+    t: Option<f64>,
+) -> MapQuality {
     let world = World::new(sc);
     let res = tree.resolution();
     let n_obj = world.object_count();
@@ -210,6 +228,22 @@ pub fn judge(tree: &OcTree, sc: &Scenario, params: QualityParams, from: &[[f64; 
         .filter(|m| !m.path.is_empty())
         .map(|m| (m.path.as_slice(), m.radius + params.false_distance_m))
         .collect();
+    // where each mover stood in the last second before `t` (a map cannot have cleared a
+    // place the person left a moment ago)
+    let standing: Vec<([f64; 2], f64)> = match t {
+        Some(t) => sc
+            .movers
+            .iter()
+            .filter(|m| !m.path.is_empty())
+            .flat_map(|m| {
+                (0..=4).map(move |k| {
+                    let (x, y) = lidarnav_sim::world::mover_xy(m, t - 0.25 * f64::from(k));
+                    ([x, y], m.radius + params.false_distance_m)
+                })
+            })
+            .collect(),
+        None => Vec::new(),
+    };
     for leaf in tree.occupied_leaves() {
         let n = 1usize << (16 - u32::from(leaf.depth));
         let base = leaf.min_key.0;
@@ -233,7 +267,7 @@ pub fn judge(tree: &OcTree, sc: &Scenario, params: QualityParams, from: &[[f64; 
                         c,
                         from,
                         (amin, amax),
-                        &movers,
+                        (&movers, &standing),
                     );
                 }
             }
@@ -255,7 +289,7 @@ fn judge_voxel(
     c: [f64; 3],
     from: &[[f64; 2]],
     (amin, amax): ([f64; 2], [f64; 2]),
-    movers: &[(&[[f64; 2]], f64)],
+    (movers, standing): (&[(&[[f64; 2]], f64)], &[([f64; 2], f64)]),
 ) {
     let h = world.terrain.height(c[0], c[1]);
     let (z0, z1) = (c[2] - res / 2.0, c[2] + res / 2.0);
@@ -267,6 +301,13 @@ fn judge_voxel(
         return;
     }
     q.occupied_in_band += 1;
+    if standing
+        .iter()
+        .any(|(s, reach)| (s[0] - c[0]).hypot(s[1] - c[1]) <= *reach)
+    {
+        q.people_in_map += 1;
+        return;
+    }
     let p = DVec3::new(c[0], c[1], c[2]);
     let mut nearest = f64::INFINITY;
     let n_obj = objects.len() - kerbs.len();
@@ -425,6 +466,11 @@ size = [0.2, 0.2, 0.03]
         let q = judge(&t, &sc, QualityParams::default(), &[]);
         assert_eq!(q.false_in_band, 3);
         assert_eq!(q.ghosts, 2, "{:?}", q.ghost_voxels);
+        // where the walker stands at the map's time it is the walker (t = 0: at (−4, −3))
+        hit(&mut t, [-3.9, -2.9, 0.5]);
+        let q = judge_at(&t, &sc, QualityParams::default(), &[], Some(0.0));
+        assert_eq!((q.ghosts, q.people_in_map, q.false_in_band), (2, 1, 3));
+        assert_eq!(judge(&t, &sc, QualityParams::default(), &[]).ghosts, 3);
         assert_eq!(path_distance(&[[0.0, 0.0], [2.0, 0.0]], [3.0, 0.0]), 1.0);
         assert_eq!(path_distance(&[[0.0, 0.0]], [0.0, -2.0]), 2.0);
     }
