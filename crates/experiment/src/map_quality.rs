@@ -129,6 +129,9 @@ fn kerb_distance(world: &World, k: &Kerb, q: DVec3) -> f64 {
     horizontal.hypot(vertical)
 }
 
+/// A mover's path and the reach around it within which a false voxel is its ghost.
+type MoverPath<'a> = (&'a [[f64; 2]], f64);
+
 /// Horizontal distance from `q` to the polyline `path`, m.
 fn path_distance(path: &[[f64; 2]], q: [f64; 2]) -> f64 {
     if path.len() == 1 {
@@ -222,7 +225,7 @@ pub fn judge_at(
     }
     let mut q = MapQuality::default();
     let (amin, amax) = (sc.area.min, sc.area.max);
-    let movers: Vec<(&[[f64; 2]], f64)> = sc
+    let movers: Vec<MoverPath> = sc
         .movers
         .iter()
         .filter(|m| !m.path.is_empty())
@@ -289,7 +292,7 @@ fn judge_voxel(
     c: [f64; 3],
     from: &[[f64; 2]],
     (amin, amax): ([f64; 2], [f64; 2]),
-    (movers, standing): (&[(&[[f64; 2]], f64)], &[([f64; 2], f64)]),
+    (movers, standing): (&[MoverPath], &[([f64; 2], f64)]),
 ) {
     let h = world.terrain.height(c[0], c[1]);
     let (z0, z1) = (c[2] - res / 2.0, c[2] + res / 2.0);
