@@ -358,9 +358,8 @@ speed_mps = 1.0
         "the scene no longer leaves ghosts ({})",
         off.ghosts
     );
-    let clear_m = lidarnav_autonomy::MapConfig::default().no_return_clear_m;
-    assert!(clear_m > 0.0, "the clearing is on by default");
-    let on = run(clear_m);
+    // off by default (ARCHITECTURE.md: it erodes walls seen edge-on); the range to try is 15 m
+    let on = run(15.0);
     eprintln!(
         "clearing: {} ghosts {:?}, {} false",
         on.ghosts, on.ghost_voxels, on.false_in_band

@@ -48,8 +48,11 @@ pub struct MapConfig {
     /// log-odds 2, four net hits at the loop's hit probability.
     pub floor_confirmed_p: f64,
     /// Laser firings with no return (the VLP-16's distance 0: nothing within its range) lower
-    /// the occupied voxels along their ray up to this range, m (0 = off; see ARCHITECTURE.md,
-    /// "No ghosts in the map"). They never touch unknown space.
+    /// the occupied voxels along their ray up to this range, m (0 = off, the default; see
+    /// ARCHITECTURE.md, "No ghosts in the map": 15 m takes `park`'s ghosts from 13 to 4–5,
+    /// but rays grazing along a wall seen edge-on open holes in it while the rover
+    /// approaches, and once one in the written map of `tests/map_walls.rs`). They never
+    /// touch unknown space.
     #[serde(default = "default_no_return_clear_m")]
     pub no_return_clear_m: f64,
     /// The miss probability of such a ray on a *confirmed* voxel (occupancy at least
@@ -61,7 +64,7 @@ pub struct MapConfig {
 }
 
 fn default_no_return_clear_m() -> f64 {
-    15.0
+    0.0
 }
 
 fn default_no_return_miss_p() -> f64 {
