@@ -11,6 +11,11 @@
 //! have no part in the band, are reported but not required. The terrain's kerbs (steps of the
 //! ground, e.g. the 12 cm kerb of `park`) are true obstacles too: each is judged as an object
 //! named `kerb N` (its raised strip), so a voxel on a kerb is neither false nor unexplained.
+//! A false voxel whose centre lies within a mover's radius plus the false distance of the
+//! mover's path (horizontally) is a *ghost*: what a walking person left in the map — unless
+//! it lies that close to where a mover stood in the last second before the map's time
+//! (`judge_at`): that is the person, still there or just gone (counted in `people_in_map`,
+//! not as false).
 use lidarnav_core::DVec3;
 use lidarnav_octree::OcTree;
 use lidarnav_sim::scenario::{Kerb, Scenario};
@@ -67,6 +72,12 @@ pub struct MapQuality {
     pub below_terrain: usize,
     /// Required objects not in the map.
     pub missed_objects: usize,
+    /// False voxels along a mover's path (see the module's documentation): ghosts of people.
+    /// Voxels at the map's resolution, so never fewer than the occupied leaves they make.
+    pub ghosts: usize,
+    /// Occupied voxels in the band where a mover stood in the last second before the map's
+    /// time: people still there (or just gone).
+    pub people_in_map: usize,
     pub objects: Vec<ObjectInMap>,
     /// Centres of the false voxels (for figures), at most `MAX_LISTED`.
     #[serde(skip)]
@@ -75,6 +86,9 @@ pub struct MapQuality {
     /// same order as `false_voxels`.
     #[serde(skip)]
     pub false_ranges: Vec<f64>,
+    /// Centres of the ghost voxels (for figures), at most `MAX_LISTED`.
+    #[serde(skip)]
+    pub ghost_voxels: Vec<[f64; 3]>,
 }
 
 /// How many false voxels are listed for figures.
@@ -115,6 +129,29 @@ fn kerb_distance(world: &World, k: &Kerb, q: DVec3) -> f64 {
     horizontal.hypot(vertical)
 }
 
+/// A mover's path and the reach around it within which a false voxel is its ghost.
+type MoverPath<'a> = (&'a [[f64; 2]], f64);
+
+/// Horizontal distance from `q` to the polyline `path`, m.
+fn path_distance(path: &[[f64; 2]], q: [f64; 2]) -> f64 {
+    if path.len() == 1 {
+        return (q[0] - path[0][0]).hypot(q[1] - path[0][1]);
+    }
+    path.windows(2)
+        .map(|w| {
+            let (a, b) = (w[0], w[1]);
+            let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+            let l2 = dx * dx + dy * dy;
+            let t = if l2 > 0.0 {
+                (((q[0] - a[0]) * dx + (q[1] - a[1]) * dy) / l2).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            (q[0] - a[0] - t * dx).hypot(q[1] - a[1] - t * dy)
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
 /// The vertical extent of a primitive.
 fn prim_z(p: &Prim) -> (f64, f64) {
     match *p {
@@ -135,6 +172,18 @@ fn prim_xy(p: &Prim) -> (f64, f64) {
 /// Judges `tree` against the true world of `sc`. `from` are points (x, y) the ranges of false
 /// voxels are measured from (the driven track; empty: ranges are NaN).
 pub fn judge(tree: &OcTree, sc: &Scenario, params: QualityParams, from: &[[f64; 2]]) -> MapQuality {
+    judge_at(tree, sc, params, from, None)
+}
+
+/// [`judge`] for a map of simulation time `t` (s): voxels where a mover stands then are the
+/// person, not a ghost (`None`: every voxel along a path is a ghost).
+pub fn judge_at(
+    tree: &OcTree,
+    sc: &Scenario,
+    params: QualityParams,
+    from: &[[f64; 2]],
+    t: Option<f64>,
+) -> MapQuality {
     let world = World::new(sc);
     let res = tree.resolution();
     let n_obj = world.object_count();
@@ -176,6 +225,28 @@ pub fn judge(tree: &OcTree, sc: &Scenario, params: QualityParams, from: &[[f64; 
     }
     let mut q = MapQuality::default();
     let (amin, amax) = (sc.area.min, sc.area.max);
+    let movers: Vec<MoverPath> = sc
+        .movers
+        .iter()
+        .filter(|m| !m.path.is_empty())
+        .map(|m| (m.path.as_slice(), m.radius + params.false_distance_m))
+        .collect();
+    // where each mover stood in the last second before `t` (a map cannot have cleared a
+    // place the person left a moment ago)
+    let standing: Vec<([f64; 2], f64)> = match t {
+        Some(t) => sc
+            .movers
+            .iter()
+            .filter(|m| !m.path.is_empty())
+            .flat_map(|m| {
+                (0..=4).map(move |k| {
+                    let (x, y) = lidarnav_sim::world::mover_xy(m, t - 0.25 * f64::from(k));
+                    ([x, y], m.radius + params.false_distance_m)
+                })
+            })
+            .collect(),
+        None => Vec::new(),
+    };
     for leaf in tree.occupied_leaves() {
         let n = 1usize << (16 - u32::from(leaf.depth));
         let base = leaf.min_key.0;
@@ -198,8 +269,8 @@ pub fn judge(tree: &OcTree, sc: &Scenario, params: QualityParams, from: &[[f64; 
                         res,
                         c,
                         from,
-                        amin,
-                        amax,
+                        (amin, amax),
+                        (&movers, &standing),
                     );
                 }
             }
@@ -220,8 +291,8 @@ fn judge_voxel(
     res: f64,
     c: [f64; 3],
     from: &[[f64; 2]],
-    amin: [f64; 2],
-    amax: [f64; 2],
+    (amin, amax): ([f64; 2], [f64; 2]),
+    (movers, standing): (&[MoverPath], &[([f64; 2], f64)]),
 ) {
     let h = world.terrain.height(c[0], c[1]);
     let (z0, z1) = (c[2] - res / 2.0, c[2] + res / 2.0);
@@ -233,6 +304,13 @@ fn judge_voxel(
         return;
     }
     q.occupied_in_band += 1;
+    if standing
+        .iter()
+        .any(|(s, reach)| (s[0] - c[0]).hypot(s[1] - c[1]) <= *reach)
+    {
+        q.people_in_map += 1;
+        return;
+    }
     let p = DVec3::new(c[0], c[1], c[2]);
     let mut nearest = f64::INFINITY;
     let n_obj = objects.len() - kerbs.len();
@@ -253,6 +331,15 @@ fn judge_voxel(
     }
     if nearest > params.false_distance_m {
         q.false_in_band += 1;
+        if movers
+            .iter()
+            .any(|(path, reach)| path_distance(path, [c[0], c[1]]) <= *reach)
+        {
+            q.ghosts += 1;
+            if q.ghost_voxels.len() < MAX_LISTED {
+                q.ghost_voxels.push(c);
+            }
+        }
         if (amin[0]..=amax[0]).contains(&c[0]) && (amin[1]..=amax[1]).contains(&c[1]) {
             q.false_inside_area += 1;
         }
@@ -365,5 +452,29 @@ size = [0.2, 0.2, 0.03]
         assert!(t.num_leaf_nodes() < 8);
         let q = judge(&t, &sc, QualityParams::default(), &[]);
         assert_eq!(q.false_in_band, 8);
+    }
+
+    #[test]
+    fn false_voxels_along_a_movers_path_are_ghosts() {
+        let scene =
+            format!("{SCENE}\n[[movers]]\nname = \"walker\"\npath = [[-4.0, -3.0], [4.0, -3.0]]\n");
+        let sc = Scenario::from_toml(&scene, "test").unwrap();
+        let mut t = OcTree::new(0.2).unwrap();
+        // on the walker's path, 0.4 m beside it (within radius 0.25 + 0.3), 1 m from it, and on
+        // the box (a true object: never a ghost, even on a path)
+        hit(&mut t, [0.1, -2.95, 0.3]);
+        hit(&mut t, [1.1, -2.55, 0.3]);
+        hit(&mut t, [0.1, -1.95, 0.3]);
+        hit(&mut t, [2.05, 0.05, 0.1]);
+        let q = judge(&t, &sc, QualityParams::default(), &[]);
+        assert_eq!(q.false_in_band, 3);
+        assert_eq!(q.ghosts, 2, "{:?}", q.ghost_voxels);
+        // where the walker stands at the map's time it is the walker (t = 0: at (−4, −3))
+        hit(&mut t, [-3.9, -2.9, 0.5]);
+        let q = judge_at(&t, &sc, QualityParams::default(), &[], Some(0.0));
+        assert_eq!((q.ghosts, q.people_in_map, q.false_in_band), (2, 1, 3));
+        assert_eq!(judge(&t, &sc, QualityParams::default(), &[]).ghosts, 3);
+        assert_eq!(path_distance(&[[0.0, 0.0], [2.0, 0.0]], [3.0, 0.0]), 1.0);
+        assert_eq!(path_distance(&[[0.0, 0.0]], [0.0, -2.0]), 2.0);
     }
 }

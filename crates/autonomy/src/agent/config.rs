@@ -1,6 +1,7 @@
 //! The agent's configuration: plain values a rover builds from its configuration file
 //! (mounts, vehicle, georeferencing, filters, map, planner, safety), with the loop's defaults.
 use crate::follow::FollowerConfig;
+use crate::monitor::MonitorConfig;
 use lidarnav_core::{Mounts, VehicleParams};
 use lidarnav_filters::ChainConfig;
 use lidarnav_georef::{BaseConfig, Settings};
@@ -46,6 +47,28 @@ pub struct MapConfig {
     /// Occupancy from which a floor voxel is confirmed (see `floor_protect_m`): 0.88 is
     /// log-odds 2, four net hits at the loop's hit probability.
     pub floor_confirmed_p: f64,
+    /// Laser firings with no return (the VLP-16's distance 0: nothing within its range) lower
+    /// the occupied voxels along their ray up to this range, m (0 = off, the default; see
+    /// ARCHITECTURE.md, "No ghosts in the map": 15 m takes `park`'s ghosts from 13 to 4–5,
+    /// but rays grazing along a wall seen edge-on open holes in it while the rover
+    /// approaches, and once one in the written map of `tests/map_walls.rs`). They never
+    /// touch unknown space.
+    #[serde(default = "default_no_return_clear_m")]
+    pub no_return_clear_m: f64,
+    /// The miss probability of such a ray on a *confirmed* voxel (occupancy at least
+    /// `floor_confirmed_p`; below it the map's `prob_miss`): weaker, so that a thin post a
+    /// beam passes beside in the same voxel keeps its hit of every revolution, while a
+    /// person who stood still and left fades within a couple of seconds of such rays.
+    #[serde(default = "default_no_return_miss_p")]
+    pub no_return_miss_p: f64,
+}
+
+fn default_no_return_clear_m() -> f64 {
+    0.0
+}
+
+fn default_no_return_miss_p() -> f64 {
+    0.45
 }
 
 impl Default for MapConfig {
@@ -59,6 +82,8 @@ impl Default for MapConfig {
             max_range_m: 60.0,
             floor_protect_m: 0.1,
             floor_confirmed_p: 0.88,
+            no_return_clear_m: default_no_return_clear_m(),
+            no_return_miss_p: default_no_return_miss_p(),
         }
     }
 }
@@ -160,6 +185,8 @@ pub struct SafetyConfig {
     pub max_pose_age_s: f64,
     /// Seconds of the initialisation phase: every sensor must deliver before the rover moves.
     pub init_s: f64,
+    /// The collision monitor on the newest raw returns (see [`crate::monitor`]).
+    pub monitor: MonitorConfig,
 }
 
 impl Default for SafetyConfig {
@@ -175,6 +202,7 @@ impl Default for SafetyConfig {
             ground_band_per_m: 0.013,
             max_pose_age_s: 0.3,
             init_s: 1.5,
+            monitor: MonitorConfig::default(),
         }
     }
 }
