@@ -3,7 +3,8 @@
 //! - [`rrt`]: RRT* (kd-tree neighbours, the asymptotically optimal rewiring radius or k-nearest
 //!   rule, goal bias, a goal disk, a time or iteration limit, informed sampling once a solution
 //!   exists, path shortcutting), deterministic for a seed in iteration-limit mode; connections
-//!   are straight motions or Dubins curves ([`dubins`]) under the rover's turning radius.
+//!   are straight motions, Dubins curves ([`dubins`]) or Reeds–Shepp curves ([`reeds_shepp`],
+//!   forward and reverse) under the rover's turning radius.
 //! - [`simple`]: the original system's bypass planner (push the midpoint of each intersection
 //!   out of cylinders, spheres and blocks), for sparse obstacle sets; it says when it gives up.
 //! - [`incremental`]: a [`Plan`] indexed by the map columns its swept boxes cover, revalidated
@@ -17,6 +18,7 @@
 pub mod dubins;
 pub mod incremental;
 pub mod kdtree;
+pub mod reeds_shepp;
 pub mod reference;
 pub mod rrt;
 pub mod simple;
