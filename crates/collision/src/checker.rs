@@ -212,6 +212,57 @@ impl Segment {
     }
 }
 
+/// An arc of a car-like motion: from `from` (the reference point, e.g. the rear axle), the
+/// signed arc length `length` (metres, negative in reverse) at the signed curvature
+/// `curvature` (1/m, positive to the left; 0 is straight). The heading turns by
+/// `curvature · length`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Arc {
+    pub from: Pose2,
+    pub curvature: f64,
+    pub length: f64,
+}
+
+impl Arc {
+    pub fn new(from: Pose2, curvature: f64, length: f64) -> Self {
+        Arc {
+            from,
+            curvature,
+            length,
+        }
+    }
+    /// The pose at `t ∈ [0, 1]` of the arc.
+    pub fn at(&self, t: f64) -> Pose2 {
+        arc_pose(self.from, self.curvature, self.length * t)
+    }
+    /// The end pose.
+    pub fn end(&self) -> Pose2 {
+        self.at(1.0)
+    }
+    /// Heading change over the whole arc, radians (signed).
+    pub fn turn(&self) -> f64 {
+        self.curvature * self.length
+    }
+}
+
+/// The pose after the signed arc length `s` at signed curvature `k` from `p` (the exact
+/// bicycle-model arc of the reference point): the chord `2 sin(ks/2)/k` along the mean
+/// heading, which is exact for `k = 0` and loses no digits for small `k`.
+pub fn arc_pose(p: Pose2, k: f64, s: f64) -> Pose2 {
+    let half = 0.5 * k * s;
+    let chord = if half.abs() < 1e-4 {
+        s * (1.0 - half * half / 6.0)
+    } else {
+        2.0 * half.sin() / k
+    };
+    let mid = p.yaw + half;
+    Pose2::new(
+        p.x + chord * mid.cos(),
+        p.y + chord * mid.sin(),
+        p.yaw + k * s,
+    )
+}
+
 impl CollisionChecker {
     /// A checker for `vehicle` in `grid`, with unknown space treated as `unknown`.
     pub fn new(
@@ -449,6 +500,23 @@ impl CollisionChecker {
         self.sweep_first_contact(|t| s.at(t), a.distance(&b), dyaw.abs())
     }
 
+    /// Whether the box collides anywhere along the arc (ends included). Exact up to
+    /// [`SWEEP_TOLERANCE`] on the safe side, like [`CollisionChecker::motion_collides`]: a
+    /// point of the box at distance ρ from the reference point moves at most
+    /// `|length| · (1 + |curvature| ρ)` per unit of the arc's parameter (its speed about the
+    /// instantaneous centre), which bounds the swept volume of every subinterval.
+    pub fn arc_collides(&self, arc: &Arc) -> bool {
+        let (lin, ang) = (arc.length.abs(), arc.turn().abs());
+        self.sweep_collides(|t| arc.at(t), lin, ang)
+    }
+
+    /// The earliest parameter `t ∈ [0, 1]` of the arc at which contact cannot be excluded,
+    /// `None` if it is free.
+    pub fn arc_first_contact(&self, arc: &Arc) -> Option<f64> {
+        let (lin, ang) = (arc.length.abs(), arc.turn().abs());
+        self.sweep_first_contact(|t| arc.at(t), lin, ang)
+    }
+
     /// Swept-volume check of any motion `pose(t)`, `t ∈ [0, 1]`, whose centre moves at most
     /// `lin` metres and whose yaw turns at most `ang` radians per unit of `t` (Lipschitz bounds).
     /// Conservative bounds (the box at mid-interval grown by the largest displacement of any of
@@ -598,10 +666,25 @@ impl CollisionChecker {
     /// segments by the map cells they depend on.
     pub fn segment_columns(&self, a: Pose2, b: Pose2) -> Vec<(i32, i32)> {
         let s = Segment::new(a, b);
+        self.sweep_columns(|t| s.at(t), a.distance(&b), s.dyaw().abs())
+    }
+
+    /// The columns the swept footprint of an arc may touch (a superset, as
+    /// [`CollisionChecker::segment_columns`]).
+    pub fn arc_columns(&self, arc: &Arc) -> Vec<(i32, i32)> {
+        self.sweep_columns(|t| arc.at(t), arc.length.abs(), arc.turn().abs())
+    }
+
+    /// The columns the swept footprint of `pose(t)` may touch, with the Lipschitz bounds of
+    /// [`CollisionChecker::sweep_collides`].
+    pub fn sweep_columns(
+        &self,
+        pose: impl Fn(f64) -> Pose2,
+        lin: f64,
+        ang: f64,
+    ) -> Vec<(i32, i32)> {
         let (hx, hy) = self.vehicle.half_xy();
         let res = self.grid.resolution();
-        let lin = a.distance(&b);
-        let ang = s.dyaw().abs();
         let rate = lin + ang * self.vehicle.reach();
         // pieces short enough that the inflation is at most half a voxel
         let pieces = ((rate / (0.5 * res)).ceil() as usize).clamp(1, 100_000);
@@ -611,7 +694,7 @@ impl CollisionChecker {
             let t1 = (p + 1) as f64 / pieces as f64;
             let delta = rate * 0.5 * (t1 - t0);
             let poly = rect(
-                self.vehicle.box_pose(s.at(0.5 * (t0 + t1))),
+                self.vehicle.box_pose(pose(0.5 * (t0 + t1))),
                 hx + delta,
                 hy + delta,
             );

@@ -8,7 +8,8 @@
 //!   exact (closed box vs closed voxels, touching counts, as FCL decides);
 //!   [`CollisionChecker::motion_collides`] is exact for straight motion with yaw along the
 //!   shorter arc (conservative swept bounds refined down to exact tests, never missing a
-//!   collision); [`CollisionChecker::clearance`] is the exact 3-D distance to the nearest
+//!   collision); [`CollisionChecker::arc_collides`] the same for a car's circular arcs (forward
+//!   or reverse, [`Arc`]); [`CollisionChecker::clearance`] is the exact 3-D distance to the nearest
 //!   blocked voxel.
 //! - [`octomap`]: the grid of a `lidarnav-octree` tree (occupied leaves at the tree's threshold,
 //!   optionally the known-free ones).
@@ -20,5 +21,7 @@ pub mod grid;
 pub mod octomap;
 pub mod scenes;
 
-pub use checker::{CollisionChecker, Segment, Vehicle, VehicleError, SWEEP_TOLERANCE};
+pub use checker::{
+    arc_pose, Arc, CollisionChecker, Segment, Vehicle, VehicleError, SWEEP_TOLERANCE,
+};
 pub use grid::{GridError, Leaf, OccupancyGrid, UnknownSpace, VoxelIndex};

@@ -2,7 +2,9 @@
 //! separating-axis theorem (independent of the row-scan of the checker), and motions against
 //! dense sampling.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
-use lidarnav_collision::{CollisionChecker, OccupancyGrid, UnknownSpace, Vehicle, VoxelIndex};
+use lidarnav_collision::{
+    arc_pose, Arc, CollisionChecker, OccupancyGrid, UnknownSpace, Vehicle, VoxelIndex,
+};
 use lidarnav_core::Pose2;
 use proptest::prelude::*;
 
@@ -144,6 +146,73 @@ proptest! {
         } else {
             prop_assert!(!ours);
         }
+    }
+
+    /// Car-like arcs, forward and reverse, at curvatures up to 4 /m and straight: the swept
+    /// check never says free where sampling every millimetre of any box point's travel hits,
+    /// the first contact is consistent with it, and every column a colliding sample touches
+    /// is in the arc's column index.
+    #[test]
+    fn arc_never_misses_dense_sampling(vox in voxels(), v in vehicle(),
+                                       x0 in -3.0f64..3.0, y0 in -3.0f64..3.0, a0 in -3.2f64..3.2,
+                                       k in prop_oneof![Just(0.0), -4.0f64..4.0],
+                                       len in -4.0f64..4.0) {
+        let c = checker(&vox, v);
+        let arc = Arc::new(Pose2::new(x0, y0, a0), k, len);
+        let ours = c.arc_collides(&arc);
+        let travel = len.abs() * (1.0 + k.abs() * (v.circumradius() + v.offset[0].hypot(v.offset[1])));
+        let n = ((travel / 0.001).ceil() as usize).max(1);
+        let mut hit = None;
+        for s in 0..=n {
+            let p = arc.at(s as f64 / n as f64);
+            if brute_collides(&v, &vox, p) {
+                hit = Some(p);
+                break;
+            }
+        }
+        if hit.is_some() {
+            prop_assert!(ours, "sampling finds a collision the arc check misses");
+        }
+        match c.arc_first_contact(&arc) {
+            Some(t) => {
+                prop_assert!(ours);
+                prop_assert!((0.0..=1.0).contains(&t));
+                // nothing before the first contact
+                let m = ((t * n as f64).floor() as usize).saturating_sub(1);
+                for s in 0..m {
+                    prop_assert!(!brute_collides(&v, &vox, arc.at(s as f64 / n as f64)));
+                }
+            }
+            None => prop_assert!(!ours),
+        }
+        // the column index covers the colliding voxels of a sampled pose: a voxel that the
+        // box at `p` overlaps lies in a column of the index
+        if let Some(p) = hit {
+            let cols = c.arc_columns(&arc);
+            let touched = vox.iter().any(|q| brute_overlap(&v, v.box_pose(p), *q) && cols.contains(&(q[0], q[1])));
+            prop_assert!(touched, "a colliding voxel's column is missing from the index");
+        }
+    }
+
+    /// The closed-form arc agrees with integrating the bicycle model in small steps, and
+    /// driving it back returns to the start.
+    #[test]
+    fn arc_pose_integrates_the_model(a0 in -3.2f64..3.2, k in -5.0f64..5.0, len in -6.0f64..6.0) {
+        let p0 = Pose2::new(0.3, -0.2, a0);
+        let n = 20_000;
+        let h = len / n as f64;
+        let (mut x, mut y, mut yaw) = (p0.x, p0.y, p0.yaw);
+        for _ in 0..n {
+            // midpoint rule
+            let ym = yaw + 0.5 * k * h;
+            x += h * ym.cos();
+            y += h * ym.sin();
+            yaw += k * h;
+        }
+        let e = arc_pose(p0, k, len);
+        prop_assert!((e.x - x).abs() < 1e-6 && (e.y - y).abs() < 1e-6 && (e.yaw - yaw).abs() < 1e-9);
+        let back = arc_pose(e, k, -len);
+        prop_assert!(back.distance(&p0) < 1e-9);
     }
 
     #[test]
