@@ -1,9 +1,14 @@
-// Peer harness for scripts/bench-planning.sh: OMPL 1.5 (Debian libompl-dev) RRT* / Informed
-// RRT* over SE(2) with FCL 0.7.0 box-vs-OcTree state validity, on the same maps and pairs as
-// `lidarnav plan --pairs`.
+// Peer harness for scripts/bench-planning.sh and scripts/bench-planning-car.sh: OMPL 1.5
+// (Debian libompl-dev) RRT* / Informed RRT* over SE(2), or RRT* in OMPL's Reeds–Shepp state
+// space (`rrtstar-rs`), with FCL 0.7.0 box-vs-OcTree state validity, on the same maps and pairs
+// as `lidarnav plan --pairs`.
 //
-//   ompl_bench MAP(.bt|voxels.txt) PAIRS rrtstar|informed TIME XMIN XMAX YMIN YMAX [L W H Z]
+//   ompl_bench MAP(.bt|voxels.txt) PAIRS rrtstar|informed|rrtstar-rs TIME XMIN XMAX YMIN YMAX
+//              [L W H Z [TURN_RADIUS]]
 //
+// `rrtstar-rs`: ReedsSheppStateSpace at TURN_RADIUS (default 0.32 / tan 30° m); the length
+// printed is the solution's length in that space (the distance driven, reverse included),
+// not the chords between its states.
 // PAIRS: lines `sx sy syaw gx gy [reference]`. Goal: the disk of 0.25 m around (gx, gy), any
 // yaw (sampled goal yaw = start→goal heading). Motions: OMPL's DiscreteMotionValidator at its
 // default resolution. Prints one JSON line per pair (same fields as lidarnav).
@@ -11,6 +16,7 @@
 #include <octomap/octomap.h>
 #include <ompl/base/goals/GoalSampleableRegion.h>
 #include <ompl/base/objectives/PathLengthOptimizationObjective.h>
+#include <ompl/base/spaces/ReedsSheppStateSpace.h>
 #include <ompl/base/spaces/SE2StateSpace.h>
 #include <ompl/geometric/PathGeometric.h>
 #include <ompl/geometric/planners/rrt/InformedRRTstar.h>
@@ -88,6 +94,9 @@ int main(int argc, char** argv) {
   double limit = std::atof(argv[4]);
   double b[4] = {std::atof(argv[5]), std::atof(argv[6]), std::atof(argv[7]), std::atof(argv[8])};
   double L = 0.4, W = 0.3, H = 0.6, Z = 0.3;
+  double turn_radius = 0.32 / std::tan(30.0 * M_PI / 180.0);
+  if (argc > 13) turn_radius = std::atof(argv[13]);
+  bool rs = planner == "rrtstar-rs";
   if (argc > 12) {
     L = std::atof(argv[9]);
     W = std::atof(argv[10]);
@@ -113,7 +122,8 @@ int main(int argc, char** argv) {
     double ref = v.size() > 5 ? v[5] : NAN;
     ompl::RNG::setSeed(1000 + id);
 
-    auto space = std::make_shared<ob::SE2StateSpace>();
+    std::shared_ptr<ob::SE2StateSpace> space =
+        rs ? std::make_shared<ob::ReedsSheppStateSpace>(turn_radius) : std::make_shared<ob::SE2StateSpace>();
     ob::RealVectorBounds bounds(2);
     bounds.setLow(0, b[0]);
     bounds.setHigh(0, b[1]);
@@ -168,7 +178,8 @@ int main(int argc, char** argv) {
       auto path = pdef->getSolutionPath()->as<og::PathGeometric>();
       len = 0;
       wps = path->getStateCount();
-      for (size_t k = 1; k < wps; ++k) {
+      if (rs) len = path->length();
+      for (size_t k = 1; k < wps && !rs; ++k) {
         auto* a = path->getState(k - 1)->as<ob::SE2StateSpace::StateType>();
         auto* c = path->getState(k)->as<ob::SE2StateSpace::StateType>();
         len += std::hypot(c->getX() - a->getX(), c->getY() - a->getY());

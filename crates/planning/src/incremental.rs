@@ -6,7 +6,7 @@
 //! test, so revalidation costs microseconds for typical updates.
 use crate::rrt::{plan_rrt, RrtConfig};
 use crate::{Goal, PlanError};
-use lidarnav_collision::{CollisionChecker, VoxelIndex};
+use lidarnav_collision::{Arc, CollisionChecker, VoxelIndex};
 use lidarnav_core::Pose2;
 use std::collections::HashMap;
 
@@ -20,10 +20,13 @@ pub enum Validity {
     },
 }
 
-/// A path of straight motions with its column index.
+/// A path of straight motions, or of car-like arcs, with its column index.
 #[derive(Clone, Debug)]
 pub struct Plan {
     poses: Vec<Pose2>,
+    /// Segment `k` is this arc from `poses[k]` to `poses[k + 1]` (a car-like plan), or
+    /// straight with interpolated yaw when empty.
+    arcs: Vec<Arc>,
     index: HashMap<(i32, i32), Vec<u32>>,
 }
 
@@ -37,7 +40,67 @@ impl Plan {
                 index.entry(c).or_default().push(s as u32);
             }
         }
-        Plan { poses, index }
+        Plan {
+            poses,
+            arcs: Vec::new(),
+            index,
+        }
+    }
+
+    /// A car-like plan: consecutive arcs (each starting where the one before ends, as
+    /// [`crate::rrt::curve_arcs`] gives them), indexed and checked as arcs.
+    pub fn from_arcs(checker: &CollisionChecker, arcs: Vec<Arc>) -> Self {
+        let mut index: HashMap<(i32, i32), Vec<u32>> = HashMap::new();
+        let mut poses = Vec::with_capacity(arcs.len() + 1);
+        for (s, a) in arcs.iter().enumerate() {
+            poses.push(a.from);
+            for c in checker.arc_columns(a) {
+                index.entry(c).or_default().push(s as u32);
+            }
+        }
+        if let Some(a) = arcs.last() {
+            poses.push(a.end());
+        }
+        Plan { poses, arcs, index }
+    }
+
+    /// The arcs of a car-like plan (empty for straight segments).
+    pub fn arcs(&self) -> &[Arc] {
+        &self.arcs
+    }
+
+    /// Whether segment `s` is driven in reverse (only arcs can be).
+    pub fn reverse(&self, s: usize) -> bool {
+        self.arcs.get(s).is_some_and(|a| a.length < 0.0)
+    }
+
+    /// The stretch of segments driven in one direction that holds segment `s`: its first
+    /// segment, the pose index where it ends (a cusp or the plan's end), and whether it is
+    /// driven in reverse. A straight plan is one forward stretch.
+    pub fn stretch(&self, s: usize) -> (usize, usize, bool) {
+        let n = self.segments();
+        if self.arcs.is_empty() || n == 0 {
+            return (0, n, false);
+        }
+        let s = s.min(n - 1);
+        let rev = self.reverse(s);
+        let mut lo = s;
+        while lo > 0 && self.reverse(lo - 1) == rev {
+            lo -= 1;
+        }
+        let mut hi = s + 1;
+        while hi < n && self.reverse(hi) == rev {
+            hi += 1;
+        }
+        (lo, hi, rev)
+    }
+
+    /// Whether segment `s` collides in `checker` (its arc, or the straight motion).
+    pub fn segment_collides(&self, checker: &CollisionChecker, s: usize) -> bool {
+        match self.arcs.get(s) {
+            Some(a) => checker.arc_collides(a),
+            None => checker.motion_collides(self.poses[s], self.poses[s + 1]),
+        }
     }
 
     pub fn poses(&self) -> &[Pose2] {
@@ -67,7 +130,7 @@ impl Plan {
         segs.dedup();
         for s in segs {
             let s = s as usize;
-            if checker.motion_collides(self.poses[s], self.poses[s + 1]) {
+            if self.segment_collides(checker, s) {
                 return Validity::Invalid {
                     first_bad_segment: s,
                 };
@@ -78,8 +141,8 @@ impl Plan {
 
     /// Every segment checked from scratch (for tests and after large map changes).
     pub fn validate_all(&self, checker: &CollisionChecker) -> Validity {
-        for (s, w) in self.poses.windows(2).enumerate() {
-            if checker.motion_collides(w[0], w[1]) {
+        for s in 0..self.segments() {
+            if self.segment_collides(checker, s) {
                 return Validity::Invalid {
                     first_bad_segment: s,
                 };

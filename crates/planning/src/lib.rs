@@ -15,6 +15,7 @@
 //!
 //! Every motion is checked with the exact swept-volume test of `lidarnav-collision`, so a
 //! returned path never collides. The crate does no I/O.
+pub mod curves;
 pub mod dubins;
 pub mod incremental;
 pub mod kdtree;

@@ -147,29 +147,36 @@ impl RsPath {
 
 /// `(r, θ)` of the vector `(x, y)`.
 fn polar(x: f64, y: f64) -> (f64, f64) {
-    (x.hypot(y), y.atan2(x))
+    ((x * x + y * y).sqrt(), y.atan2(x))
 }
 
 /// Slack for the sign conditions: boundary cases go through, the end-pose check decides.
 const EPS: f64 = 1e-10;
 
 type Word = ([Turn; MAX_PIECES], [f64; MAX_PIECES], usize);
+type Lens = [f64; MAX_PIECES];
+
+fn lens(v: &[f64]) -> Lens {
+    let mut out = [0.0; MAX_PIECES];
+    out[..v.len()].copy_from_slice(v);
+    out
+}
 
 use Turn::{Left as L, Right as R, Straight as S};
 
 /// L⁺S⁺L⁺.
-fn lp_sp_lp(x: f64, y: f64, phi: f64) -> Option<Vec<f64>> {
-    let (u, t) = polar(x - phi.sin(), y - 1.0 + phi.cos());
+fn lp_sp_lp(x: f64, y: f64, phi: f64, sp: f64, cp: f64) -> Option<Lens> {
+    let (u, t) = polar(x - sp, y - 1.0 + cp);
     if t < -EPS {
         return None;
     }
     let v = wrap_angle(phi - t);
-    (v >= -EPS).then(|| vec![t, u, v])
+    (v >= -EPS).then(|| lens(&[t, u, v]))
 }
 
 /// L⁺S⁺R⁺.
-fn lp_sp_rp(x: f64, y: f64, phi: f64) -> Option<Vec<f64>> {
-    let (u1, t1) = polar(x + phi.sin(), y - 1.0 - phi.cos());
+fn lp_sp_rp(x: f64, y: f64, phi: f64, sp: f64, cp: f64) -> Option<Lens> {
+    let (u1, t1) = polar(x + sp, y - 1.0 - cp);
     let u1s = u1 * u1;
     if u1s < 4.0 {
         return None;
@@ -177,19 +184,19 @@ fn lp_sp_rp(x: f64, y: f64, phi: f64) -> Option<Vec<f64>> {
     let u = (u1s - 4.0).sqrt();
     let t = wrap_angle(t1 + 2.0f64.atan2(u));
     let v = wrap_angle(t - phi);
-    (t >= -EPS && v >= -EPS).then(|| vec![t, u, v])
+    (t >= -EPS && v >= -EPS).then(|| lens(&[t, u, v]))
 }
 
 /// L⁺R⁻L (the last piece either way: C|C|C and C|CC).
-fn lp_rm_l(x: f64, y: f64, phi: f64) -> Option<Vec<f64>> {
-    let (u1, th) = polar(x - phi.sin(), y - 1.0 + phi.cos());
+fn lp_rm_l(x: f64, y: f64, phi: f64, sp: f64, cp: f64) -> Option<Lens> {
+    let (u1, th) = polar(x - sp, y - 1.0 + cp);
     if u1 > 4.0 {
         return None;
     }
     let u = -2.0 * (0.25 * u1).min(1.0).asin();
     let t = wrap_angle(th + 0.5 * u + PI);
     let v = wrap_angle(phi - t + u);
-    (t >= -EPS && u <= EPS).then(|| vec![t, u, v])
+    (t >= -EPS && u <= EPS).then(|| lens(&[t, u, v]))
 }
 
 /// The first and last angles of the CCCC words, given the middle ones.
@@ -208,20 +215,20 @@ fn tau_omega(u: f64, v: f64, xi: f64, eta: f64, phi: f64) -> (f64, f64) {
 }
 
 /// L⁺R⁺_u L⁻_u R⁻ (CC_u|C_uC).
-fn lp_rup_lum_rm(x: f64, y: f64, phi: f64) -> Option<Vec<f64>> {
-    let (xi, eta) = (x + phi.sin(), y - 1.0 - phi.cos());
-    let rho = 0.25 * (2.0 + xi.hypot(eta));
+fn lp_rup_lum_rm(x: f64, y: f64, phi: f64, sp: f64, cp: f64) -> Option<Lens> {
+    let (xi, eta) = (x + sp, y - 1.0 - cp);
+    let rho = 0.25 * (2.0 + (xi * xi + eta * eta).sqrt());
     if rho > 1.0 {
         return None;
     }
     let u = rho.acos();
     let (t, v) = tau_omega(u, -u, xi, eta, phi);
-    (t >= -EPS && v <= EPS).then(|| vec![t, u, -u, v])
+    (t >= -EPS && v <= EPS).then(|| lens(&[t, u, -u, v]))
 }
 
 /// L⁺R⁻_u L⁻_u R⁺ (C|C_uC_u|C).
-fn lp_rum_lum_rp(x: f64, y: f64, phi: f64) -> Option<Vec<f64>> {
-    let (xi, eta) = (x + phi.sin(), y - 1.0 - phi.cos());
+fn lp_rum_lum_rp(x: f64, y: f64, phi: f64, sp: f64, cp: f64) -> Option<Lens> {
+    let (xi, eta) = (x + sp, y - 1.0 - cp);
     let rho = (20.0 - xi * xi - eta * eta) / 16.0;
     if !(0.0..=1.0).contains(&rho) {
         return None;
@@ -231,12 +238,12 @@ fn lp_rum_lum_rp(x: f64, y: f64, phi: f64) -> Option<Vec<f64>> {
         return None;
     }
     let (t, v) = tau_omega(u, u, xi, eta, phi);
-    (t >= -EPS && v >= -EPS).then(|| vec![t, u, u, v])
+    (t >= -EPS && v >= -EPS).then(|| lens(&[t, u, u, v]))
 }
 
 /// L⁺R⁻_{π/2}S⁻L⁻ (C|C_{π/2}SC).
-fn lp_rm_sm_lm(x: f64, y: f64, phi: f64) -> Option<Vec<f64>> {
-    let (rho, th) = polar(x - phi.sin(), y - 1.0 + phi.cos());
+fn lp_rm_sm_lm(x: f64, y: f64, phi: f64, sp: f64, cp: f64) -> Option<Lens> {
+    let (rho, th) = polar(x - sp, y - 1.0 + cp);
     if rho < 2.0 {
         return None;
     }
@@ -244,12 +251,12 @@ fn lp_rm_sm_lm(x: f64, y: f64, phi: f64) -> Option<Vec<f64>> {
     let u = 2.0 - r;
     let t = wrap_angle(th + r.atan2(-2.0));
     let v = wrap_angle(phi - FRAC_PI_2 - t);
-    (t >= -EPS && u <= EPS && v <= EPS).then(|| vec![t, -FRAC_PI_2, u, v])
+    (t >= -EPS && u <= EPS && v <= EPS).then(|| lens(&[t, -FRAC_PI_2, u, v]))
 }
 
 /// L⁺R⁻_{π/2}S⁻R⁻ (C|C_{π/2}SC).
-fn lp_rm_sm_rm(x: f64, y: f64, phi: f64) -> Option<Vec<f64>> {
-    let (xi, eta) = (x + phi.sin(), y - 1.0 - phi.cos());
+fn lp_rm_sm_rm(x: f64, y: f64, phi: f64, sp: f64, cp: f64) -> Option<Lens> {
+    let (xi, eta) = (x + sp, y - 1.0 - cp);
     let (rho, th) = polar(-eta, xi);
     if rho < 2.0 {
         return None;
@@ -257,12 +264,12 @@ fn lp_rm_sm_rm(x: f64, y: f64, phi: f64) -> Option<Vec<f64>> {
     let t = th;
     let u = 2.0 - rho;
     let v = wrap_angle(t + FRAC_PI_2 - phi);
-    (t >= -EPS && u <= EPS && v <= EPS).then(|| vec![t, -FRAC_PI_2, u, v])
+    (t >= -EPS && u <= EPS && v <= EPS).then(|| lens(&[t, -FRAC_PI_2, u, v]))
 }
 
 /// L⁺R⁻_{π/2}S⁻L⁻_{π/2}R⁺ (C|C_{π/2}SC_{π/2}|C).
-fn lp_rm_s_lm_rp(x: f64, y: f64, phi: f64) -> Option<Vec<f64>> {
-    let (xi, eta) = (x + phi.sin(), y - 1.0 - phi.cos());
+fn lp_rm_s_lm_rp(x: f64, y: f64, phi: f64, sp: f64, cp: f64) -> Option<Lens> {
+    let (xi, eta) = (x + sp, y - 1.0 - cp);
     let (rho, _) = polar(xi, eta);
     if rho < 2.0 {
         return None;
@@ -273,10 +280,11 @@ fn lp_rm_s_lm_rp(x: f64, y: f64, phi: f64) -> Option<Vec<f64>> {
     }
     let t = wrap_angle(((4.0 - u) * xi - 2.0 * eta).atan2(-2.0 * xi + (u - 4.0) * eta));
     let v = wrap_angle(t - phi);
-    (t >= -EPS && v >= -EPS).then(|| vec![t, -FRAC_PI_2, u, -FRAC_PI_2, v])
+    (t >= -EPS && v >= -EPS).then(|| lens(&[t, -FRAC_PI_2, u, -FRAC_PI_2, v]))
 }
 
-type Base = fn(f64, f64, f64) -> Option<Vec<f64>>;
+/// A base word's lengths for the goal `(x, y, φ)`, with `sin φ`, `cos φ` precomputed.
+type Base = fn(f64, f64, f64, f64, f64) -> Option<Lens>;
 
 /// The base words with their turns, and whether the backwards symmetry applies.
 const BASES: [(Base, &[Turn], bool); 8] = [
@@ -299,8 +307,9 @@ fn swap(t: Turn) -> Turn {
 }
 
 /// Every candidate word for the goal `(x, y, φ)` in the unit-radius frame of the start.
-fn candidates(x: f64, y: f64, phi: f64, out: &mut Vec<Word>) {
-    let (xb, yb) = (x * phi.cos() + y * phi.sin(), x * phi.sin() - y * phi.cos());
+fn candidates(x: f64, y: f64, phi: f64, mut out: impl FnMut(Word)) {
+    let (sphi, cphi) = phi.sin_cos();
+    let (xb, yb) = (x * cphi + y * sphi, x * sphi - y * cphi);
     for &(f, turns, backwards) in &BASES {
         let n = turns.len();
         let views: &[(f64, f64, bool)] = if backwards {
@@ -316,7 +325,8 @@ fn candidates(x: f64, y: f64, phi: f64, out: &mut Vec<Word>) {
                     if refl { -gy } else { gy },
                     if flip != refl { -phi } else { phi },
                 );
-                let Some(lens) = f(qx, qy, qphi) else {
+                let Some(lens) = f(qx, qy, qphi, if flip != refl { -sphi } else { sphi }, cphi)
+                else {
                     continue;
                 };
                 let mut w: Word = ([S; MAX_PIECES], [0.0; MAX_PIECES], n);
@@ -325,7 +335,7 @@ fn candidates(x: f64, y: f64, phi: f64, out: &mut Vec<Word>) {
                     w.0[k] = if refl { swap(turns[src]) } else { turns[src] };
                     w.1[k] = if flip { -lens[src] } else { lens[src] };
                 }
-                out.push(w);
+                out(w);
             }
         }
     }
@@ -345,14 +355,12 @@ pub fn shortest(a: Pose2, b: Pose2, r: f64) -> Option<RsPath> {
     let x = (c * dx + s * dy) / r;
     let y = (-s * dx + c * dy) / r;
     let phi = wrap_angle(b.yaw - a.yaw);
-    let mut words = Vec::with_capacity(48);
-    candidates(x, y, phi, &mut words);
     let tol = 1e-6 * (1.0 + r + dx.hypot(dy));
     let mut best: Option<RsPath> = None;
-    for (turns, lens, n) in words {
+    candidates(x, y, phi, |(turns, lens, n)| {
         let len: f64 = lens[..n].iter().map(|l| l.abs()).sum::<f64>() * r;
         if !len.is_finite() || best.is_some_and(|bp| len >= bp.length()) {
-            continue;
+            return;
         }
         let mut pieces = [(S, 0.0); MAX_PIECES];
         for k in 0..n {
@@ -369,10 +377,10 @@ pub fn shortest(a: Pose2, b: Pose2, r: f64) -> Option<RsPath> {
             || (e.y - b.y).abs() > tol
             || wrap_angle(e.yaw - b.yaw).abs() > 1e-6
         {
-            continue;
+            return;
         }
         best = Some(path);
-    }
+    });
     best
 }
 

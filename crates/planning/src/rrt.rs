@@ -5,8 +5,10 @@
 //! rewiring radius is Karaman & Frazzoli's `γ (ln n / n)^{1/d}` with `d = 2` over the sampled
 //! area (OMPL's formula), or the `k = k_rrg ln n` rule. With [`RrtConfig::max_iterations`] and
 //! no time limit a run is a pure function of its inputs and seed.
-use crate::dubins::{self, DubinsPath, Turn};
+pub use crate::curves::{curve_arcs, dubins_arcs, dubins_free, rs_arcs, rs_first_contact, rs_free};
+use crate::dubins;
 use crate::kdtree::KdTree2;
+use crate::reeds_shepp;
 use crate::{xy_length, Bounds, Goal, PlanError};
 use lidarnav_collision::CollisionChecker;
 use lidarnav_core::geom::wrap_angle;
@@ -23,8 +25,21 @@ use std::time::Instant;
 pub enum Connection {
     /// Straight motion, yaw along the shorter arc (the box may turn in place).
     Straight,
-    /// Forward Dubins curves at this turning radius (metres) through the box centre.
+    /// Forward Dubins curves at this turning radius (metres) of the checked reference point.
     Dubins { radius: f64 },
+    /// Reeds–Shepp curves (forward and reverse) at this turning radius (metres) of the checked
+    /// reference point; the cost is the length driven either way.
+    ReedsShepp { radius: f64 },
+}
+
+impl Connection {
+    /// The turning radius of a curve connection, `None` for straight motion.
+    pub fn radius(&self) -> Option<f64> {
+        match *self {
+            Connection::Straight => None,
+            Connection::Dubins { radius } | Connection::ReedsShepp { radius } => Some(radius),
+        }
+    }
 }
 
 /// Where samples come from once a solution exists.
@@ -119,12 +134,14 @@ pub struct RrtStats {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RrtOutcome {
     /// Waypoints from the start to a pose in the goal disk; consecutive waypoints are joined by
-    /// straight motions (Dubins paths are sampled every 5 cm; each arc was checked exactly).
+    /// straight motions (Dubins and Reeds–Shepp paths are sampled every 5 cm and at the ends of
+    /// their pieces; each arc was checked exactly — [`curve_arcs`] gives them).
     pub path: Vec<Pose2>,
     pub length_xy: f64,
     pub cost: f64,
     /// The tree vertices the path was built from, joined by the run's connection (for Dubins
-    /// runs: re-check these with [`dubins_free`]; `path` samples the curves).
+    /// runs: re-check these with [`dubins_free`], Reeds–Shepp runs with [`rs_free`]; `path`
+    /// samples the curves).
     pub vertices: Vec<Pose2>,
     pub stats: RrtStats,
 }
@@ -154,6 +171,7 @@ impl Edges<'_> {
             Connection::Dubins { radius } => {
                 dubins::shortest(*a, *b, radius).map_or(f64::INFINITY, |p| p.length())
             }
+            Connection::ReedsShepp { radius } => reeds_shepp::distance(*a, *b, radius),
         }
     }
 
@@ -173,6 +191,10 @@ impl Edges<'_> {
             Connection::Straight => !self.checker.motion_collides(*a, *b),
             Connection::Dubins { radius } => match dubins::shortest(*a, *b, radius) {
                 Some(p) => dubins_free(self.checker, &p),
+                None => false,
+            },
+            Connection::ReedsShepp { radius } => match reeds_shepp::shortest(*a, *b, radius) {
+                Some(p) => rs_free(self.checker, &p),
                 None => false,
             },
         }
@@ -202,23 +224,16 @@ impl Edges<'_> {
                 Some(_) => *to,
                 None => *from,
             },
+            Connection::ReedsShepp { radius } => match reeds_shepp::shortest(*from, *to, radius) {
+                Some(p) if p.length() > range => {
+                    let e = p.truncated(range).end();
+                    Pose2::new(e.x, e.y, wrap_angle(e.yaw))
+                }
+                Some(_) => *to,
+                None => *from,
+            },
         }
     }
-}
-
-/// Exact swept check of a Dubins path, piece by piece.
-pub fn dubins_free(checker: &CollisionChecker, p: &DubinsPath) -> bool {
-    for (start, turn, len) in p.parts() {
-        let r = p.radius;
-        let ang = match turn {
-            Turn::Straight => 0.0,
-            _ => len / r,
-        };
-        if checker.sweep_collides(|t| dubins::advance(start, turn, len * t, r), len, ang) {
-            return false;
-        }
-    }
-    true
 }
 
 /// Plans from `start` to the goal disk with RRT*.
@@ -352,6 +367,20 @@ pub fn plan_rrt(
                 }
                 new = lerp_pose(&from, &new, t);
             }
+        } else if let Connection::ReedsShepp { radius } = cfg.connection {
+            // the same for Reeds–Shepp curves: drive the curve up to its first contact
+            edges.motion_checks += 1;
+            let Some(p) = reeds_shepp::shortest(from, new, radius) else {
+                continue;
+            };
+            if let Some(s) = rs_first_contact(checker, &p) {
+                let s = s - 0.05;
+                if s < 0.1 {
+                    continue;
+                }
+                let e = p.truncated(s).end();
+                new = Pose2::new(e.x, e.y, wrap_angle(e.yaw));
+            }
         } else if !edges.state_free(new) {
             continue;
         }
@@ -483,13 +512,13 @@ pub fn plan_rrt(
             };
             (p.clone(), p)
         }
-        Connection::Dubins { radius } => {
+        Connection::Dubins { .. } | Connection::ReedsShepp { .. } => {
             let chain = if cfg.shortcut {
                 reduce_vertices(&mut edges, chain)
             } else {
                 chain
             };
-            (densify_dubins(&chain, radius), chain)
+            (densify(&chain, cfg.connection), chain)
         }
     };
     if path.len() == 1 {
@@ -542,7 +571,7 @@ fn validate(cfg: &RrtConfig, start: &Pose2, goal: &Goal) -> Result<(), PlanError
     if !(cfg.yaw_weight.is_finite() && cfg.yaw_weight >= 0.0) {
         return bad(format!("yaw weight {}", cfg.yaw_weight));
     }
-    if let Connection::Dubins { radius } = cfg.connection {
+    if let Some(radius) = cfg.connection.radius() {
         if !(radius.is_finite() && radius > 0.0) {
             return bad(format!("turning radius {radius} m"));
         }
@@ -645,6 +674,9 @@ fn path_cost(edges: &Edges, path: &[Pose2]) -> f64 {
     match edges.conn {
         Connection::Straight => path.windows(2).map(|w| edges.cost(&w[0], &w[1])).sum(),
         Connection::Dubins { .. } => xy_length(path),
+        // the densified path samples every piece and its ends: its chords are the length
+        // driven either way up to the sagitta of 5 cm chords
+        Connection::ReedsShepp { .. } => xy_length(path),
     }
 }
 
@@ -790,16 +822,13 @@ fn trim_at_goal(path: Vec<Pose2>, goal: &Goal) -> Vec<Pose2> {
     path
 }
 
-fn densify_dubins(chain: &[Pose2], radius: f64) -> Vec<Pose2> {
+/// The poses of a curve run every 5 cm and at every piece's ends.
+fn densify(chain: &[Pose2], connection: Connection) -> Vec<Pose2> {
+    let arcs = curve_arcs(chain, connection, 0.05);
     let mut out = vec![chain[0]];
-    for w in chain.windows(2) {
-        if let Some(p) = dubins::shortest(w[0], w[1], radius) {
-            let n = (p.length() / 0.05).ceil().max(1.0) as usize;
-            for k in 1..=n {
-                let q = p.sample(p.length() * k as f64 / n as f64);
-                out.push(Pose2::new(q.x, q.y, wrap_angle(q.yaw)));
-            }
-        }
+    for a in &arcs {
+        let e = a.end();
+        out.push(Pose2::new(e.x, e.y, wrap_angle(e.yaw)));
     }
     out
 }

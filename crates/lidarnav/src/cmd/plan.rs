@@ -29,6 +29,8 @@ pub enum Curve {
     Straight,
     /// Forward Dubins curves at the turning radius.
     Dubins,
+    /// Reeds–Shepp curves at the turning radius, forward and reverse.
+    ReedsShepp,
 }
 
 #[derive(clap::Args, Debug)]
@@ -65,10 +67,11 @@ pub struct Args {
     pub seed: u64,
     #[arg(long, value_enum, default_value_t = Unknown::Free)]
     pub unknown: Unknown,
-    /// Connections between states.
-    #[arg(long, value_enum, default_value_t = Curve::Straight)]
+    /// How the vehicle moves between states: straight (the box turns on the spot), a forward
+    /// car (dubins) or a car that also reverses (reeds-shepp).
+    #[arg(long = "car", visible_alias = "curve", value_name = "MOTION", value_enum, default_value_t = Curve::Straight)]
     pub curve: Curve,
-    /// Turning radius for --curve dubins, metres (default: wheelbase / tan(steering limit) of
+    /// Turning radius for --car dubins|reeds-shepp, metres (default: wheelbase / tan(steering limit) of
     /// the rover, 0.32 m / tan 30° ≈ 0.55 m).
     #[arg(long)]
     pub turn_radius: Option<f64>,
@@ -168,6 +171,7 @@ impl Job<'_> {
             connection: match a.curve {
                 Curve::Straight => Connection::Straight,
                 Curve::Dubins => Connection::Dubins { radius },
+                Curve::ReedsShepp => Connection::ReedsShepp { radius },
             },
             bounds: Some(self.bounds),
             range: a.range,
