@@ -1,10 +1,12 @@
 //! Path following: pure pursuit on the rear-axle reference point of a bicycle model, within
-//! the vehicle's steering and speed limits, with a speed governor that slows near obstacles.
+//! the vehicle's steering and speed limits, with a speed governor that slows near obstacles;
+//! forward or, for a car-like plan's reverse stretches, in reverse ([`PurePursuit::step_gear`]).
 use lidarnav_core::{geom::wrap_angle, Pose2, VehicleParams};
 use serde::{Deserialize, Serialize};
 
 /// A command to the vehicle: front-wheel steering angle (radians, positive turns left) and
-/// forward speed (m/s, ≥ 0; the follower never reverses).
+/// speed (m/s, negative in reverse: the escape manoeuvres, and the reverse stretches of a
+/// car-like plan).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct DriveCommand {
     pub steer_rad: f64,
@@ -41,6 +43,21 @@ pub struct FollowerConfig {
     pub creep_speed_mps: f64,
     /// Distance to the end of the path at which it counts as reached, m.
     pub goal_tolerance_m: f64,
+    /// Distance to a cusp of a car-like plan (where it changes between forward and reverse)
+    /// at which the rover stops and changes direction, m.
+    #[serde(default = "default_cusp_tolerance_m")]
+    pub cusp_tolerance_m: f64,
+    /// Top speed in reverse, m/s.
+    #[serde(default = "default_reverse_speed_mps")]
+    pub reverse_speed_mps: f64,
+}
+
+fn default_cusp_tolerance_m() -> f64 {
+    0.1
+}
+
+fn default_reverse_speed_mps() -> f64 {
+    0.5
 }
 
 fn default_lookahead_near_m() -> f64 {
@@ -58,6 +75,8 @@ impl Default for FollowerConfig {
             full_speed_clearance_m: 0.8,
             creep_speed_mps: 0.3,
             goal_tolerance_m: 0.3,
+            cusp_tolerance_m: default_cusp_tolerance_m(),
+            reverse_speed_mps: default_reverse_speed_mps(),
         }
     }
 }
@@ -98,7 +117,37 @@ impl PurePursuit {
         speed_now: f64,
         clearance_m: f64,
     ) -> FollowOutput {
-        let cfg = &self.config;
+        let tol = self.config.goal_tolerance_m;
+        self.step_gear(pose, path, from_segment, speed_now, clearance_m, false, tol)
+    }
+
+    /// [`PurePursuit::step`] for one stretch of a car-like plan, driven forward or in
+    /// `reverse`, reached within `tolerance_m` of its end. In reverse the rover is followed as
+    /// the mirror car (heading + π): the same pursuit law gives the mirror steering angle, and
+    /// since the heading turns by `v tan δ / L` with `v < 0`, the command steers the opposite
+    /// way at a negative speed (at most `reverse_speed_mps`).
+    #[allow(clippy::too_many_arguments)]
+    pub fn step_gear(
+        &self,
+        pose: Pose2,
+        path: &[[f64; 2]],
+        from_segment: usize,
+        speed_now: f64,
+        clearance_m: f64,
+        reverse: bool,
+        tolerance_m: f64,
+    ) -> FollowOutput {
+        let mut cfg = self.config;
+        cfg.goal_tolerance_m = tolerance_m;
+        if reverse {
+            cfg.cruise_speed_mps = cfg.cruise_speed_mps.min(cfg.reverse_speed_mps);
+        }
+        let cfg = &cfg;
+        let pose = if reverse {
+            Pose2::new(pose.x, pose.y, wrap_angle(pose.yaw + std::f64::consts::PI))
+        } else {
+            pose
+        };
         if path.len() < 2 {
             let reached = path
                 .first()
@@ -184,6 +233,7 @@ impl PurePursuit {
         v *= (1.0 - 0.6 * (heading_err / std::f64::consts::FRAC_PI_2).min(1.0)).max(0.2);
         let brake = (2.0 * self.vehicle.max_accel_mps2 * remaining).sqrt();
         v = v.min(brake).max(cfg.creep_speed_mps.min(vmax));
+        let (steer, v) = if reverse { (-steer, -v) } else { (steer, v) };
         FollowOutput {
             command: DriveCommand {
                 steer_rad: steer,
@@ -310,6 +360,39 @@ mod tests {
         assert!(ok, "did not reach the end: {end:?}");
         // the turning radius is 0.32 / tan 30° = 0.55 m: the loop stays within ~2 m
         assert!(dev < 2.0, "deviation {dev}");
+    }
+
+    /// A reverse stretch: the rover backs along a path behind it, with a bend, and ends
+    /// within the tolerance; every command is a reverse one within the limits.
+    #[test]
+    fn follows_a_path_in_reverse() {
+        let f = PurePursuit::new(FollowerConfig::default(), VehicleParams::default());
+        let path = [[0.0, 0.0], [-3.0, 0.0], [-5.0, 1.5]];
+        let (mut pose, mut seg, mut v) = (Pose2::new(0.0, 0.1, 0.0), 0, 0.0);
+        let mut max_dev: f64 = 0.0;
+        let mut reached = false;
+        for _ in 0..5_000 {
+            let out = f.step_gear(pose, &path, seg, v, 10.0, true, 0.1);
+            if out.reached {
+                reached = true;
+                break;
+            }
+            assert!(out.command.speed_mps < 0.0 && out.command.speed_mps >= -0.5 - 1e-12);
+            assert!(out.command.steer_rad.abs() <= 30f64.to_radians() + 1e-12);
+            seg = out.segment;
+            v = out.command.speed_mps.abs();
+            pose = drive(pose, out.command, 0.32, 0.01);
+            let dev = path
+                .windows(2)
+                .map(|w| project([pose.x, pose.y], w[0], w[1]).1)
+                .fold(f64::INFINITY, f64::min);
+            max_dev = max_dev.max(dev);
+        }
+        assert!(reached, "{pose:?}");
+        assert!(dist([pose.x, pose.y], [-5.0, 1.5]) <= 0.2, "{pose:?}");
+        assert!(max_dev < 0.4, "deviation {max_dev}");
+        // it backed: the heading still points roughly away from the travel
+        assert!(pose.yaw.cos() > 0.3, "{pose:?}");
     }
 
     #[test]

@@ -18,9 +18,9 @@ pub mod terrain;
 pub mod vehicle;
 
 pub use agent::{
-    loop_filters, loop_settings, Agent, AgentConfig, AgentError, AgentMetrics, AgentState, Event,
-    EventKind, HoldReason, LoopPlannerConfig, MapConfig, SafetyConfig, StopReason,
-    REACTION_TARGET_S,
+    loop_filters, loop_settings, Agent, AgentConfig, AgentError, AgentMetrics, AgentState,
+    CarMotion, Event, EventKind, HoldReason, LoopPlannerConfig, MapConfig, SafetyConfig,
+    StopReason, REACTION_TARGET_S,
 };
 pub use follow::{DriveCommand, FollowOutput, FollowerConfig, PurePursuit};
 pub use metrics::{Latency, LatencySummary};

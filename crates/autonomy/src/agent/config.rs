@@ -92,6 +92,23 @@ pub struct LoopPlannerConfig {
     #[serde(default = "default_retry_max_s")]
     pub retry_max_s: f64,
     pub seed: u64,
+    /// How plans move the rover (see [`CarMotion`]).
+    #[serde(default)]
+    pub car: CarMotion,
+}
+
+/// How the loop's plans move the rover.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CarMotion {
+    /// Straight segments along which the box turns (RRT*'s straight connection); the
+    /// follower drives arcs near them, and the creep rules cover the difference at corners.
+    #[default]
+    Straight,
+    /// Reeds–Shepp curves at the rover's turning radius (wheelbase / tan of the steering
+    /// limit), forward and reverse: the plan is the arcs the rover drives, revalidated and
+    /// checked ahead as arcs, and the follower stops at each cusp and changes direction.
+    ReedsShepp,
 }
 
 impl Default for LoopPlannerConfig {
@@ -105,6 +122,7 @@ impl Default for LoopPlannerConfig {
             retry_s: 0.3,
             retry_max_s: default_retry_max_s(),
             seed: 1,
+            car: CarMotion::Straight,
         }
     }
 }

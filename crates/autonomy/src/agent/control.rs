@@ -71,10 +71,40 @@ impl Agent {
         // horizon rule below (the next 1.2 m must be free in the conservative view, more than
         // the braking distance at the top speed)
         let clearance = self.tight.clearance(pose, 3.0);
-        let out = self
-            .follower
-            .step(pose, &path, self.seg, self.speed, clearance);
+        // a car-like plan is driven stretch by stretch between its cusps, forward or in
+        // reverse; a straight plan is one forward stretch
+        let (lo, hi, reverse) = plan.stretch(self.seg);
+        let last = hi + 1 >= path.len();
+        if self.cusp_wait {
+            // at a cusp: stand still before changing direction
+            if self.speed > 0.05 {
+                return DriveCommand::STOP;
+            }
+            self.cusp_wait = false;
+        }
+        let f = &self.cfg.follower;
+        let tol = if last {
+            f.goal_tolerance_m
+        } else {
+            f.cusp_tolerance_m
+        };
+        let mut out = self.follower.step_gear(
+            pose,
+            &path[lo..=hi],
+            self.seg.saturating_sub(lo),
+            self.speed,
+            clearance,
+            reverse,
+            tol,
+        );
+        out.segment += lo;
         self.seg = out.segment;
+        if out.reached && !last {
+            // the cusp: stop, then the next stretch from its first segment
+            self.seg = hi;
+            self.cusp_wait = true;
+            return DriveCommand::STOP;
+        }
         if out.reached {
             self.metrics.waypoints_reached += 1;
             self.event(

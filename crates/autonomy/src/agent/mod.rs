@@ -43,7 +43,7 @@ mod safety;
 mod tests;
 
 pub use config::{
-    loop_filters, loop_settings, AgentConfig, AgentError, LoopPlannerConfig, MapConfig,
+    loop_filters, loop_settings, AgentConfig, AgentError, CarMotion, LoopPlannerConfig, MapConfig,
     SafetyConfig,
 };
 pub use planning::REACTION_TARGET_S;
@@ -170,6 +170,8 @@ pub struct Agent {
     tick_wall: Option<Instant>,
     /// Host time of the first LiDAR packet since the last map update.
     update_first_packet: Option<HostTime>,
+    /// The rover reached a cusp of its car-like plan and waits to stand still.
+    cusp_wait: bool,
 }
 
 impl Agent {
@@ -267,6 +269,7 @@ impl Agent {
             metrics: AgentMetrics::default(),
             pose: None,
             speed: 0.0,
+            cusp_wait: false,
             last_cmd: DriveCommand::STOP,
             kept: Vec::new(),
             ground: Vec::new(),

@@ -1,9 +1,10 @@
 //! The planning loop: revalidation of the plan against the changed voxels, (re)planning with
 //! the two views and the two budgets, the reaction metric, and the stopped state.
-use super::{Agent, AgentState, EventKind, StopReason, MAX_ESCAPES};
+use super::{Agent, AgentState, CarMotion, EventKind, StopReason, MAX_ESCAPES};
 use lidarnav_collision::VoxelIndex;
 use lidarnav_core::HostTime;
-use lidarnav_planning::{plan_rrt, Bounds, Goal, Plan, PlanError, RrtConfig, Validity};
+use lidarnav_planning::rrt::curve_arcs;
+use lidarnav_planning::{plan_rrt, Bounds, Connection, Goal, Plan, PlanError, RrtConfig, Validity};
 use std::time::Instant;
 
 /// The reaction target, s: a plan that avoids a newly mapped obstacle within one revolution
@@ -71,7 +72,18 @@ impl Agent {
                 .seed
                 .wrapping_add(self.metrics.replans as u64),
             bounds: Some(self.planning_bounds()),
+            connection: self.connection(),
             ..RrtConfig::default()
+        }
+    }
+
+    /// The planner's connection for the configured [`CarMotion`].
+    pub(super) fn connection(&self) -> Connection {
+        match self.cfg.planner.car {
+            CarMotion::Straight => Connection::Straight,
+            CarMotion::ReedsShepp => Connection::ReedsShepp {
+                radius: self.cfg.vehicle.min_turn_radius(),
+            },
         }
     }
 
@@ -107,7 +119,15 @@ impl Agent {
         }
         match res {
             Ok(out) => {
-                let plan = Plan::new(if tight { &self.tight } else { &self.planner }, out.path);
+                let view = if tight { &self.tight } else { &self.planner };
+                // a car-like plan is the arcs the rover drives (10 cm pieces, each indexed
+                // and revalidated as an arc); a plan that is the start alone stays a point
+                let arcs = curve_arcs(&out.vertices, cfg.connection, 0.1);
+                let plan = if arcs.is_empty() {
+                    Plan::new(view, out.path)
+                } else {
+                    Plan::from_arcs(view, arcs)
+                };
                 self.plan_tight = tight;
                 self.event(
                     now,
@@ -123,6 +143,9 @@ impl Agent {
                         plan.poses().len()
                     ),
                 );
+                // a plan that starts in the other direction than the rover moves: stand
+                // still first, as at a cusp
+                self.cusp_wait = plan.reverse(0) != (self.last_cmd.speed_mps < 0.0);
                 self.plan = Some(plan);
                 self.plan_seq += 1;
                 self.escape = None;

@@ -8,10 +8,11 @@
 //! [`HOLD_CREEP_AFTER_S`]); the motion predicted half a second ahead must be free (into
 //! something known: [`StopReason::PredictedCollision`], replan; into space not seen yet:
 //! [`HoldReason::PredictedIntoUnseen`]).
-use super::{Agent, AgentState, EventKind, HoldReason, StopReason};
+use super::{Agent, AgentState, CarMotion, EventKind, HoldReason, StopReason};
 use crate::follow::{DriveCommand, FollowOutput};
-use lidarnav_collision::CollisionChecker;
+use lidarnav_collision::{Arc, CollisionChecker};
 use lidarnav_core::{HostTime, Pose2};
+use lidarnav_planning::Plan;
 
 /// Length of the escape manoeuvre when the rover is too close to an obstacle to plan, m.
 pub const ESCAPE_M: f64 = 0.35;
@@ -79,15 +80,23 @@ impl Agent {
         // the follower's command at creep speed, for the creep rules below
         let creep = DriveCommand {
             steer_rad: out.command.steer_rad,
-            speed_mps: out.command.speed_mps.min(self.cfg.follower.creep_speed_mps),
+            speed_mps: out.command.speed_mps.signum()
+                * out
+                    .command
+                    .speed_mps
+                    .abs()
+                    .min(self.cfg.follower.creep_speed_mps),
         };
         let mut held = false;
         // the stretch just ahead must be free in the conservative view (seen floor, nothing
         // occupied): beyond it the plan may run through space not seen yet
-        let horizon = self
-            .plan
-            .as_ref()
-            .and_then(|plan| self.horizon_blocked(pose, plan.poses()));
+        let horizon = self.plan.as_ref().and_then(|plan| {
+            if plan.arcs().is_empty() {
+                self.horizon_blocked(pose, plan.poses())
+            } else {
+                self.horizon_blocked_arcs(pose, plan)
+            }
+        });
         match horizon {
             None => {}
             Some(true) => {
@@ -114,23 +123,22 @@ impl Agent {
         // the box's front wider than the plan (whose segments turn the box along them), so
         // at cruise speed that half second may reach an obstacle the plan passes: try the
         // same arc at creep speed (a quarter of the reach) before refusing the plan
-        let wb = self.cfg.vehicle.wheelbase_m;
-        let mut ahead = predict(pose, out.command, wb, 0.5);
-        let mut blocked = self.checker.motion_collides(pose, ahead) && !self.checker.collides(pose);
-        let creep_ahead = predict(pose, creep, wb, 0.5);
+        let mut cmd = out.command;
+        let mut blocked =
+            self.command_collides(&self.checker, pose, cmd) && !self.checker.collides(pose);
         if blocked
-            && creep.speed_mps < out.command.speed_mps
-            && !self.checker.motion_collides(pose, creep_ahead)
+            && creep.speed_mps.abs() < out.command.speed_mps.abs()
+            && !self.command_collides(&self.checker, pose, creep)
         {
             self.metrics.creeps += 1;
             out.command = creep;
-            ahead = creep_ahead;
+            cmd = creep;
             blocked = false;
         }
         if blocked {
             // into something known: replan; into space not seen yet: hold until it is seen
             // (replanning would find the same plan, which is free in the planner's view)
-            if self.tight.motion_collides(pose, ahead) {
+            if self.command_collides(&self.tight, pose, cmd) {
                 self.reason_event(now, EventKind::Safety, StopReason::PredictedCollision);
                 self.safety_replan(now, true);
             } else {
@@ -142,7 +150,7 @@ impl Agent {
                 // seen occupied within the margin (the check above)
                 let since = *self.hold_since.get_or_insert(now);
                 if now.secs_since(since) >= HOLD_CREEP_AFTER_S
-                    && !self.tight.motion_collides(pose, creep_ahead)
+                    && !self.command_collides(&self.tight, pose, creep)
                 {
                     self.metrics.creeps_into_unknown += 1;
                     return creep;
@@ -159,6 +167,21 @@ impl Agent {
         self.failed_retries = 0;
         self.turn_around = false;
         out.command
+    }
+
+    /// Whether the motion of `cmd` for the 0.5 s prediction from `pose` collides in `view`.
+    /// Car-like plans check the arc the command drives (forward or in reverse, exact); the
+    /// straight planner's loop checks the straight motion to the predicted pose.
+    fn command_collides(&self, view: &CollisionChecker, pose: Pose2, cmd: DriveCommand) -> bool {
+        let wb = self.cfg.vehicle.wheelbase_m;
+        match self.cfg.planner.car {
+            CarMotion::Straight => view.motion_collides(pose, predict(pose, cmd, wb, 0.5)),
+            CarMotion::ReedsShepp => view.arc_collides(&Arc::new(
+                pose,
+                cmd.steer_rad.tan() / wb,
+                0.5 * cmd.speed_mps,
+            )),
+        }
     }
 
     /// A quick replan because a safety check refused the plan ahead. The planner's view
@@ -338,6 +361,53 @@ impl Agent {
         !view.sweep_collides(at, len, (k * len).abs())
             && !self.tight.collides(end)
             && !self.checker.collides(end)
+    }
+
+    /// The horizon length: at least 1.2 m, and always 0.4 m more than the braking distance at
+    /// cruise speed.
+    fn horizon_m(&self) -> f64 {
+        let v = self
+            .cfg
+            .follower
+            .cruise_speed_mps
+            .min(self.cfg.vehicle.max_speed_mps);
+        let brake = v * v / (2.0 * self.cfg.vehicle.max_accel_mps2.max(0.1));
+        (brake + 0.4).max(1.2)
+    }
+
+    /// [`Agent::horizon_blocked`] for a car-like plan: the arcs the rover will drive, from its
+    /// projection onto the current arc up to the horizon or the next cusp (where it stops;
+    /// the stretch after it is checked when it begins), forward or in reverse alike.
+    fn horizon_blocked_arcs(&self, pose: Pose2, plan: &Plan) -> Option<bool> {
+        let arcs = plan.arcs();
+        let (_, hi, _) = plan.stretch(self.seg);
+        let mut left = self.horizon_m();
+        for (k, a) in arcs.iter().enumerate().take(hi).skip(self.seg) {
+            let mut a = *a;
+            if k == self.seg {
+                // from the projection of the rover onto the arc's chord (arcs are 10 cm)
+                let e = a.end();
+                let (dx, dy) = (e.x - a.from.x, e.y - a.from.y);
+                let l2 = dx * dx + dy * dy;
+                let t = if l2 > 0.0 {
+                    (((pose.x - a.from.x) * dx + (pose.y - a.from.y) * dy) / l2).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
+                a = Arc::new(a.at(t), a.curvature, a.length * (1.0 - t));
+            }
+            if a.length.abs() > left {
+                a.length = left * a.length.signum();
+            }
+            if self.checker.arc_collides(&a) {
+                return Some(self.tight.arc_collides(&a));
+            }
+            left -= a.length.abs();
+            if left <= 0.0 {
+                break;
+            }
+        }
+        None
     }
 
     /// Checks the plan's next stretch from `pose` (1.2 m, or the braking distance at cruise

@@ -12,6 +12,11 @@ fn agent_before_a_wall(x: f64) -> (Agent, HostTime) {
 /// An agent at `(x, 0)` facing +x, bound for `wp`, in a 8 × 6 m map of seen floor whose
 /// columns where `wall(x, y)` holds are occupied up to 0.5 m.
 fn agent_in(x: f64, wp: [f64; 2], wall: impl Fn(f64, f64) -> bool) -> (Agent, HostTime) {
+    agent_with(x, vec![wp], wall)
+}
+
+/// [`agent_in`] with a mission of several waypoints.
+fn agent_with(x: f64, wps: Vec<[f64; 2]>, wall: impl Fn(f64, f64) -> bool) -> (Agent, HostTime) {
     // the reference rover (core's defaults) in an 8 × 6 m area plus a metre, as the
     // experiments' `agent_config_for` makes it for such a scenario
     let settings = loop_settings(
@@ -27,7 +32,7 @@ fn agent_in(x: f64, wp: [f64; 2], wall: impl Fn(f64, f64) -> bool) -> (Agent, Ho
     };
     let mut cfg = AgentConfig::new(settings, lidarnav_core::VehicleParams::default(), area);
     cfg.follower.cruise_speed_mps = 1.0;
-    let mut a = Agent::new(cfg, Mission::new(vec![wp], 0.3).unwrap()).unwrap();
+    let mut a = Agent::new(cfg, Mission::new(wps, 0.3).unwrap()).unwrap();
     let res = a.cfg.map.resolution_m;
     let mut cols = Vec::new();
     let n = |v: f64| (v / res).round() as i32;
@@ -242,4 +247,91 @@ fn turns_round_by_reversing_where_a_forward_u_turn_would_hit() {
             assert!(x < 1.3, "box corner ({x:.2}, {y:.2}) in the wall at {p:?}");
         }
     }
+}
+
+/// Whether the vehicle's box (its size and place on the rover) at `p` overlaps the closed
+/// axis-aligned rectangle `[x0, x1] × [y0, y1]` (separating axes).
+fn box_hits(v: &lidarnav_core::VehicleParams, p: Pose2, r: [f64; 4]) -> bool {
+    let (c, s) = (p.yaw.cos(), p.yaw.sin());
+    let (cx, cy) = (v.box_center_m[0], v.box_center_m[1]);
+    let (hx, hy) = (v.box_size_m[0] / 2.0, v.box_size_m[1] / 2.0);
+    let corners: Vec<[f64; 2]> = [(-hx, -hy), (-hx, hy), (hx, -hy), (hx, hy)]
+        .iter()
+        .map(|&(dx, dy)| {
+            let (bx, by) = (cx + dx, cy + dy);
+            [p.x + c * bx - s * by, p.y + s * bx + c * by]
+        })
+        .collect();
+    let sq = [[r[0], r[2]], [r[1], r[2]], [r[1], r[3]], [r[0], r[3]]];
+    for (ax, ay) in [(1.0, 0.0), (0.0, 1.0), (c, s), (-s, c)] {
+        let span = |pts: &[[f64; 2]]| {
+            pts.iter()
+                .map(|q| q[0] * ax + q[1] * ay)
+                .fold((f64::MAX, f64::MIN), |(l, h), d| (l.min(d), h.max(d)))
+        };
+        let (a0, a1) = span(&corners);
+        let (b0, b1) = span(&sq);
+        if a1 < b0 || b1 < a0 {
+            return false;
+        }
+    }
+    true
+}
+
+#[test]
+fn reeds_shepp_drives_into_a_dead_end_and_backs_out() {
+    // a dead-end corridor 1.0 m wide (free y from -0.4 to 0.6 between walls of 0.2 m voxels)
+    // from x = 0.4 to its end wall at x = 3.4; a waypoint inside, the next one outside behind
+    // the rover: the rover (0.55 m turning radius) cannot turn in it, it backs out
+    let walls = [
+        [0.4, 3.4, -0.6, -0.4],
+        [0.4, 3.4, 0.6, 0.8],
+        [3.4, 3.6, -0.6, 0.8],
+    ];
+    let inside = |px: f64, py: f64, r: &[f64; 4]| px > r[0] && px < r[1] && py > r[2] && py < r[3];
+    let (mut a, now) = agent_with(-2.0, vec![[2.8, 0.1], [-2.0, 1.5]], |px, py| {
+        walls.iter().any(|r| inside(px, py, r))
+    });
+    a.cfg.planner.car = CarMotion::ReedsShepp;
+    a.replan(now, false, false);
+    assert_eq!(a.state, AgentState::Driving, "{:?}", a.events);
+    let (poses, done) = drive_kinematic(&mut a, now, 30.0);
+    let kinds: Vec<String> = a
+        .events
+        .iter()
+        .map(|e| format!("{:.1} {} {}", e.t, e.kind, e.detail))
+        .collect();
+    assert!(done, "not at the goal: {:?}, {kinds:#?}", poses.last());
+    // it was inside, deep in the corridor, and came out in reverse
+    assert!(poses.iter().any(|p| p.x > 2.0), "{kinds:#?}");
+    let backed: f64 = poses
+        .windows(2)
+        .map(|w| {
+            let (dx, dy) = (w[1].x - w[0].x, w[1].y - w[0].y);
+            (dx * w[0].yaw.cos() + dy * w[0].yaw.sin()).min(0.0)
+        })
+        .sum();
+    assert!(backed < -2.0, "reversed {backed} m: {kinds:#?}");
+    // ground truth: the box never overlaps a wall
+    let v = a.cfg.vehicle;
+    for p in &poses {
+        for r in &walls {
+            assert!(
+                !box_hits(&v, *p, *r),
+                "the box at {p:?} hits the wall {r:?}"
+            );
+        }
+    }
+    // the straight planner's loop on the same mission does not get out in 30 s (this one
+    // needs about 23): its plans turn the box in place, the forward arcs onto them do not
+    // fit, and its reversing turns do not turn it round in 1 m
+    let (mut b, now) = agent_with(-2.0, vec![[2.8, 0.1], [-2.0, 1.5]], |px, py| {
+        walls.iter().any(|r| inside(px, py, r))
+    });
+    b.replan(now, false, false);
+    let (poses, done) = drive_kinematic(&mut b, now, 30.0);
+    let hit = poses
+        .iter()
+        .any(|p| walls.iter().any(|r| box_hits(&v, *p, *r)));
+    assert!(!done || hit, "the straight loop got out too");
 }
