@@ -5,7 +5,7 @@
 //! rewiring radius is Karaman & Frazzoli's `γ (ln n / n)^{1/d}` with `d = 2` over the sampled
 //! area (OMPL's formula), or the `k = k_rrg ln n` rule. With [`RrtConfig::max_iterations`] and
 //! no time limit a run is a pure function of its inputs and seed.
-pub use crate::curves::{curve_arcs, dubins_arcs, dubins_free, rs_arcs, rs_first_contact, rs_free};
+pub use crate::curves::{curve_arcs, dubins_arcs, dubins_free, rs_arcs, rs_free};
 use crate::dubins;
 use crate::kdtree::KdTree2;
 use crate::reeds_shepp;
@@ -367,21 +367,11 @@ pub fn plan_rrt(
                 }
                 new = lerp_pose(&from, &new, t);
             }
-        } else if let Connection::ReedsShepp { radius } = cfg.connection {
-            // the same for Reeds–Shepp curves: drive the curve up to its first contact
-            edges.motion_checks += 1;
-            let Some(p) = reeds_shepp::shortest(from, new, radius) else {
-                continue;
-            };
-            if let Some(s) = rs_first_contact(checker, &p) {
-                let s = s - 0.05;
-                if s < 0.1 {
-                    continue;
-                }
-                let e = p.truncated(s).end();
-                new = Pose2::new(e.x, e.y, wrap_angle(e.yaw));
-            }
         } else if !edges.state_free(new) {
+            // curves: the new state must be free, its curve is checked with the parent's
+            // (extending a curve up to its first contact leaves nodes facing an obstacle a
+            // few centimetres ahead, whose curves to most samples hit it at once: measured on
+            // clutter, 1 of 20 pairs solved with it, 19 without)
             continue;
         }
         // --- neighbours and parent
