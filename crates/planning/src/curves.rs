@@ -36,6 +36,19 @@ pub fn rs_free(checker: &CollisionChecker, p: &RsPath) -> bool {
     rs_arcs(p).iter().all(|a| !checker.arc_collides(a))
 }
 
+/// The length driven along a Reeds–Shepp path before contact cannot be excluded (a lower
+/// bound within [`lidarnav_collision::SWEEP_TOLERANCE`] of travel), `None` if it is free.
+pub fn rs_first_contact(checker: &CollisionChecker, p: &RsPath) -> Option<f64> {
+    let mut done = 0.0;
+    for a in rs_arcs(p) {
+        if let Some(t) = checker.arc_first_contact(&a) {
+            return Some(done + t * a.length.abs());
+        }
+        done += a.length.abs();
+    }
+    None
+}
+
 /// The arcs that join consecutive `vertices` of a curve run (`connection` Dubins or
 /// Reeds–Shepp, as in [`RrtOutcome::vertices`]), each cut into pieces of at most `step`
 /// metres; empty for straight connections. The same curves the run checked, so every arc is

@@ -5,7 +5,7 @@
 //! rewiring radius is Karaman & Frazzoli's `γ (ln n / n)^{1/d}` with `d = 2` over the sampled
 //! area (OMPL's formula), or the `k = k_rrg ln n` rule. With [`RrtConfig::max_iterations`] and
 //! no time limit a run is a pure function of its inputs and seed.
-pub use crate::curves::{curve_arcs, dubins_arcs, dubins_free, rs_arcs, rs_free};
+pub use crate::curves::{curve_arcs, dubins_arcs, dubins_free, rs_arcs, rs_first_contact, rs_free};
 use crate::dubins;
 use crate::kdtree::KdTree2;
 use crate::reeds_shepp;
@@ -18,6 +18,9 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::{E, PI};
 use std::time::Instant;
+
+/// How far before a Reeds–Shepp curve's first contact a blocked extension is cut, m.
+pub const CURVE_BACKOFF_M: f64 = 0.5;
 
 /// How states are connected.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -368,11 +371,28 @@ pub fn plan_rrt(
                 new = lerp_pose(&from, &new, t);
             }
         } else if !edges.state_free(new) {
-            // curves: the new state must be free, its curve is checked with the parent's
-            // (extending a curve up to its first contact leaves nodes facing an obstacle a
-            // few centimetres ahead, whose curves to most samples hit it at once: measured on
-            // clutter, 1 of 20 pairs solved with it, 19 without)
-            continue;
+            // curves: a free new state is kept whole and its curve is checked with the
+            // parent's; a blocked one is cut back to `CURVE_BACKOFF_M` before the curve's
+            // first contact (Reeds–Shepp), so that the tree grows into corridors. Cutting every
+            // curve at 5 cm before its contact, as straight runs do, left nodes facing an
+            // obstacle whose curves to most samples hit it at once (clutter: 1 of 20 pairs
+            // solved, 19 with the rule here)
+            let Connection::ReedsShepp { radius } = cfg.connection else {
+                continue;
+            };
+            let Some(p) = reeds_shepp::shortest(from, new, radius) else {
+                continue;
+            };
+            edges.motion_checks += 1;
+            let Some(s) = rs_first_contact(checker, &p) else {
+                continue;
+            };
+            let s = s - CURVE_BACKOFF_M;
+            if s < 0.2 {
+                continue;
+            }
+            let e = p.truncated(s).end();
+            new = Pose2::new(e.x, e.y, wrap_angle(e.yaw));
         }
         // --- neighbours and parent
         let n = nodes.len() as f64;

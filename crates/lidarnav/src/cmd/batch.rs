@@ -41,6 +41,9 @@ pub struct BatchArgs {
     /// Which runs get a figure-SEED.png: failures, all or none.
     #[arg(long, default_value = "failures")]
     pub figures: String,
+    /// How the loop's plans move the rover (as `experiment on-the-fly --car`).
+    #[arg(long, value_enum, default_value_t = crate::cmd::experiment::LoopCar::Straight)]
+    pub car: crate::cmd::experiment::LoopCar,
 }
 
 /// One run's line in runs.jsonl.
@@ -375,6 +378,7 @@ fn one_run(a: &BatchArgs, seed: u64, faults: &Faults) -> anyhow::Result<RunOut> 
     let injected = apply_faults(&mut sc, faults, seed);
     let mut cfg = agent_config_for(&sc);
     cfg.planner.seed = seed;
+    cfg.planner.car = a.car.into();
     let limit = a.max_time.unwrap_or_else(|| time_limit_s(&sc));
     anyhow::ensure!(
         limit.is_finite() && limit > 0.0,

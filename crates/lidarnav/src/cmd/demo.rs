@@ -32,6 +32,7 @@ pub fn run(ctx: &Ctx, args: Args) -> anyhow::Result<()> {
         seed: args.seed,
         max_time: args.max_time,
         no_recording: false,
+        car: Default::default(),
         gcs: args.gcs,
     };
     let r = on_the_fly(ctx, &a)?;

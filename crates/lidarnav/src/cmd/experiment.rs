@@ -37,6 +37,25 @@ enum Which {
     Sitl(crate::cmd::sitl::SitlArgs),
 }
 
+/// How the loop's plans move the rover (`--car`).
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum LoopCar {
+    /// Straight segments along which the box turns (the default).
+    #[default]
+    Straight,
+    /// Reeds–Shepp curves at the turning radius, forward and reverse, followed as planned.
+    ReedsShepp,
+}
+
+impl From<LoopCar> for lidarnav_autonomy::CarMotion {
+    fn from(c: LoopCar) -> Self {
+        match c {
+            LoopCar::Straight => lidarnav_autonomy::CarMotion::Straight,
+            LoopCar::ReedsShepp => lidarnav_autonomy::CarMotion::ReedsShepp,
+        }
+    }
+}
+
 #[derive(clap::Args, Debug, Clone)]
 pub struct OnTheFlyArgs {
     /// A built-in scenario name (`benches`, `square`, …) or a scenario TOML file.
@@ -53,6 +72,10 @@ pub struct OnTheFlyArgs {
     /// Do not write run.mcap (the recording of every sensor byte).
     #[arg(long)]
     pub no_recording: bool,
+    /// How the loop's plans move the rover: straight segments, or Reeds–Shepp curves that
+    /// reverse where the rover cannot turn.
+    #[arg(long, value_enum, default_value_t = LoopCar::Straight)]
+    pub car: LoopCar,
     #[command(flatten)]
     pub gcs: crate::gcs::GcsArgs,
 }
@@ -199,6 +222,7 @@ pub fn on_the_fly(ctx: &Ctx, a: &OnTheFlyArgs) -> anyhow::Result<RunResult> {
         .with_context(|| format!("loading scenario {}", a.scenario))?;
     let mut cfg = agent_config_for(&sc);
     cfg.planner.seed = a.seed;
+    cfg.planner.car = a.car.into();
     let mission = Mission::new(sc.mission.waypoints.clone(), 0.35)?;
     let agent = Agent::new(cfg, mission).context("setting up the agent")?;
     drive(ctx, &sc, agent, a, None)
@@ -276,6 +300,7 @@ pub fn prepared(ctx: &Ctx, p: &PreparedArgs) -> anyhow::Result<RunResult> {
     let stations = survey_stations(&sc, p.parts);
     let mut cfg = agent_config_for(&sc);
     cfg.planner.seed = a.seed;
+    cfg.planner.car = a.car.into();
     let mission = Mission::new(sc.mission.waypoints.clone(), 0.35)?;
     let mut agent = Agent::new(cfg, mission.clone()).context("setting up the agent")?;
     let pb = ctx.progress(stations.len() as u64 * 2, "survey parts recorded / mapped");
