@@ -143,9 +143,10 @@ impl Agent {
                         plan.poses().len()
                     ),
                 );
-                // a plan that starts in the other direction than the rover moves: stand
-                // still first, as at a cusp
-                self.cusp_wait = plan.reverse(0) != (self.last_cmd.speed_mps < 0.0);
+                // a car-like plan that starts in the other direction than the rover moves:
+                // stand still first, as at a cusp
+                self.cusp_wait = self.cfg.planner.car == CarMotion::ReedsShepp
+                    && plan.reverse(0) != (self.last_cmd.speed_mps < 0.0);
                 self.plan = Some(plan);
                 self.plan_seq += 1;
                 self.escape = None;
