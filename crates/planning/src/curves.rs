@@ -61,9 +61,11 @@ pub fn curve_arcs(vertices: &[Pose2], connection: Connection, step: f64) -> Vec<
             Connection::Dubins { radius } => {
                 dubins::shortest(w[0], w[1], radius).map_or_else(Vec::new, |p| dubins_arcs(&p))
             }
-            Connection::ReedsShepp { radius } => {
-                reeds_shepp::shortest(w[0], w[1], radius).map_or_else(Vec::new, |p| rs_arcs(&p))
-            }
+            Connection::ReedsShepp {
+                radius,
+                reverse_weight,
+            } => reeds_shepp::shortest_weighted(w[0], w[1], radius, reverse_weight)
+                .map_or_else(Vec::new, |p| rs_arcs(&p)),
         };
         for a in pieces.into_iter().filter(|a| a.length.abs() > 1e-9) {
             let n = (a.length.abs() / step.max(1e-3)).ceil().max(1.0) as usize;

@@ -79,6 +79,29 @@ impl RsPath {
         self.pieces().iter().map(|p| p.1.abs()).sum()
     }
 
+    /// Length driven, metres, with every metre in reverse counted `reverse_weight` times.
+    pub fn cost(&self, reverse_weight: f64) -> f64 {
+        self.pieces()
+            .iter()
+            .map(|p| {
+                if p.1 < 0.0 {
+                    -reverse_weight * p.1
+                } else {
+                    p.1
+                }
+            })
+            .sum()
+    }
+
+    /// Length driven in reverse, metres.
+    pub fn reverse_length(&self) -> f64 {
+        self.pieces()
+            .iter()
+            .filter(|p| p.1 < 0.0)
+            .map(|p| -p.1)
+            .sum()
+    }
+
     /// Number of changes of direction (cusps) between non-empty pieces.
     pub fn cusps(&self) -> usize {
         let dirs: Vec<bool> = self
@@ -344,6 +367,18 @@ fn candidates(x: f64, y: f64, phi: f64, mut out: impl FnMut(Word)) {
 /// The shortest Reeds–Shepp path from `a` to `b` at turning radius `r`; `None` for a
 /// non-positive radius or non-finite poses.
 pub fn shortest(a: Pose2, b: Pose2, r: f64) -> Option<RsPath> {
+    shortest_weighted(a, b, r, 1.0)
+}
+
+/// The Reeds–Shepp word from `a` to `b` with the least [`RsPath::cost`] at `reverse_weight`
+/// (metres in reverse count that many times: a rover slower in reverse weighs them by the
+/// ratio of its speeds). Among the 48 words only — the exact optimum of the weighted problem
+/// may be another path — but always a valid one; at weight 1 it is [`shortest`].
+pub fn shortest_weighted(a: Pose2, b: Pose2, r: f64, reverse_weight: f64) -> Option<RsPath> {
+    if !(reverse_weight.is_finite() && reverse_weight > 0.0) {
+        return None;
+    }
+    let w = reverse_weight;
     let finite = [a.x, a.y, a.yaw, b.x, b.y, b.yaw]
         .iter()
         .all(|v| v.is_finite());
@@ -358,8 +393,12 @@ pub fn shortest(a: Pose2, b: Pose2, r: f64) -> Option<RsPath> {
     let tol = 1e-6 * (1.0 + r + dx.hypot(dy));
     let mut best: Option<RsPath> = None;
     candidates(x, y, phi, |(turns, lens, n)| {
-        let len: f64 = lens[..n].iter().map(|l| l.abs()).sum::<f64>() * r;
-        if !len.is_finite() || best.is_some_and(|bp| len >= bp.length()) {
+        let len: f64 = lens[..n]
+            .iter()
+            .map(|&l| if l < 0.0 { -w * l } else { l })
+            .sum::<f64>()
+            * r;
+        if !len.is_finite() || best.is_some_and(|bp| len >= bp.cost(w)) {
             return;
         }
         let mut pieces = [(S, 0.0); MAX_PIECES];
@@ -414,6 +453,20 @@ mod tests {
             prop_assert!(p.length() <= d.length() + 1e-7,
                 "Reeds–Shepp {} longer than Dubins {} ({:?})", p.length(), d.length(), p.pieces());
             prop_assert!(p.cusps() <= 2);
+        }
+
+        /// The weighted choice lands on the goal, costs no more than the shortest path at the
+        /// same weight, and reverses no more than it.
+        #[test]
+        fn weighted_choice_prefers_forward(a in pose(), b in pose(), r in 0.2f64..2.0, w in 1.0f64..4.0) {
+            let p = shortest_weighted(a, b, r, w).unwrap();
+            let s = shortest(a, b, r).unwrap();
+            let e = p.end();
+            prop_assert!((e.x - b.x).abs() < 1e-5 && (e.y - b.y).abs() < 1e-5);
+            prop_assert!(wrap_angle(e.yaw - b.yaw).abs() < 1e-5);
+            prop_assert!(p.cost(w) <= s.cost(w) + 1e-9);
+            prop_assert!(p.length() >= s.length() - 1e-9);
+            prop_assert!(p.reverse_length() <= s.reverse_length() + 1e-9);
         }
 
         /// Driving the path backwards from the goal is a path of the same length to the start,

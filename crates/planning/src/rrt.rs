@@ -22,6 +22,10 @@ use std::time::Instant;
 /// How far before a Reeds–Shepp curve's first contact a blocked extension is cut, m.
 pub const CURVE_BACKOFF_M: f64 = 0.5;
 
+fn one() -> f64 {
+    1.0
+}
+
 /// How states are connected.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -31,8 +35,13 @@ pub enum Connection {
     /// Forward Dubins curves at this turning radius (metres) of the checked reference point.
     Dubins { radius: f64 },
     /// Reeds–Shepp curves (forward and reverse) at this turning radius (metres) of the checked
-    /// reference point; the cost is the length driven either way.
-    ReedsShepp { radius: f64 },
+    /// reference point; the cost is the length driven, each metre in reverse counted
+    /// `reverse_weight` (≥ 1) times ([`reeds_shepp::shortest_weighted`]; 1: the shortest path).
+    ReedsShepp {
+        radius: f64,
+        #[serde(default = "one")]
+        reverse_weight: f64,
+    },
 }
 
 impl Connection {
@@ -40,7 +49,7 @@ impl Connection {
     pub fn radius(&self) -> Option<f64> {
         match *self {
             Connection::Straight => None,
-            Connection::Dubins { radius } | Connection::ReedsShepp { radius } => Some(radius),
+            Connection::Dubins { radius } | Connection::ReedsShepp { radius, .. } => Some(radius),
         }
     }
 }
@@ -174,7 +183,11 @@ impl Edges<'_> {
             Connection::Dubins { radius } => {
                 dubins::shortest(*a, *b, radius).map_or(f64::INFINITY, |p| p.length())
             }
-            Connection::ReedsShepp { radius } => reeds_shepp::distance(*a, *b, radius),
+            Connection::ReedsShepp {
+                radius,
+                reverse_weight,
+            } => reeds_shepp::shortest_weighted(*a, *b, radius, reverse_weight)
+                .map_or(f64::INFINITY, |p| p.cost(reverse_weight)),
         }
     }
 
@@ -196,7 +209,10 @@ impl Edges<'_> {
                 Some(p) => dubins_free(self.checker, &p),
                 None => false,
             },
-            Connection::ReedsShepp { radius } => match reeds_shepp::shortest(*a, *b, radius) {
+            Connection::ReedsShepp {
+                radius,
+                reverse_weight,
+            } => match reeds_shepp::shortest_weighted(*a, *b, radius, reverse_weight) {
                 Some(p) => rs_free(self.checker, &p),
                 None => false,
             },
@@ -227,7 +243,10 @@ impl Edges<'_> {
                 Some(_) => *to,
                 None => *from,
             },
-            Connection::ReedsShepp { radius } => match reeds_shepp::shortest(*from, *to, radius) {
+            Connection::ReedsShepp {
+                radius,
+                reverse_weight,
+            } => match reeds_shepp::shortest_weighted(*from, *to, radius, reverse_weight) {
                 Some(p) if p.length() > range => {
                     let e = p.truncated(range).end();
                     Pose2::new(e.x, e.y, wrap_angle(e.yaw))
@@ -377,10 +396,14 @@ pub fn plan_rrt(
             // curve at 5 cm before its contact, as straight runs do, left nodes facing an
             // obstacle whose curves to most samples hit it at once (clutter: 1 of 20 pairs
             // solved, 19 with the rule here)
-            let Connection::ReedsShepp { radius } = cfg.connection else {
+            let Connection::ReedsShepp {
+                radius,
+                reverse_weight,
+            } = cfg.connection
+            else {
                 continue;
             };
-            let Some(p) = reeds_shepp::shortest(from, new, radius) else {
+            let Some(p) = reeds_shepp::shortest_weighted(from, new, radius, reverse_weight) else {
                 continue;
             };
             edges.motion_checks += 1;
@@ -580,6 +603,13 @@ fn validate(cfg: &RrtConfig, start: &Pose2, goal: &Goal) -> Result<(), PlanError
     }
     if !(cfg.yaw_weight.is_finite() && cfg.yaw_weight >= 0.0) {
         return bad(format!("yaw weight {}", cfg.yaw_weight));
+    }
+    if let Connection::ReedsShepp { reverse_weight, .. } = cfg.connection {
+        if !(reverse_weight.is_finite() && reverse_weight >= 1.0) {
+            return bad(format!(
+                "reverse weight {reverse_weight} (must be at least 1)"
+            ));
+        }
     }
     if let Some(radius) = cfg.connection.radius() {
         if !(radius.is_finite() && radius > 0.0) {

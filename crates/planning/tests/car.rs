@@ -59,7 +59,10 @@ fn reeds_shepp_on_park_is_free_and_drivable() {
         radius: 0.25,
     };
     assert!(!c.collides(start));
-    let conn = Connection::ReedsShepp { radius: R };
+    let conn = Connection::ReedsShepp {
+        radius: R,
+        reverse_weight: 1.0,
+    };
     let out = plan_rrt(&c, start, goal, &cfg(800, 3, conn, b)).unwrap();
     assert_eq!(out.vertices[0], start);
     assert!(goal.contains(out.vertices.last().unwrap()));
@@ -105,7 +108,10 @@ fn reeds_shepp_backs_out_of_a_dead_end_where_dubins_cannot_turn() {
         radius: 0.25,
     };
     assert!(!c.collides(start));
-    let rs = Connection::ReedsShepp { radius: R };
+    let rs = Connection::ReedsShepp {
+        radius: R,
+        reverse_weight: 1.0,
+    };
     let out = plan_rrt(&c, start, goal, &cfg(1500, 1, rs, b)).unwrap();
     assert_drivable(&c, &out.vertices, rs);
     let arcs = curve_arcs(&out.vertices, rs, 0.05);
@@ -117,6 +123,21 @@ fn reeds_shepp_backs_out_of_a_dead_end_where_dubins_cannot_turn() {
     assert!(reverse > 3.0, "backs out: {reverse} m in reverse");
     // it drives about the straight way out, not a detour
     assert!(out.length_xy < 1.3 * 5.5, "{} m", out.length_xy);
+    // reverse costing twice as much: the only way out is still backwards
+    let rs2 = Connection::ReedsShepp {
+        radius: R,
+        reverse_weight: 2.0,
+    };
+    let out2 = plan_rrt(&c, start, goal, &cfg(1500, 1, rs2, b)).unwrap();
+    assert_drivable(&c, &out2.vertices, rs2);
+    let bad = Connection::ReedsShepp {
+        radius: R,
+        reverse_weight: 0.5,
+    };
+    assert!(matches!(
+        plan_rrt(&c, start, goal, &cfg(10, 1, bad, b)),
+        Err(PlanError::BadConfig(_))
+    ));
     let du = Connection::Dubins { radius: R };
     match plan_rrt(&c, start, goal, &cfg(1500, 1, du, b)) {
         Err(PlanError::NoPath { .. }) => {}
@@ -131,7 +152,10 @@ fn arc_plans_are_revalidated_as_arcs_and_split_at_cusps() {
     // out in reverse, then forward away: one cusp
     let via = Pose2::new(-1.0, 0.1, 0.0);
     let end = Pose2::new(-1.0, 2.0, std::f64::consts::FRAC_PI_2);
-    let rs = Connection::ReedsShepp { radius: R };
+    let rs = Connection::ReedsShepp {
+        radius: R,
+        reverse_weight: 1.0,
+    };
     let arcs = curve_arcs(&[start, via, end], rs, 0.1);
     let plan = lidarnav_planning::Plan::from_arcs(&c, arcs.clone());
     assert_eq!(plan.segments(), arcs.len());

@@ -81,9 +81,16 @@ impl Agent {
     pub(super) fn connection(&self) -> Connection {
         match self.cfg.planner.car {
             CarMotion::Straight => Connection::Straight,
-            CarMotion::ReedsShepp => Connection::ReedsShepp {
-                radius: self.cfg.vehicle.min_turn_radius(),
-            },
+            CarMotion::ReedsShepp => {
+                // metres in reverse cost the time they take: the rover reverses slower
+                let f = &self.cfg.follower;
+                let forward = f.cruise_speed_mps.min(self.cfg.vehicle.max_speed_mps);
+                let reverse = f.reverse_speed_mps.min(forward).max(1e-3);
+                Connection::ReedsShepp {
+                    radius: self.cfg.vehicle.min_turn_radius(),
+                    reverse_weight: (forward / reverse).max(1.0),
+                }
+            }
         }
     }
 

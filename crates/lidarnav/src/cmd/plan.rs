@@ -171,7 +171,10 @@ impl Job<'_> {
             connection: match a.curve {
                 Curve::Straight => Connection::Straight,
                 Curve::Dubins => Connection::Dubins { radius },
-                Curve::ReedsShepp => Connection::ReedsShepp { radius },
+                Curve::ReedsShepp => Connection::ReedsShepp {
+                    radius,
+                    reverse_weight: 1.0,
+                },
             },
             bounds: Some(self.bounds),
             range: a.range,
