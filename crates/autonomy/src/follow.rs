@@ -182,8 +182,12 @@ impl PurePursuit {
             remaining += dist(path[i], path[i + 1]);
         }
         let to_end = dist(here, end);
+        // reached: within the tolerance, or past the end along the last segment nearby (at
+        // least 0.5 m: a rover that passes a cusp a little to the side must not circle
+        // round its point at full lock)
+        let passed_m = (2.0 * cfg.goal_tolerance_m).max(0.5);
         if to_end <= cfg.goal_tolerance_m
-            || (best_seg == path.len() - 2 && best_t >= 1.0 && to_end < 2.0 * cfg.goal_tolerance_m)
+            || (best_seg == path.len() - 2 && best_t >= 1.0 && to_end < passed_m)
         {
             return FollowOutput {
                 command: DriveCommand::STOP,
