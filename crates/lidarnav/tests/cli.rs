@@ -919,3 +919,39 @@ fn simulate_then_inspect_decode_and_cloud_the_recording() {
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(std::fs::read(&png).unwrap().starts_with(b"\x89PNG"));
 }
+
+/// `plan --car reeds-shepp`: a goal 2 m behind the rover and 0.3 m to the side is reached by
+/// backing (a forward car needs a loop of at least 2π·0.55 m).
+#[test]
+fn plan_with_a_car_that_reverses() {
+    let d = tempfile::tempdir().unwrap();
+    let vox = d.path().join("vox.txt");
+    std::fs::write(&vox, "5 0 0\n5 1 0\n5 -1 0\n").unwrap();
+    let plan = |car: &str| {
+        json(&run(&[
+            &"--json",
+            &"plan",
+            &vox,
+            &"--start",
+            &"0",
+            &"0",
+            &"0",
+            &"--goal",
+            &"-2",
+            &"0.3",
+            &"--car",
+            &car,
+            &"--iterations",
+            &"300",
+            &"--bounds",
+            &"-5",
+            &"5",
+            &"-5",
+            &"5",
+        ]))
+    };
+    let rs = plan("reeds-shepp")["length_xy"].as_f64().unwrap();
+    let du = plan("dubins")["length_xy"].as_f64().unwrap();
+    assert!(rs > 1.5 && rs < 3.0, "reeds-shepp {rs} m");
+    assert!(du > 3.0, "dubins {du} m");
+}
