@@ -46,7 +46,7 @@ mod safety;
 mod tests;
 
 pub use config::{
-    loop_filters, loop_settings, AgentConfig, AgentError, LoopPlannerConfig, MapConfig,
+    loop_filters, loop_settings, AgentConfig, AgentError, CarMotion, LoopPlannerConfig, MapConfig,
     SafetyConfig,
 };
 pub use planning::REACTION_TARGET_S;
@@ -201,6 +201,8 @@ pub struct Agent {
     no_return_ends: Vec<[f32; 3]>,
     /// The map's occupied voxels (Morton codes of depth-16 keys), kept from its changes.
     occupied_keys: std::collections::BTreeSet<u64>,
+    /// The rover reached a cusp of its car-like plan and waits to stand still.
+    cusp_wait: bool,
 }
 
 impl Agent {
@@ -303,6 +305,7 @@ impl Agent {
             metrics: AgentMetrics::default(),
             pose: None,
             speed: 0.0,
+            cusp_wait: false,
             last_cmd: DriveCommand::STOP,
             kept: Vec::new(),
             ground: Vec::new(),
