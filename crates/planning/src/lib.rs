@@ -9,11 +9,14 @@
 //! - [`incremental`]: a [`Plan`] indexed by the map columns its swept boxes cover, revalidated
 //!   against changed voxels in well under a millisecond, and repaired by replanning only the
 //!   broken stretch.
+//! - [`complete`]: a complete search at the map's resolution (a footprint relaxation that
+//!   proves when no path exists, a lattice A* that finds the path), and what occupies a goal.
 //! - [`reference`]: an any-angle grid search (Theta*) for near-optimal reference lengths on
 //!   generated maps.
 //!
 //! Every motion is checked with the exact swept-volume test of `lidarnav-collision`, so a
 //! returned path never collides. The crate does no I/O.
+pub mod complete;
 pub mod dubins;
 pub mod incremental;
 pub mod kdtree;
@@ -21,6 +24,7 @@ pub mod reference;
 pub mod rrt;
 pub mod simple;
 
+pub use complete::{search_complete, CompleteConfig, GoalBlock, NoPathProof, Reach};
 pub use incremental::{Plan, Validity};
 pub use rrt::{plan_rrt, Connection, RrtConfig, RrtOutcome, Sampling};
 
