@@ -224,9 +224,8 @@ pub fn search_complete(
     if !(b.xmin < b.xmax && b.ymin < b.ymax && b.area().is_finite()) {
         return Err(PlanError::BadConfig(format!("bounds {b:?}")));
     }
-    if !(cfg.yaw_weight.is_finite() && cfg.yaw_weight >= 0.0)
-        || !(cfg.turn_penalty.is_finite() && cfg.turn_penalty >= 0.0)
-    {
+    let non_negative = |v: f64| v.is_finite() && v >= 0.0;
+    if !(non_negative(cfg.yaw_weight) && non_negative(cfg.turn_penalty)) {
         return Err(PlanError::BadConfig(
             "yaw weight and turn penalty ≥ 0".into(),
         ));
