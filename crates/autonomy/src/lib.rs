@@ -19,8 +19,8 @@ pub mod vehicle;
 
 pub use agent::{
     loop_filters, loop_settings, Agent, AgentConfig, AgentError, AgentMetrics, AgentState, Event,
-    EventKind, HoldReason, LoopPlannerConfig, MapConfig, SafetyConfig, StopReason,
-    REACTION_TARGET_S,
+    EventKind, HoldReason, LoopPlannerConfig, MapConfig, MissionPolicy, OnUnreachable,
+    PolicyAction, SafetyConfig, StopReason, REACTION_TARGET_S,
 };
 pub use follow::{DriveCommand, FollowOutput, FollowerConfig, PurePursuit};
 pub use metrics::{Latency, LatencySummary};

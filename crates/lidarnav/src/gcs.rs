@@ -549,8 +549,11 @@ fn event_kind(k: AgentEventKind) -> EventKind {
         AgentEventKind::Planned | AgentEventKind::Replanned | AgentEventKind::PlanInvalid => {
             EventKind::Replan
         }
-        AgentEventKind::Stop | AgentEventKind::Safety => EventKind::Stop,
-        AgentEventKind::Waypoint | AgentEventKind::Done => EventKind::Waypoint,
+        AgentEventKind::Stop | AgentEventKind::Safety | AgentEventKind::Waiting => EventKind::Stop,
+        AgentEventKind::Waypoint
+        | AgentEventKind::Done
+        | AgentEventKind::Skipped
+        | AgentEventKind::GoalMoved => EventKind::Waypoint,
         AgentEventKind::Ready | AgentEventKind::SlowReaction | AgentEventKind::BackOut => {
             EventKind::Other
         }

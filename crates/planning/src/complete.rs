@@ -16,8 +16,11 @@
 //!   ([`NoPathProof::Lattice`]): A* over `(x, y, heading)` at the map's resolution with 16
 //!   headings (the directions of the lattice vectors (1,0), (2,1), (1,1), (1,2), …), moving
 //!   straight ahead to the next lattice point along the heading or turning in place by one
-//!   heading; when it exhausts every state it can reach, no path exists at the lattice's
-//!   resolution.
+//!   heading, then, when it exhausts every state it can reach, the same at half the map's
+//!   resolution (a passage whose free band for the box falls between two rows of the first);
+//!   when that is exhausted too, no path exists at that resolution — a statement about the
+//!   lattice, weaker than the relaxation's (a passage with less than half a map cell of room
+//!   for the box may remain), and said so.
 //! - **a path** ([`Reach::Path`]): the lattice's, shortened by exact shortcuts; every motion of
 //!   it (consecutive poses, straight with yaw along the shorter arc) is free under the exact
 //!   swept check.
@@ -100,7 +103,8 @@ pub struct GoalBlock {
 pub enum NoPathProof {
     /// Not even the box's inscribed circle can reach the goal disk (at any yaw).
     Footprint,
-    /// The lattice search exhausted every state it can reach (16 headings, map resolution).
+    /// The lattice searches exhausted every state they can reach (16 headings, at the map's
+    /// resolution and at half of it).
     Lattice,
 }
 
@@ -249,7 +253,33 @@ pub fn search_complete(
             explored,
         });
     }
-    Ok(lattice(checker, start, &goal, cfg))
+    // the map's resolution first; a passage whose free band for the box centre falls
+    // between two lattice rows needs the finer lattice, with what is left of the budget
+    let res = checker.grid().resolution();
+    let first = lattice(checker, start, &goal, cfg, res, cfg.max_expansions);
+    let Reach::NoPath { explored, .. } = first else {
+        return Ok(first);
+    };
+    let left = cfg.max_expansions.saturating_sub(explored);
+    Ok(match lattice(checker, start, &goal, cfg, res / 2.0, left) {
+        Reach::NoPath { explored: e2, .. } => Reach::NoPath {
+            proof: NoPathProof::Lattice,
+            explored: explored + e2,
+        },
+        Reach::Path {
+            poses,
+            length_xy,
+            expansions,
+        } => Reach::Path {
+            poses,
+            length_xy,
+            expansions: explored + expansions,
+        },
+        Reach::Undecided { expansions } => Reach::Undecided {
+            expansions: explored + expansions,
+        },
+        other => other,
+    })
 }
 
 /// The footprint relaxation: `Some(cells searched)` when not even the box's inscribed circle
@@ -373,8 +403,14 @@ const NONE: u32 = u32::MAX;
 const FROM_START: u32 = u32::MAX - 1;
 
 /// A* over the lattice anchored at the start's position.
-fn lattice(checker: &CollisionChecker, start: Pose2, goal: &Goal, cfg: &CompleteConfig) -> Reach {
-    let s = checker.grid().resolution();
+fn lattice(
+    checker: &CollisionChecker,
+    start: Pose2,
+    goal: &Goal,
+    cfg: &CompleteConfig,
+    s: f64,
+    max_expansions: usize,
+) -> Reach {
     let b = cfg.bounds;
     let imin = ((b.xmin - start.x) / s).ceil() as i64;
     let imax = ((b.xmax - start.x) / s).floor() as i64;
@@ -443,7 +479,7 @@ fn lattice(checker: &CollisionChecker, start: Pose2, goal: &Goal, cfg: &Complete
                 expansions,
             };
         }
-        if expansions >= cfg.max_expansions {
+        if expansions >= max_expansions {
             return Reach::Undecided { expansions };
         }
         expansions += 1;
@@ -604,6 +640,22 @@ mod tests {
     }
 
     #[test]
+    fn a_gap_between_two_rows_of_the_lattice_is_found_by_the_finer_one() {
+        // 0.6 m: the 0.5 m wide box has 5 cm on either side; the start's rows at the map's
+        // resolution (y = 0.6, 0.8, 1.0, …) leave its free band (0.95, 1.05) between them
+        let c = scene(wall_with_gap(0.6));
+        let start = Pose2::new(-3.0, -2.0, 0.0);
+        let r = search_complete(&c, start, goal(3.0, -2.0), &cfg()).unwrap();
+        let Reach::Path { poses, .. } = r else {
+            panic!("{r:?}")
+        };
+        assert_free(&c, &poses);
+        let res = c.grid().resolution();
+        let coarse = lattice(&c, start, &goal(3.0, -2.0), &cfg(), res, 200_000);
+        assert!(matches!(coarse, Reach::NoPath { .. }), "{coarse:?}");
+    }
+
+    #[test]
     fn proves_that_no_path_exists_through_a_closed_wall() {
         let c = scene(wall_with_gap(0.0));
         let r = search_complete(&c, Pose2::new(-3.0, -2.0, 0.0), goal(3.0, -2.0), &cfg()).unwrap();
@@ -702,7 +754,7 @@ mod tests {
             prop_assume!(!c.collides(start) && goal_has_free_pose(&c, &g));
             let cfg = cfg();
             let proof = footprint_unreachable(&c, start, &g, &cfg.bounds);
-            let lat = lattice(&c, start, &g, &cfg);
+            let lat = lattice(&c, start, &g, &cfg, 0.1, cfg.max_expansions);
             if proof.is_some() {
                 prop_assert!(!matches!(lat, Reach::Path { .. }), "{:?}", lat);
             }

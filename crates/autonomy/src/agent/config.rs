@@ -92,6 +92,10 @@ pub struct LoopPlannerConfig {
     #[serde(default = "default_retry_max_s")]
     pub retry_max_s: f64,
     pub seed: u64,
+    /// Lattice states the complete search (`lidarnav_planning::complete`) may expand when
+    /// the sampler finds no path while the rover stands; the budget doubles with every
+    /// failed retry, up to 16 times this.
+    pub complete_expansions: usize,
 }
 
 impl Default for LoopPlannerConfig {
@@ -105,6 +109,7 @@ impl Default for LoopPlannerConfig {
             retry_s: 0.3,
             retry_max_s: default_retry_max_s(),
             seed: 1,
+            complete_expansions: 100_000,
         }
     }
 }
@@ -115,6 +120,62 @@ fn default_replan_search_limit_s() -> f64 {
 
 fn default_retry_max_s() -> f64 {
     2.0
+}
+
+/// What the rover does with a waypoint it cannot reach in the known map (occupied, or no
+/// path to it exists: `StopReason::is_unreachable`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum OnUnreachable {
+    /// Stop and wait for the operator (a new mission, or the map changing); the default on
+    /// a rover.
+    #[default]
+    Hold,
+    /// Skip the waypoint once the verdict has stood for `patience_s` and go on with the
+    /// rest of the mission (the experiments' and batches' default).
+    Skip,
+    /// Move the waypoint to the nearest free pose within `move_radius_m` (and plan there);
+    /// hold when there is none.
+    Move,
+}
+
+/// `[mission]`: the mission policy.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MissionPolicy {
+    pub on_unreachable: OnUnreachable,
+    /// How long an unreachable verdict must stand before a waypoint is skipped, s (the map
+    /// may still change: a person standing on it walks on, a gap is seen).
+    pub patience_s: f64,
+    /// How far a waypoint may move to a free pose, m.
+    pub move_radius_m: f64,
+}
+
+impl Default for MissionPolicy {
+    fn default() -> Self {
+        MissionPolicy {
+            on_unreachable: OnUnreachable::Hold,
+            patience_s: 5.0,
+            move_radius_m: 1.0,
+        }
+    }
+}
+
+impl MissionPolicy {
+    /// Checks the numbers (finite, ≥ 0).
+    pub fn validate(&self) -> Result<(), AgentError> {
+        for (name, v) in [
+            ("patience_s", self.patience_s),
+            ("move_radius_m", self.move_radius_m),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(AgentError::Config(format!(
+                    "mission.{name} must be finite and ≥ 0, not {v}"
+                )));
+            }
+        }
+        Ok(())
+    }
 }
 
 /// Safety settings.
@@ -189,6 +250,8 @@ pub struct AgentConfig {
     pub follower: FollowerConfig,
     pub planner: LoopPlannerConfig,
     pub safety: SafetyConfig,
+    /// What to do with a waypoint that cannot be reached.
+    pub mission: MissionPolicy,
     /// Map update cadence, LiDAR data packets.
     pub update_every_packets: usize,
     /// The planning area (x-y, map frame).
@@ -214,6 +277,7 @@ impl AgentConfig {
             follower: FollowerConfig::default(),
             planner: LoopPlannerConfig::default(),
             safety: SafetyConfig::default(),
+            mission: MissionPolicy::default(),
             update_every_packets: 10,
             area,
             frame_offset: [0.0; 3],

@@ -55,6 +55,11 @@ impl Agent {
                         }
                     }
                 }
+                // a waypoint that cannot be reached: the mission policy (hold, skip, move)
+                self.unreachable_policy(now);
+                if matches!(self.state, AgentState::Done) {
+                    return DriveCommand::STOP;
+                }
                 if self.state != AgentState::Driving {
                     return self.back_out(now, pose);
                 }

@@ -37,6 +37,7 @@ pub mod config;
 mod control;
 mod map_update;
 mod planning;
+mod policy;
 pub mod reason;
 mod safety;
 #[cfg(test)]
@@ -44,7 +45,7 @@ mod tests;
 
 pub use config::{
     loop_filters, loop_settings, AgentConfig, AgentError, LoopPlannerConfig, MapConfig,
-    SafetyConfig,
+    MissionPolicy, OnUnreachable, SafetyConfig,
 };
 pub use planning::REACTION_TARGET_S;
 pub use reason::{plan_error_kind, AgentState, Event, EventKind, HoldReason, StopReason};
@@ -52,6 +53,24 @@ pub use safety::{
     arc, predict, ESCAPE_M, ESCAPE_SPEED_MPS, HOLD_CREEP_AFTER_S, MAX_ESCAPES, MAX_SAFETY_REPLANS,
     MAX_TURN_ESCAPES,
 };
+
+/// A waypoint the mission policy skipped or moved, and why.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct PolicyAction {
+    /// The waypoint, counted from 1.
+    pub waypoint: usize,
+    /// Where it was, m.
+    pub at: [f64; 2],
+    /// Where it was moved to (a moved waypoint), m.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub moved_to: Option<[f64; 2]>,
+    /// The reason's kind (`goal_occupied`, `no_path_exists`).
+    pub kind: &'static str,
+    /// The reason (serialised as its words).
+    pub reason: StopReason,
+    /// Host time, s since the epoch.
+    pub t: f64,
+}
 
 /// Counts and latencies of a run.
 #[derive(Clone, Debug, Default)]
@@ -96,6 +115,18 @@ pub struct AgentMetrics {
     /// plan collide to the adoption of the new plan, s (the rest is the georeferencing wait
     /// for the pose bracket and the batching of packets into map updates).
     pub reaction_after_map: Latency,
+    /// Waypoints skipped by the mission policy (unreachable for `MissionPolicy::patience_s`).
+    pub skipped: Vec<PolicyAction>,
+    /// Waypoints moved to the nearest free pose by the mission policy.
+    pub moved: Vec<PolicyAction>,
+    /// Times the rover started waiting for a waypoint it cannot reach (occupied, no path):
+    /// waits, not reactions — a reaction pending when the wait starts is dropped.
+    pub waits: usize,
+    /// Seconds spent waiting so (host time; a wait still under way counts up to the last
+    /// control tick).
+    pub waiting_s: f64,
+    /// Paths the complete search found after the sampler found none.
+    pub complete_paths: usize,
 }
 
 /// The agent.
@@ -170,10 +201,18 @@ pub struct Agent {
     tick_wall: Option<Instant>,
     /// Host time of the first LiDAR packet since the last map update.
     update_first_packet: Option<HostTime>,
+    /// Since when the current waypoint is unreachable (the stop's reason), and the last tick
+    /// the wait was counted at.
+    unreachable_since: Option<(HostTime, HostTime)>,
+    /// The waypoint (index) whose policy was announced last.
+    announced: Option<usize>,
+    /// The waypoint (index) the policy moved already (it moves each at most once).
+    moved_wp: Option<usize>,
 }
 
 impl Agent {
     pub fn new(cfg: AgentConfig, mission: Mission) -> Result<Agent, AgentError> {
+        cfg.mission.validate()?;
         if cfg.update_every_packets == 0 {
             return Err(AgentError::Config(
                 "update_every_packets must be at least 1".into(),
@@ -289,6 +328,9 @@ impl Agent {
             reaction_from: None,
             tick_wall: None,
             update_first_packet: None,
+            unreachable_since: None,
+            announced: None,
+            moved_wp: None,
             cfg,
         })
     }
@@ -486,6 +528,9 @@ impl Agent {
         self.safety_replans = 0;
         self.hold_since = None;
         self.last_hold = None;
+        self.unreachable_since = None;
+        self.announced = None;
+        self.moved_wp = None;
         Ok(())
     }
 
@@ -505,6 +550,9 @@ impl Agent {
         self.hold_since = None;
         self.turn_around = false;
         self.turns_left = MAX_TURN_ESCAPES;
+        self.end_wait();
+        self.announced = None;
+        self.moved_wp = None;
         if self.state == AgentState::Initialising {
             return;
         }

@@ -3,7 +3,12 @@
 use super::{Agent, AgentState, EventKind, StopReason, MAX_ESCAPES};
 use lidarnav_collision::VoxelIndex;
 use lidarnav_core::HostTime;
-use lidarnav_planning::{plan_rrt, Bounds, Goal, Plan, PlanError, RrtConfig, Validity};
+use lidarnav_core::Pose2;
+use lidarnav_planning::complete::{goal_blockers, goal_has_free_pose};
+use lidarnav_planning::{
+    plan_rrt, search_complete, xy_length, Bounds, CompleteConfig, Goal, Plan, PlanError, Reach,
+    RrtConfig, Validity,
+};
 use std::time::Instant;
 
 /// The reaction target, s: a plan that avoids a newly mapped obstacle within one revolution
@@ -101,14 +106,26 @@ impl Agent {
             tight = true;
             res = plan_rrt(&self.tight, start, goal, &cfg);
         }
+        let mut complete = false;
+        let res = match res {
+            Ok(out) => Ok(out.path),
+            Err(e) => {
+                let r = self.search_harder(start, goal, &mut tight, e, quick);
+                complete = r.is_ok();
+                r
+            }
+        };
         self.metrics.planning.push(t0.elapsed().as_secs_f64());
         if is_replan {
             self.metrics.replans += 1;
         }
         match res {
-            Ok(out) => {
-                let plan = Plan::new(if tight { &self.tight } else { &self.planner }, out.path);
+            Ok(path) => {
+                let plan = Plan::new(if tight { &self.tight } else { &self.planner }, path);
                 self.plan_tight = tight;
+                if complete {
+                    self.metrics.complete_paths += 1;
+                }
                 self.event(
                     now,
                     if is_replan {
@@ -117,10 +134,15 @@ impl Agent {
                         EventKind::Planned
                     },
                     format!(
-                        "to waypoint {} ({gx:.2}, {gy:.2}): {:.2} m in {} poses",
+                        "to waypoint {} ({gx:.2}, {gy:.2}): {:.2} m in {} poses{}",
                         self.wp + 1,
-                        out.length_xy,
-                        plan.poses().len()
+                        xy_length(plan.poses()),
+                        plan.poses().len(),
+                        if complete {
+                            " (complete search; the sampler found none)"
+                        } else {
+                            ""
+                        }
                     ),
                 );
                 self.plan = Some(plan);
@@ -129,6 +151,7 @@ impl Agent {
                 self.escape_view = None;
                 self.backed_out = false;
                 self.escapes_left = MAX_ESCAPES;
+                self.end_wait();
                 let mut slow = None;
                 if let Some((t_ret, t_map)) = self.reaction_from.take() {
                     let wall = self.tick_wall.map_or(0.0, |w| w.elapsed().as_secs_f64());
@@ -165,7 +188,7 @@ impl Agent {
                     self.state = AgentState::Driving;
                 }
             }
-            Err(e) => {
+            Err(reason) => {
                 self.metrics.plans_failed += 1;
                 self.plan = None;
                 if quick {
@@ -174,24 +197,102 @@ impl Agent {
                     self.last_retry = None;
                     self.failed_retries = 0;
                 }
-                self.stop(
-                    now,
-                    StopReason::NoPath {
-                        waypoint: self.wp + 1,
-                        error: e,
-                    },
-                );
+                self.stop(now, reason);
             }
         }
     }
 
+    /// Why the sampler found no path, decided: a goal whose every pose collides even with
+    /// the plain margin is occupied (its voxels named); after a sampler that ran out of
+    /// budget (not in a quick replan), the complete search in the planner view and then the
+    /// plain-margin view either finds the path (`tight` says in which view), proves that
+    /// none exists, or stays undecided within its budget, which doubles with every failed
+    /// retry (up to 16×).
+    fn search_harder(
+        &mut self,
+        start: Pose2,
+        goal: Goal,
+        tight: &mut bool,
+        e: PlanError,
+        quick: bool,
+    ) -> Result<Vec<Pose2>, StopReason> {
+        let waypoint = self.wp + 1;
+        let at = [goal.x, goal.y];
+        match &e {
+            // RRT* tried the plain-margin view already
+            PlanError::GoalInCollision(_) if !goal_has_free_pose(&self.tight, &goal) => {
+                return Err(StopReason::GoalOccupied {
+                    waypoint,
+                    goal: at,
+                    block: goal_blockers(&self.tight, &goal),
+                })
+            }
+            PlanError::GoalInCollision(_) | PlanError::NoPath { .. } if !quick => {}
+            _ => return Err(StopReason::NoPath { waypoint, error: e }),
+        }
+        let mut cfg = CompleteConfig::new(self.planning_bounds());
+        cfg.max_expansions = self
+            .cfg
+            .planner
+            .complete_expansions
+            .saturating_mul(1 << self.failed_retries.min(4));
+        let mut verdict = None;
+        for in_tight in [false, true] {
+            if *tight && !in_tight {
+                continue;
+            }
+            let view = if in_tight { &self.tight } else { &self.planner };
+            match search_complete(view, start, goal, &cfg) {
+                Ok(Reach::Path { poses, .. }) => {
+                    *tight = in_tight;
+                    return Ok(poses);
+                }
+                Ok(r) => verdict = Some(r),
+                Err(PlanError::StartInCollision(_)) if !in_tight => {}
+                Err(e) => return Err(StopReason::NoPath { waypoint, error: e }),
+            }
+        }
+        Err(match verdict {
+            Some(Reach::GoalOccupied(block)) => StopReason::GoalOccupied {
+                waypoint,
+                goal: at,
+                block,
+            },
+            Some(Reach::NoPath { proof, .. }) => StopReason::NoPathExists {
+                waypoint,
+                goal: at,
+                proof,
+            },
+            Some(Reach::Undecided { expansions }) => StopReason::SearchBudget {
+                waypoint,
+                sampler: e,
+                expansions,
+            },
+            Some(Reach::Path { .. }) | None => StopReason::NoPath { waypoint, error: e },
+        })
+    }
+
     pub(super) fn stop(&mut self, now: HostTime, reason: StopReason) {
+        // (an unreachable waypoint is said once per waypoint)
         let same_kind = match &self.state {
-            AgentState::Stopped(r) => r.same_cause(&reason),
+            AgentState::Stopped(r) => {
+                r.same_cause(&reason)
+                    && (!reason.is_unreachable() || r.waypoint() == reason.waypoint())
+            }
             _ => false,
         };
         if !matches!(self.state, AgentState::Stopped(_)) {
             self.metrics.stops += 1;
+        }
+        if reason.is_unreachable() {
+            // waiting for a path (or the operator) is no reaction: the sample pending ends here
+            self.reaction_from = None;
+            if self.unreachable_since.is_none() {
+                self.unreachable_since = Some((now, now));
+                self.metrics.waits += 1;
+            }
+        } else {
+            self.end_wait();
         }
         // one event per cause: a retry that fails for the same reason with other numbers
         // (pose, iterations) only updates the state

@@ -2,7 +2,7 @@
 //! strings. Each reason's `Display` gives the words of the logs and the JSON outputs, and
 //! its `kind()` a stable snake_case name to count it by.
 use lidarnav_georef::PoseGap;
-use lidarnav_planning::PlanError;
+use lidarnav_planning::{GoalBlock, NoPathProof, PlanError};
 use serde::{Serialize, Serializer};
 use std::fmt;
 
@@ -12,6 +12,29 @@ use std::fmt;
 pub enum StopReason {
     /// The planner found no collision-free path to waypoint `waypoint` (counted from 1).
     NoPath { waypoint: usize, error: PlanError },
+    /// Every pose of waypoint `waypoint`'s goal disk collides, even with the plain margin:
+    /// `block` names the occupied voxels that a box at the goal would touch.
+    GoalOccupied {
+        waypoint: usize,
+        goal: [f64; 2],
+        block: GoalBlock,
+    },
+    /// The complete search proved that no path reaches waypoint `waypoint` in the known map
+    /// (even with the plain margin; unknown space counted as free).
+    NoPathExists {
+        waypoint: usize,
+        goal: [f64; 2],
+        proof: NoPathProof,
+    },
+    /// The sampler ran out of budget and the complete search could not decide within its
+    /// own: a path may exist; the retries search harder (larger budgets).
+    SearchBudget {
+        waypoint: usize,
+        /// The sampler's last words (`PlanError::NoPath`'s iterations and time).
+        sampler: PlanError,
+        /// Lattice states the complete search expanded.
+        expansions: usize,
+    },
     /// The pose estimate is older than `SafetyConfig::max_pose_age_s`: the IMU's attitude or
     /// the fixed RTK positions stopped (the georeferencing needs both). `gap` names the
     /// sensor whose data is missing (`None`: no pose was ever estimated).
@@ -38,6 +61,9 @@ impl StopReason {
     pub fn kind(&self) -> &'static str {
         match self {
             StopReason::NoPath { .. } => "no_path",
+            StopReason::GoalOccupied { .. } => "goal_occupied",
+            StopReason::NoPathExists { .. } => "no_path_exists",
+            StopReason::SearchBudget { .. } => "search_budget",
             StopReason::NoFreshPose { .. } => "no_fresh_pose",
             StopReason::EveryPlanBlocked => "every_plan_blocked",
             StopReason::BlockedAhead => "blocked_ahead",
@@ -53,6 +79,10 @@ impl StopReason {
         match self {
             StopReason::NoPath { error, .. } => Some(plan_error_kind(error)),
             StopReason::NoFreshPose { gap } => gap.map(|g| g.kind()),
+            StopReason::NoPathExists { proof, .. } => Some(match proof {
+                NoPathProof::Footprint => "footprint",
+                NoPathProof::Lattice => "lattice",
+            }),
             _ => None,
         }
     }
@@ -61,6 +91,26 @@ impl StopReason {
     /// like this gives no new stop event.
     pub fn same_cause(&self, other: &StopReason) -> bool {
         self.kind() == other.kind() && self.cause() == other.cause()
+    }
+
+    /// The waypoint cannot be reached in the known map (occupied, or no path exists): the
+    /// mission policy decides what happens (`MissionPolicy`), and the wait is no reaction.
+    pub fn is_unreachable(&self) -> bool {
+        matches!(
+            self,
+            StopReason::GoalOccupied { .. } | StopReason::NoPathExists { .. }
+        )
+    }
+
+    /// The waypoint (counted from 1) a planning stop is about.
+    pub fn waypoint(&self) -> Option<usize> {
+        match self {
+            StopReason::NoPath { waypoint, .. }
+            | StopReason::GoalOccupied { waypoint, .. }
+            | StopReason::NoPathExists { waypoint, .. }
+            | StopReason::SearchBudget { waypoint, .. } => Some(*waypoint),
+            _ => None,
+        }
     }
 
     /// Even the plain-margin planner finds the rover's own pose inside an obstacle's margin:
@@ -96,6 +146,49 @@ impl fmt::Display for StopReason {
             StopReason::NoPath { waypoint, error } => {
                 write!(f, "no collision-free path to waypoint {waypoint}: {error}")
             }
+            StopReason::GoalOccupied {
+                waypoint,
+                goal,
+                block,
+            } => write!(
+                f,
+                "waypoint {waypoint} ({:.2}, {:.2}) is occupied: {} occupied voxels within \
+                 {:.2} m, centred at ({:.2}, {:.2}), the nearest at ({:.2}, {:.2})",
+                goal[0],
+                goal[1],
+                block.voxels,
+                block.within_m,
+                block.centre[0],
+                block.centre[1],
+                block.nearest[0],
+                block.nearest[1]
+            ),
+            StopReason::NoPathExists {
+                waypoint,
+                goal,
+                proof,
+            } => write!(
+                f,
+                "no path exists in the known map to waypoint {waypoint} ({:.2}, {:.2}): {}",
+                goal[0],
+                goal[1],
+                match proof {
+                    NoPathProof::Footprint =>
+                        "not even the vehicle's inscribed circle can reach it",
+                    NoPathProof::Lattice =>
+                        "a complete search at the map's resolution and at half of it (16 headings) \
+                         found none",
+                }
+            ),
+            StopReason::SearchBudget {
+                waypoint,
+                sampler,
+                expansions,
+            } => write!(
+                f,
+                "no path to waypoint {waypoint} found yet, one may exist: the sampler's {sampler}; \
+                 the complete search undecided after {expansions} states; searching harder"
+            ),
             StopReason::NoFreshPose { gap: None } => {
                 f.write_str("no fresh pose estimate (IMU or fixed RTK missing)")
             }
@@ -204,6 +297,12 @@ pub enum EventKind {
     Waypoint,
     /// Every waypoint reached.
     Done,
+    /// A waypoint cannot be reached (the stop says why): what the mission policy will do.
+    Waiting,
+    /// A waypoint skipped by the mission policy.
+    Skipped,
+    /// A waypoint moved to the nearest free pose by the mission policy.
+    GoalMoved,
 }
 
 impl EventKind {
@@ -220,6 +319,9 @@ impl EventKind {
             EventKind::BackOut => "back_out",
             EventKind::Waypoint => "waypoint",
             EventKind::Done => "done",
+            EventKind::Waiting => "waiting",
+            EventKind::Skipped => "skipped",
+            EventKind::GoalMoved => "goal_moved",
         }
     }
 }
@@ -327,6 +429,9 @@ mod tests {
             EventKind::BackOut,
             EventKind::Waypoint,
             EventKind::Done,
+            EventKind::Waiting,
+            EventKind::Skipped,
+            EventKind::GoalMoved,
         ] {
             assert_eq!(
                 serde_json::to_string(&k).unwrap(),

@@ -12,6 +12,15 @@ fn agent_before_a_wall(x: f64) -> (Agent, HostTime) {
 /// An agent at `(x, 0)` facing +x, bound for `wp`, in a 8 × 6 m map of seen floor whose
 /// columns where `wall(x, y)` holds are occupied up to 0.5 m.
 fn agent_in(x: f64, wp: [f64; 2], wall: impl Fn(f64, f64) -> bool) -> (Agent, HostTime) {
+    agent_on_mission(x, vec![wp], wall)
+}
+
+/// [`agent_in`] with a mission of several waypoints.
+fn agent_on_mission(
+    x: f64,
+    wps: Vec<[f64; 2]>,
+    wall: impl Fn(f64, f64) -> bool,
+) -> (Agent, HostTime) {
     // the reference rover (core's defaults) in an 8 × 6 m area plus a metre, as the
     // experiments' `agent_config_for` makes it for such a scenario
     let settings = loop_settings(
@@ -27,7 +36,7 @@ fn agent_in(x: f64, wp: [f64; 2], wall: impl Fn(f64, f64) -> bool) -> (Agent, Ho
     };
     let mut cfg = AgentConfig::new(settings, lidarnav_core::VehicleParams::default(), area);
     cfg.follower.cruise_speed_mps = 1.0;
-    let mut a = Agent::new(cfg, Mission::new(vec![wp], 0.3).unwrap()).unwrap();
+    let mut a = Agent::new(cfg, Mission::new(wps, 0.3).unwrap()).unwrap();
     let res = a.cfg.map.resolution_m;
     let mut cols = Vec::new();
     let n = |v: f64| (v / res).round() as i32;
@@ -129,6 +138,7 @@ fn plans_in_the_plain_margin_to_a_waypoint_too_narrow_for_the_plan_margin() {
         assert!(!a.tight.motion_collides(w[0], w[1]), "{w:?}");
     }
     // 0.4 m wide (the box with its margin would touch both walls): refused, the rover stops
+    // and says the waypoint is occupied
     let (mut a, now) = agent_in(0.0, [2.8, 0.1], |px, py| {
         (1.5..3.9).contains(&px) && (near(py, -0.1) || near(py, 0.5))
     });
@@ -136,10 +146,7 @@ fn plans_in_the_plain_margin_to_a_waypoint_too_narrow_for_the_plan_margin() {
     assert!(
         matches!(
             &a.state,
-            AgentState::Stopped(StopReason::NoPath {
-                error: lidarnav_planning::PlanError::GoalInCollision(_),
-                ..
-            })
+            AgentState::Stopped(StopReason::GoalOccupied { waypoint: 1, .. })
         ),
         "{:?}",
         a.state
@@ -242,4 +249,194 @@ fn turns_round_by_reversing_where_a_forward_u_turn_would_hit() {
             assert!(x < 1.3, "box corner ({x:.2}, {y:.2}) in the wall at {p:?}");
         }
     }
+}
+
+/// The stop events of `a` (their words).
+fn stops(a: &Agent) -> Vec<String> {
+    a.events
+        .iter()
+        .filter(|e| e.kind == EventKind::Stop)
+        .map(|e| e.detail.clone())
+        .collect()
+}
+
+#[test]
+fn an_occupied_waypoint_is_named_at_once_and_one_touching_an_object_is_reached() {
+    // a 0.8 × 0.8 m crate around (2.0, 1.4); the waypoint 0.25 m inside its edge
+    let crate_ = |px: f64, py: f64| (1.6..2.4).contains(&px) && (1.0..1.8).contains(&py);
+    let (mut a, now) = agent_in(-1.0, [1.85, 1.4], crate_);
+    a.replan(now, false, false);
+    let AgentState::Stopped(r) = &a.state else {
+        panic!("{:?}", a.state)
+    };
+    let StopReason::GoalOccupied {
+        waypoint, block, ..
+    } = r
+    else {
+        panic!("{r}")
+    };
+    assert_eq!(*waypoint, 1);
+    assert!(r.is_unreachable() && r.kind() == "goal_occupied");
+    assert!(block.voxels >= 9, "{block:?}");
+    assert!(
+        (block.centre[0] - 2.0).abs() < 0.3 && (block.centre[1] - 1.4).abs() < 0.3,
+        "{block:?}"
+    );
+    assert!(r.to_string().contains("is occupied"), "{r}");
+    // a waypoint touching the crate's side (its disk reaches the crate): reached
+    let (mut a, now) = agent_in(-1.0, [1.5, 1.4], crate_);
+    a.replan(now, false, false);
+    assert_eq!(a.state, AgentState::Driving, "{:?}", stops(&a));
+    let (_, done) = drive_kinematic(&mut a, now, 40.0);
+    assert!(done, "{:?}", a.events);
+}
+
+/// A closed pen (walls 0.2 m thick, 1.8 m inside) around (2.5, −0.5) with a gap of `gap` m
+/// (whole voxels, centred on y = −0.4) in its west wall, facing the rover (none for 0).
+fn pen_with_gap(gap: f64) -> impl Fn(f64, f64) -> bool {
+    move |px: f64, py: f64| {
+        let ring = (px - 2.5).abs().max((py + 0.5).abs());
+        let in_gap = px < 2.5 && (py + 0.4).abs() < gap / 2.0;
+        (0.9..1.1).contains(&ring) && !in_gap
+    }
+}
+
+#[test]
+fn the_complete_search_drives_the_one_narrow_passage_the_sampler_misses() {
+    // a pen with a 0.8 m gap; the sampler gets a budget too small to find it, the complete
+    // search finds it and the rover drives through
+    let (mut a, now) = agent_in(-2.0, [2.5, -0.5], pen_with_gap(0.8));
+    a.cfg.planner.max_iterations = 30;
+    a.replan(now, false, false);
+    assert_eq!(a.state, AgentState::Driving, "{:?}", stops(&a));
+    assert_eq!(a.metrics.complete_paths, 1);
+    assert!(a
+        .events
+        .iter()
+        .any(|e| e.detail.contains("complete search")));
+    let (poses, done) = drive_kinematic(&mut a, now, 60.0);
+    assert!(done, "{:?} {:?}", poses.last(), a.events);
+    assert!(poses
+        .windows(2)
+        .any(|w| w[0].x < 1.5 && w[1].x >= 1.5 && (w[1].y + 0.5).abs() < 0.4));
+    // no gap: no path exists, said as such (never "not found yet")
+    let (mut a, now) = agent_in(-2.0, [2.5, -0.5], pen_with_gap(0.0));
+    a.replan(now, false, false);
+    let AgentState::Stopped(r) = &a.state else {
+        panic!("{:?}", a.state)
+    };
+    assert_eq!(r.kind(), "no_path_exists", "{r}");
+    assert!(r
+        .to_string()
+        .starts_with("no path exists in the known map to waypoint 1"));
+    // a sampler and a complete search both short of budget: undecided, searching harder
+    let (mut a, now) = agent_in(-2.0, [2.5, -0.5], pen_with_gap(0.8));
+    a.cfg.planner.max_iterations = 30;
+    a.cfg.planner.complete_expansions = 10;
+    a.replan(now, false, false);
+    let AgentState::Stopped(r) = &a.state else {
+        panic!("{:?}", a.state)
+    };
+    assert_eq!(r.kind(), "search_budget", "{r}");
+    assert!(!r.is_unreachable());
+}
+
+/// A crate with waypoint 1 inside it, a closed pen with waypoint 2 inside it, and a free
+/// waypoint 3.
+fn crate_and_pen(px: f64, py: f64) -> bool {
+    let in_crate = (1.6..2.4).contains(&px) && (1.0..1.8).contains(&py);
+    let ring = (px - 2.5).abs().max((py + 1.6).abs());
+    in_crate || (0.6..0.8).contains(&ring)
+}
+
+#[test]
+fn skip_goes_on_with_the_mission_and_lists_both_skipped_waypoints() {
+    let (mut a, now) = agent_on_mission(
+        -2.0,
+        vec![[2.0, 1.4], [2.5, -1.6], [-2.5, 2.0]],
+        crate_and_pen,
+    );
+    a.cfg.mission.on_unreachable = OnUnreachable::Skip;
+    a.cfg.mission.patience_s = 2.0;
+    a.replan(now, false, false);
+    let (_, done) = drive_kinematic(&mut a, now, 60.0);
+    let words: Vec<String> = a
+        .events
+        .iter()
+        .map(|e| format!("{} {}", e.kind, e.detail))
+        .collect();
+    assert!(done, "{words:#?}");
+    let skipped = &a.metrics.skipped;
+    assert_eq!(skipped.len(), 2, "{words:#?}");
+    assert_eq!((skipped[0].waypoint, skipped[0].kind), (1, "goal_occupied"));
+    assert_eq!(
+        (skipped[1].waypoint, skipped[1].kind),
+        (2, "no_path_exists")
+    );
+    assert_eq!(a.metrics.waypoints_reached, 1);
+    assert_eq!(a.metrics.waits, 2);
+    assert!(a.metrics.waiting_s >= 3.9, "{}", a.metrics.waiting_s);
+    // each said once: one stop and one waiting event per waypoint
+    for n in [1, 2] {
+        let about = |k: EventKind| {
+            a.events
+                .iter()
+                .filter(|e| {
+                    e.kind == k && e.reason.as_ref().is_none_or(|r| r.waypoint() == Some(n))
+                })
+                .filter(|e| {
+                    k != EventKind::Waiting || e.detail.starts_with(&format!("waypoint {n} "))
+                })
+                .count()
+        };
+        assert_eq!(about(EventKind::Waiting), 1, "{words:#?}");
+        let unreachable_stops = a
+            .events
+            .iter()
+            .filter(|e| {
+                e.reason
+                    .as_ref()
+                    .is_some_and(|r| r.is_unreachable() && r.waypoint() == Some(n))
+            })
+            .count();
+        assert_eq!(unreachable_stops, 1, "{words:#?}");
+    }
+    assert!(a.metrics.reaction.is_empty());
+}
+
+#[test]
+fn hold_holds_and_says_so_once() {
+    let (mut a, now) = agent_on_mission(-2.0, vec![[2.0, 1.4], [-2.5, 2.0]], crate_and_pen);
+    assert_eq!(a.cfg.mission.on_unreachable, OnUnreachable::Hold);
+    a.replan(now, false, false);
+    let (poses, done) = drive_kinematic(&mut a, now, 20.0);
+    assert!(!done);
+    let last = poses.last().unwrap();
+    assert!(
+        last.distance(&Pose2::new(-2.0, 0.0, 0.0)) < 1e-6,
+        "moved to {last:?}"
+    );
+    let waiting: Vec<_> = a
+        .events
+        .iter()
+        .filter(|e| e.kind == EventKind::Waiting)
+        .collect();
+    assert_eq!(waiting.len(), 1, "{:?}", a.events);
+    assert!(
+        waiting[0].detail.contains("holding for the operator"),
+        "{}",
+        waiting[0].detail
+    );
+    assert_eq!(stops(&a).len(), 1, "{:?}", stops(&a));
+    assert!(a.metrics.skipped.is_empty() && a.metrics.waiting_s > 19.0);
+    // move: the waypoint goes to the nearest free pose beside the crate, and is reached
+    let (mut a, now) = agent_on_mission(-2.0, vec![[2.0, 1.4]], crate_and_pen);
+    a.cfg.mission.on_unreachable = OnUnreachable::Move;
+    a.cfg.mission.move_radius_m = 1.0;
+    a.replan(now, false, false);
+    let (_, done) = drive_kinematic(&mut a, now, 40.0);
+    assert!(done, "{:?}", a.events);
+    assert_eq!(a.metrics.moved.len(), 1);
+    let to = a.metrics.moved[0].moved_to.unwrap();
+    assert!((to[0] - 2.0).hypot(to[1] - 1.4) <= 1.0, "{to:?}");
 }
