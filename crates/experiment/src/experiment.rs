@@ -89,6 +89,19 @@ pub struct RunMetrics {
     pub reactions_over_target: usize,
     /// 1 when the run ended while an invalidated plan still waited for a new one.
     pub reactions_pending: usize,
+    /// Waypoints the mission policy skipped (unreachable in the known map), each with its
+    /// reason and the true object that occupies it (ground truth; the agent names voxels).
+    pub skipped_waypoints: Vec<UnreachableWaypoint>,
+    /// Waypoints the mission policy moved to the nearest free pose.
+    pub moved_waypoints: Vec<UnreachableWaypoint>,
+    /// Every waypoint the agent found unreachable (occupied, or no path exists), once each,
+    /// whatever the policy then did.
+    pub unreachable_waypoints: Vec<UnreachableWaypoint>,
+    /// Waits for an unreachable waypoint (not reactions: see `AgentMetrics::waits`).
+    pub waits: usize,
+    pub waiting_s: f64,
+    /// Paths the complete search found after the sampler found none.
+    pub complete_paths: usize,
     pub map_updates: u64,
     pub points_in: u64,
     pub points_obstacle: u64,
@@ -103,6 +116,95 @@ pub struct RunMetrics {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub prepared_map_quality: Option<MapQuality>,
     pub events: Vec<Event>,
+}
+
+/// A waypoint the agent found unreachable, with the ground truth's object at it.
+#[derive(Clone, Debug, Serialize)]
+pub struct UnreachableWaypoint {
+    /// Counted from 1.
+    pub waypoint: usize,
+    pub at: [f64; 2],
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub moved_to: Option<[f64; 2]>,
+    /// The reason's kind (`goal_occupied`, `no_path_exists`).
+    pub kind: &'static str,
+    /// The agent's words.
+    pub reason: String,
+    /// The true object nearest to the occupied voxels (or to the waypoint).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub object: Option<TrueObject>,
+}
+
+/// An object of the simulated world.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct TrueObject {
+    /// The simulator's id (1… in the scenario's order).
+    pub id: u16,
+    /// The scenario's name for it (may be empty).
+    pub name: String,
+    /// Its distance from the point it was looked up at, m.
+    pub distance_m: f64,
+}
+
+/// The true object nearest to the vertical stretch 0.05–0.65 m above the terrain at `(x, y)`
+/// (the vehicle's band; within 1 m), if any: 0 m when it is inside the object.
+pub fn true_object_at(
+    sc: &Scenario,
+    world: &lidarnav_sim::World,
+    xy: [f64; 2],
+) -> Option<TrueObject> {
+    let gz = world.terrain.height(xy[0], xy[1]);
+    let mut best: Option<TrueObject> = None;
+    for id in 1..=world.object_count() as u16 {
+        let probe = TrueBox::at(
+            Pose2::new(xy[0], xy[1], 0.0),
+            gz,
+            [1e-3, 1e-3, 0.6],
+            [0.0, 0.0, 0.35],
+        );
+        let d = world
+            .object_prims(id)
+            .iter()
+            .map(|p| probe.distance(p))
+            .fold(f64::INFINITY, f64::min);
+        if d <= 1.0 && best.as_ref().is_none_or(|b| d < b.distance_m) {
+            let name = sc
+                .objects
+                .get(usize::from(id) - 1)
+                .map(|o| o.name.clone())
+                .unwrap_or_default();
+            best = Some(TrueObject {
+                id,
+                name,
+                distance_m: d.max(0.0),
+            });
+        }
+    }
+    best
+}
+
+/// The point to look a reason's object up at: the nearest occupied voxel of an occupied goal,
+/// else the waypoint itself.
+fn reason_point(r: &StopReason, at: [f64; 2]) -> [f64; 2] {
+    match r {
+        StopReason::GoalOccupied { block, .. } if block.voxels > 0 => block.nearest,
+        _ => at,
+    }
+}
+
+fn unreachable_of(
+    sc: &Scenario,
+    world: &lidarnav_sim::World,
+    a: &lidarnav_autonomy::PolicyAction,
+) -> UnreachableWaypoint {
+    UnreachableWaypoint {
+        waypoint: a.waypoint,
+        at: a.at,
+        moved_to: a.moved_to,
+        kind: a.kind,
+        reason: a.reason.to_string(),
+        object: true_object_at(sc, world, reason_point(&a.reason, a.at)),
+    }
 }
 
 /// Everything a run produced, for the output files.
@@ -144,6 +246,9 @@ pub fn agent_config_for(sc: &Scenario) -> AgentConfig {
     };
     let mut cfg = AgentConfig::new(settings, sc.rover.vehicle, area);
     cfg.follower.cruise_speed_mps = sc.mission.speed_mps;
+    // an experiment or a batch has no operator to wait for: an unreachable waypoint is
+    // skipped after the patience (a rover's default is to hold)
+    cfg.mission.on_unreachable = lidarnav_autonomy::OnUnreachable::Skip;
     cfg.frame_offset = sc.base_station_enu;
     cfg
 }
@@ -268,6 +373,8 @@ pub fn run_agent_with(
     let mut first_move: Option<f64> = None;
     let mut end_time = 0.0;
     let mut discovered: HashMap<(i32, i32), f64> = HashMap::new();
+    let mut events_seen = 0usize;
+    let mut unreachable: Vec<UnreachableWaypoint> = Vec::new();
     while sim.time() < opts.max_time_s {
         let outs = sim.step(lidarnav_sim::DriveCommand {
             steer_rad: cmd.steer_rad,
@@ -290,6 +397,50 @@ pub fn run_agent_with(
             let _ = vehicle.stop(&StopReason::Vehicle(e.to_string()));
         }
         cmd = vehicle.held();
+        // an unreachable waypoint: the ground truth names the object at it, once
+        for e in &agent.events()[events_seen..] {
+            let Some(r) = e.reason.as_ref().filter(|r| r.is_unreachable()) else {
+                continue;
+            };
+            let Some(n) = r.waypoint() else { continue };
+            if unreachable
+                .iter()
+                .any(|u| u.waypoint == n && u.kind == r.kind())
+            {
+                continue;
+            }
+            let at = agent
+                .mission()
+                .waypoints
+                .get(n - 1)
+                .copied()
+                .unwrap_or_default();
+            let object = true_object_at(sc, &world, reason_point(r, at));
+            match &object {
+                Some(o) => tracing::warn!(
+                    waypoint = n,
+                    object = o.id,
+                    name = %o.name,
+                    distance_m = o.distance_m,
+                    "ground truth: {r} — the true object there is #{} {:?}",
+                    o.id,
+                    o.name
+                ),
+                None => tracing::warn!(
+                    waypoint = n,
+                    "ground truth: {r} — no true object within 1 m"
+                ),
+            }
+            unreachable.push(UnreachableWaypoint {
+                waypoint: n,
+                at,
+                moved_to: None,
+                kind: r.kind(),
+                reason: r.to_string(),
+                object,
+            });
+        }
+        events_seen = agent.events().len();
         let new_pts = agent.take_points();
         let plan_changed = agent.plan_seq() != last_seq;
         observe(&TickView {
@@ -420,6 +571,20 @@ pub fn run_agent_with(
         reaction_after_map_ms: m.reaction_after_map.summary(),
         reactions_over_target: m.reaction.count_over(REACTION_TARGET_S),
         reactions_pending: usize::from(agent.reaction_pending()),
+        skipped_waypoints: m
+            .skipped
+            .iter()
+            .map(|a| unreachable_of(sc, &world, a))
+            .collect(),
+        moved_waypoints: m
+            .moved
+            .iter()
+            .map(|a| unreachable_of(sc, &world, a))
+            .collect(),
+        unreachable_waypoints: unreachable,
+        waits: m.waits,
+        waiting_s: m.waiting_s,
+        complete_paths: m.complete_paths,
         map_updates: m.map_updates,
         points_in: m.points_in,
         points_obstacle: m.points_obstacle,
@@ -670,6 +835,33 @@ mod tests {
         assert_eq!(cfg.area.ymax, sc.area.max[1] + 1.0);
         assert_eq!(cfg.update_every_packets, 10);
         assert_eq!(cfg.filters, lidarnav_autonomy::loop_filters());
+    }
+
+    #[test]
+    fn the_truth_names_the_object_at_an_occupied_waypoint() {
+        let sc = lidarnav_sim::builtin::benches();
+        let world = lidarnav_sim::World::new(&sc);
+        let (i, c) = sc
+            .objects
+            .iter()
+            .enumerate()
+            .find_map(|(i, o)| match o.shape {
+                lidarnav_sim::scenario::Shape::Box { center, size, .. } if size[2] > 0.3 => {
+                    Some((i, center))
+                }
+                _ => None,
+            })
+            .unwrap();
+        let o = true_object_at(&sc, &world, c).unwrap();
+        assert_eq!(usize::from(o.id), i + 1);
+        assert_eq!(o.name, sc.objects[i].name);
+        assert_eq!(o.distance_m, 0.0);
+        // far from everything: none
+        assert!(true_object_at(&sc, &world, [1e4, 1e4]).is_none());
+        assert_eq!(
+            agent_config_for(&sc).mission.on_unreachable,
+            lidarnav_autonomy::OnUnreachable::Skip
+        );
     }
 
     #[test]

@@ -15,6 +15,7 @@ pub mod truth;
 
 pub use experiment::{
     agent_config_for, figure, record_survey_part, run_agent, run_agent_with, run_on_the_fly,
-    survey_stations, ExperimentError, RunMetrics, RunOptions, RunResult, SimVehicle, TickView,
+    survey_stations, true_object_at, ExperimentError, RunMetrics, RunOptions, RunResult,
+    SimVehicle, TickView, TrueObject, UnreachableWaypoint,
 };
 pub use operator::{Control, Operator, OperatorHold};

@@ -32,6 +32,8 @@ pub fn run(ctx: &Ctx, args: Args) -> anyhow::Result<()> {
         seed: args.seed,
         max_time: args.max_time,
         no_recording: false,
+        on_unreachable: crate::cmd::experiment::Unreachable::Skip,
+        patience: 5.0,
         gcs: args.gcs,
     };
     let r = on_the_fly(ctx, &a)?;

@@ -53,8 +53,40 @@ pub struct OnTheFlyArgs {
     /// Do not write run.mcap (the recording of every sensor byte).
     #[arg(long)]
     pub no_recording: bool,
+    /// What to do with a waypoint that cannot be reached (occupied, or no path in the known
+    /// map): skip it after --patience (the experiments' default), hold for an operator, or
+    /// move it to the nearest free pose within 1 m.
+    #[arg(long, value_enum, default_value_t = Unreachable::Skip)]
+    pub on_unreachable: Unreachable,
+    /// How long an unreachable verdict must stand before the waypoint is skipped, s.
+    #[arg(long, default_value_t = 5.0)]
+    pub patience: f64,
     #[command(flatten)]
     pub gcs: crate::gcs::GcsArgs,
+}
+
+/// `--on-unreachable` (lidarnav_autonomy::OnUnreachable).
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Unreachable {
+    Hold,
+    Skip,
+    Move,
+}
+
+impl OnTheFlyArgs {
+    /// The mission policy these options ask for.
+    pub fn mission_policy(&self) -> lidarnav_autonomy::MissionPolicy {
+        use lidarnav_autonomy::OnUnreachable;
+        lidarnav_autonomy::MissionPolicy {
+            on_unreachable: match self.on_unreachable {
+                Unreachable::Hold => OnUnreachable::Hold,
+                Unreachable::Skip => OnUnreachable::Skip,
+                Unreachable::Move => OnUnreachable::Move,
+            },
+            patience_s: self.patience,
+            ..Default::default()
+        }
+    }
 }
 
 #[derive(clap::Args, Debug, Clone)]
@@ -199,6 +231,7 @@ pub fn on_the_fly(ctx: &Ctx, a: &OnTheFlyArgs) -> anyhow::Result<RunResult> {
         .with_context(|| format!("loading scenario {}", a.scenario))?;
     let mut cfg = agent_config_for(&sc);
     cfg.planner.seed = a.seed;
+    cfg.mission = a.mission_policy();
     let mission = Mission::new(sc.mission.waypoints.clone(), 0.35)?;
     let agent = Agent::new(cfg, mission).context("setting up the agent")?;
     drive(ctx, &sc, agent, a, None)
@@ -276,6 +309,7 @@ pub fn prepared(ctx: &Ctx, p: &PreparedArgs) -> anyhow::Result<RunResult> {
     let stations = survey_stations(&sc, p.parts);
     let mut cfg = agent_config_for(&sc);
     cfg.planner.seed = a.seed;
+    cfg.mission = a.mission_policy();
     let mission = Mission::new(sc.mission.waypoints.clone(), 0.35)?;
     let mut agent = Agent::new(cfg, mission.clone()).context("setting up the agent")?;
     let pb = ctx.progress(stations.len() as u64 * 2, "survey parts recorded / mapped");
@@ -408,9 +442,28 @@ pub fn print_summary(ctx: &Ctx, r: &RunResult, out: &Path) {
             m.reaction_ms.p99_ms, m.reaction_ms.count
         )
     };
+    let skipped: Vec<String> = m
+        .skipped_waypoints
+        .iter()
+        .map(|w| {
+            let obj = w.object.as_ref().map_or(String::new(), |o| {
+                format!(", the true object #{} {:?}", o.id, o.name)
+            });
+            format!("{} ({}{obj})", w.waypoint, w.kind)
+        })
+        .collect();
+    let skipped = if skipped.is_empty() {
+        String::new()
+    } else {
+        format!(
+            "; skipped waypoints {} after {:.1} s of waiting",
+            skipped.join(", "),
+            m.waiting_s
+        )
+    };
     ctx.summary(m, || {
         format!(
-            "{}: {} — {} of {} waypoints reached, {} collisions (ground truth), minimum clearance {:.2} m, \
+            "{}: {} — {} of {} waypoints reached{skipped}, {} collisions (ground truth), minimum clearance {:.2} m, \
              {:.1} m driven in {:.1} s of mission time, {} replans, {} stops; map updates p50 {:.1} ms / p99 {:.1} ms, \
              planning p50 {:.1} ms / p99 {:.1} ms, {}; \
              {:.1} s simulated in {:.1} s wall time.\n\

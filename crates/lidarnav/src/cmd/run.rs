@@ -8,7 +8,9 @@ mod views;
 
 use crate::ui::Ctx;
 use anyhow::{bail, Context};
-use lidarnav_autonomy::{AgentConfig, FollowerConfig, LoopPlannerConfig, MapConfig, SafetyConfig};
+use lidarnav_autonomy::{
+    AgentConfig, FollowerConfig, LoopPlannerConfig, MapConfig, MissionPolicy, SafetyConfig,
+};
 use lidarnav_autopilot::AutopilotConfig;
 use lidarnav_core::{HostTime, Mounts, VehicleParams};
 use lidarnav_filters::ChainConfig;
@@ -99,6 +101,8 @@ pub struct RunFile {
     pub planner: LoopPlannerConfig,
     pub safety: SafetyConfig,
     pub follower: FollowerConfig,
+    /// `[mission]`: what to do with a waypoint that cannot be reached (docs/rover-config.md).
+    pub mission: MissionPolicy,
     pub agent: AgentSection,
     pub lidar: Option<LidarSection>,
     pub imu: Option<SerialSection>,
@@ -126,6 +130,9 @@ impl RunFile {
             a.validate()
                 .with_context(|| format!("checking the rover configuration {}", path.display()))?;
         }
+        f.mission
+            .validate()
+            .with_context(|| format!("checking the rover configuration {}", path.display()))?;
         let a = &f.agent;
         if a.update_every_packets == 0
             || !(a.area_min_m[0] < a.area_max_m[0] && a.area_min_m[1] < a.area_max_m[1])
@@ -176,6 +183,7 @@ impl RunFile {
             follower: self.follower,
             planner: self.planner,
             safety: self.safety,
+            mission: self.mission,
             update_every_packets: a.update_every_packets,
             area: lidarnav_planning::Bounds {
                 xmin: a.area_min_m[0],
@@ -785,6 +793,9 @@ mod tests {
                 "[autopilot]\nlink = \"tcp:127.0.0.1:5762\"\nheartbeat_timeout_s = -1\n",
                 "autopilot.heartbeat_timeout_s",
             ),
+            ("[mission]\npatience = 3\n", "patience"),
+            ("[mission]\non_unreachable = \"wait\"\n", "wait"),
+            ("[mission]\npatience_s = -1\n", "mission.patience_s"),
         ] {
             let p = dir.join("r.toml");
             std::fs::write(&p, text).unwrap();
@@ -798,6 +809,11 @@ mod tests {
         )
         .unwrap();
         let f = RunFile::load(&p).unwrap();
+        // a rover holds for its operator unless told otherwise
+        assert_eq!(
+            f.agent_config().mission.on_unreachable,
+            lidarnav_autonomy::OnUnreachable::Hold
+        );
         let a = f.autopilot.unwrap();
         assert_eq!(a.link, "serial:/dev/ttyAMA0:921600");
         assert!(!a.resume);
