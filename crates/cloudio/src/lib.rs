@@ -4,7 +4,8 @@
 //!   the format modules ([`pcd`]) take any `std::io::BufRead` and report what they skipped.
 //! - Writing: [`create_writer`] picks a streaming [`CloudWriter`] by extension. Writers use
 //!   constant memory: points are written as they come and the header is completed by
-//!   [`CloudWriter::finish`].
+//!   [`CloudWriter::finish`]. [`VoxelThin`] wraps any of them to keep the first point per
+//!   voxel (a long survey's cloud then grows with its area, not its duration).
 //!
 //! Only the attributes a [`PointCloud`] says it has (its `has_*` flags, or [`Fields`] for a
 //! writer) are read into it or written out, so no file invents attributes that were never
@@ -14,6 +15,7 @@ pub mod las;
 mod lzf;
 pub mod pcd;
 pub mod ply;
+pub mod thin;
 
 pub use error::{CloudError, Format, Result};
 pub use las::{LasOptions, LasWriter};
@@ -23,6 +25,7 @@ pub use ply::PlyWriter;
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::Path;
+pub use thin::VoxelThin;
 
 /// Options of [`create_writer`].
 #[derive(Clone, Debug, Default, PartialEq)]

@@ -62,7 +62,7 @@ fn prepared_experiment_maps_first_then_drives_around() {
         "metrics.json",
         "map.bt",
         "prepared-map.bt",
-        "cloud.las",
+        "cloud.laz",
         "run.mcap",
         "figure.png",
         "survey/part-1.mcap",
@@ -70,6 +70,11 @@ fn prepared_experiment_maps_first_then_drives_around() {
     ] {
         assert!(out.join(f).is_file(), "{f} missing");
     }
+    // the cloud is LAZ by default, and reads back with its attributes
+    let cloud = lidarnav_cloudio::read_cloud(out.join("cloud.laz")).unwrap();
+    assert!(cloud.points.len() > 10_000, "{} points", cloud.points.len());
+    assert!(cloud.has_intensity && cloud.has_ring && cloud.has_time);
+    assert!(!out.join("cloud.las").exists());
     // the map built before the drive already holds the box: an occupied voxel inside it
     let bt = std::fs::read(out.join("prepared-map.bt")).unwrap();
     let tree = lidarnav_octree::OcTree::read_bt(bt.as_slice()).unwrap();
@@ -161,4 +166,61 @@ fn prepared_experiment_maps_first_then_drives_around() {
     for raw in ["/vlp16/data", "/imu/mip", "/gnss/sbp"] {
         assert!(n.get(raw).copied().unwrap_or(0) > 100, "{raw}: {n:?}");
     }
+}
+
+#[test]
+fn the_cloud_can_be_las_and_thinned_by_voxels() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = dir.path().join("scene.toml");
+    std::fs::write(&scene, SCENE).unwrap();
+    let run = |name: &str, extra: &[&str]| {
+        let out = dir.path().join(name);
+        let st = Command::new(env!("CARGO_BIN_EXE_lidarnav"))
+            .args(["--json", "experiment", "on-the-fly"])
+            .arg(&scene)
+            .args(["--max-time", "3", "--no-recording"])
+            .args(extra)
+            .arg("-o")
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(
+            st.status.success(),
+            "{}",
+            String::from_utf8_lossy(&st.stderr)
+        );
+        out
+    };
+    let full = run("full", &["--cloud", "las"]);
+    let thin = run("thin", &["--cloud", "las", "--cloud-voxel", "0.2"]);
+    let none = run("none", &["--cloud", "none"]);
+    let a = lidarnav_cloudio::read_cloud(full.join("cloud.las")).unwrap();
+    let b = lidarnav_cloudio::read_cloud(thin.join("cloud.las")).unwrap();
+    assert!(!full.join("cloud.laz").exists() && !none.join("cloud.laz").exists());
+    assert!(!none.join("cloud.las").exists());
+    assert!(
+        b.points.len() * 3 < a.points.len(),
+        "{} of {}",
+        b.points.len(),
+        a.points.len()
+    );
+    // at most one point per 0.2 m voxel (judged on the points more than the file's 1 mm
+    // rounding away from a voxel face, which may move a point into its neighbour)
+    let mut keys = std::collections::HashSet::new();
+    for p in &b.points {
+        let f = [p.x, p.y, p.z].map(|v| f64::from(v) / 0.2);
+        if f.iter()
+            .any(|v| (v - v.floor()) < 0.006 || (v - v.floor()) > 0.994)
+        {
+            continue;
+        }
+        let k = f.map(|v| v.floor() as i64);
+        assert!(keys.insert(k), "two points in voxel {k:?}");
+    }
+    assert!(
+        keys.len() * 2 > b.points.len(),
+        "{} of {} judged",
+        keys.len(),
+        b.points.len()
+    );
 }

@@ -34,6 +34,8 @@ pub fn run(ctx: &Ctx, args: Args) -> anyhow::Result<()> {
         no_recording: false,
         on_unreachable: crate::cmd::experiment::Unreachable::Skip,
         patience: 5.0,
+        cloud: crate::cmd::experiment::CloudOut::Las,
+        cloud_voxel: 0.0,
         gcs: args.gcs,
     };
     let r = on_the_fly(ctx, &a)?;

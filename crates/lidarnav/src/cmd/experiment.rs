@@ -61,8 +61,36 @@ pub struct OnTheFlyArgs {
     /// How long an unreachable verdict must stand before the waypoint is skipped, s.
     #[arg(long, default_value_t = 5.0)]
     pub patience: f64,
+    /// The georeferenced cloud: cloud.laz (compressed LAS 1.4, the default), cloud.las
+    /// (uncompressed, as `lidarnav cloud` writes it), or none. run.mcap keeps every byte
+    /// either way.
+    #[arg(long, value_enum, default_value_t = CloudOut::Laz)]
+    pub cloud: CloudOut,
+    /// Keep only the first point of each cube of this size in the cloud, m (0: every point):
+    /// the cloud then grows with the area, not with the time.
+    #[arg(long, default_value_t = 0.0)]
+    pub cloud_voxel: f64,
     #[command(flatten)]
     pub gcs: crate::gcs::GcsArgs,
+}
+
+/// `--cloud`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CloudOut {
+    Laz,
+    Las,
+    None,
+}
+
+impl CloudOut {
+    /// The file name, if any.
+    pub fn file_name(self) -> Option<&'static str> {
+        match self {
+            CloudOut::Laz => Some("cloud.laz"),
+            CloudOut::Las => Some("cloud.las"),
+            CloudOut::None => None,
+        }
+    }
 }
 
 /// `--on-unreachable` (lidarnav_autonomy::OnUnreachable).
@@ -124,11 +152,11 @@ pub fn run(ctx: &Ctx, args: Args) -> anyhow::Result<()> {
 }
 
 /// What a run writes while it runs: run.mcap (every sensor byte, plus the agent's pose,
-/// plan, point clouds and map on Foxglove channels), cloud.las, and the same Foxglove
-/// topics live (`--foxglove`).
+/// plan, point clouds and map on Foxglove channels), cloud.laz (or cloud.las, thinned or not),
+/// and the same Foxglove topics live (`--foxglove`).
 struct Outputs {
     rec: Option<RecordWriter>,
-    cloud: Box<dyn CloudWriter>,
+    cloud: Option<Box<dyn CloudWriter>>,
     cloud_path: PathBuf,
     cadence: Cadence,
     fox: Option<crate::foxglove::FoxgloveLive>,
@@ -138,8 +166,14 @@ impl Outputs {
     fn create(
         out: &Path,
         record: bool,
+        cloud: CloudOut,
+        cloud_voxel: f64,
         fox: Option<crate::foxglove::FoxgloveLive>,
     ) -> anyhow::Result<Outputs> {
+        anyhow::ensure!(
+            cloud_voxel.is_finite() && cloud_voxel >= 0.0,
+            "--cloud-voxel must be a size ≥ 0 m, not {cloud_voxel}"
+        );
         std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
         let rec = if record {
             let p = out.join("run.mcap");
@@ -147,13 +181,24 @@ impl Outputs {
         } else {
             None
         };
-        let cloud_path = out.join("cloud.las");
+        let cloud_path = out.join(cloud.file_name().unwrap_or("cloud.laz"));
         let wopts = WriteOptions {
             fields: Fields::ALL,
             ..Default::default()
         };
-        let cloud = create_writer(&cloud_path, &wopts)
-            .with_context(|| format!("creating {}", cloud_path.display()))?;
+        let cloud = match cloud.file_name() {
+            Some(_) => {
+                let w = create_writer(&cloud_path, &wopts)
+                    .with_context(|| format!("creating {}", cloud_path.display()))?;
+                Some(if cloud_voxel > 0.0 {
+                    Box::new(lidarnav_cloudio::VoxelThin::new(w, cloud_voxel))
+                        as Box<dyn CloudWriter>
+                } else {
+                    w
+                })
+            }
+            None => None,
+        };
         Ok(Outputs {
             rec,
             cloud,
@@ -171,9 +216,15 @@ impl Outputs {
     }
 
     fn observe(&mut self, v: &TickView) -> Result<(), ExperimentError> {
-        self.cloud.write_points(v.new_points).map_err(|e| {
-            ExperimentError::Output(format!("cloud.las: {}", lidarnav_core::error_chain(&e)))
-        })?;
+        if let Some(c) = self.cloud.as_mut() {
+            c.write_points(v.new_points).map_err(|e| {
+                ExperimentError::Output(format!(
+                    "{}: {}",
+                    self.cloud_path.display(),
+                    lidarnav_core::error_chain(&e)
+                ))
+            })?;
+        }
         self.record(v)
             .map_err(|e| ExperimentError::Output(format!("run.mcap: {e:#}")))
     }
@@ -215,9 +266,10 @@ impl Outputs {
     }
 
     fn finish(mut self) -> anyhow::Result<()> {
-        self.cloud
-            .finish()
-            .with_context(|| format!("finishing {}", self.cloud_path.display()))?;
+        if let Some(c) = self.cloud.as_mut() {
+            c.finish()
+                .with_context(|| format!("finishing {}", self.cloud_path.display()))?;
+        }
         if let Some(mut w) = self.rec.take() {
             w.finish().context("finishing run.mcap")?;
         }
@@ -246,7 +298,13 @@ fn drive(
     prepared_map: Option<lidarnav_experiment::map_quality::MapQuality>,
 ) -> anyhow::Result<RunResult> {
     let fox = crate::foxglove::start(&a.gcs.foxglove, &Topic::SIMULATED)?;
-    let outs = std::cell::RefCell::new(Outputs::create(&a.out, !a.no_recording, fox)?);
+    let outs = std::cell::RefCell::new(Outputs::create(
+        &a.out,
+        !a.no_recording,
+        a.cloud,
+        a.cloud_voxel,
+        fox,
+    )?);
     let pb = ctx.progress((a.max_time * 10.0) as u64, "simulated s");
     let mut progress = |t: f64, state: &lidarnav_autonomy::AgentState| {
         pb.set_position((t * 10.0) as u64);
@@ -461,13 +519,17 @@ pub fn print_summary(ctx: &Ctx, r: &RunResult, out: &Path) {
             m.waiting_s
         )
     };
+    let cloud = ["cloud.laz", "cloud.las"]
+        .into_iter()
+        .find(|f| out.join(f).is_file())
+        .map_or(String::new(), |f| format!("{f}, "));
     ctx.summary(m, || {
         format!(
             "{}: {} — {} of {} waypoints reached{skipped}, {} collisions (ground truth), minimum clearance {:.2} m, \
              {:.1} m driven in {:.1} s of mission time, {} replans, {} stops; map updates p50 {:.1} ms / p99 {:.1} ms, \
              planning p50 {:.1} ms / p99 {:.1} ms, {}; \
              {:.1} s simulated in {:.1} s wall time.\n\
-             outputs in {}: metrics.json, map.bt (opens in Octovis), cloud.las, run.mcap, figure.png",
+             outputs in {}: metrics.json, map.bt (opens in Octovis), {cloud}run.mcap, figure.png",
             m.scenario,
             if m.success { "success" } else { "FAILED" },
             m.waypoints_reached,
