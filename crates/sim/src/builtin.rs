@@ -1,13 +1,23 @@
 //! Built-in scenarios: the two field experiments (`square`, `benches`) and generated worlds
-//! (`park`, `clutter`, `maze`, `random`). Each carries a mission the rover can drive.
+//! (`park`, `clutter`, `maze`, `random`), and the large `field` with its lawn-mower survey.
+//! Each carries a mission the rover can drive — except `field-blocked`, made so: two of the
+//! field's waypoints lie on objects.
 use crate::error::{Result, SimError};
 use crate::scenario::*;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 /// Names of the built-in scenarios (`random` takes a seed).
-pub const BUILTINS: [&str; 7] = [
-    "square", "benches", "park", "clutter", "maze", "crossing", "random",
+pub const BUILTINS: [&str; 9] = [
+    "square",
+    "benches",
+    "park",
+    "clutter",
+    "maze",
+    "crossing",
+    "field",
+    "field-blocked",
+    "random",
 ];
 
 /// One-line descriptions for `scenario list`.
@@ -19,20 +29,29 @@ pub fn describe(name: &str) -> &'static str {
         "clutter" => "hundreds of random boxes around a clear serpentine route",
         "maze" => "a walled maze of 2.5 m corridors, the mission runs through it",
         "crossing" => "flat 16×10 m field, one 12 m leg with a crate across the straight route (the autopilot experiment's world)",
-        "random" => "random terrain and objects from a seed (random:N or --seed N)",
+        "field" => "flat 60×60 m field, 60 scattered boxes and posts, a 12-waypoint lawn-mower survey of 375 m",
+        "field-blocked" => "the field with waypoint 9 0.25 m inside a 92 cm box and waypoint 6 touching a 25 cm box",
+        "random" => "random terrain and objects from a seed (random:N or --seed N; random:N:SIZE for a SIZE m square)",
         _ => "",
     }
 }
 
 /// The built-in scenario `name` (`random` uses `seed`; `random:N` names its seed).
 pub fn builtin(name: &str, seed: u64) -> Result<Scenario> {
-    let (base, seed) = match name.split_once(':') {
-        Some((b, s)) => (
-            b,
-            s.parse::<u64>()
-                .map_err(|_| SimError::UnknownBuiltin(name.to_string()))?,
-        ),
-        None => (name, seed),
+    let bad = || SimError::UnknownBuiltin(name.to_string());
+    let (base, seed, size) = match name.split_once(':') {
+        Some(("random", rest)) => match rest.split_once(':') {
+            Some((s, z)) => {
+                let size = z.parse::<f64>().map_err(|_| bad())?;
+                if !(size.is_finite() && (10.0..=1000.0).contains(&size)) {
+                    return Err(bad());
+                }
+                ("random", s.parse::<u64>().map_err(|_| bad())?, Some(size))
+            }
+            None => ("random", rest.parse::<u64>().map_err(|_| bad())?, None),
+        },
+        Some((b, s)) => (b, s.parse::<u64>().map_err(|_| bad())?, None),
+        None => (name, seed, None),
     };
     let s = match base {
         "square" => square(),
@@ -41,7 +60,9 @@ pub fn builtin(name: &str, seed: u64) -> Result<Scenario> {
         "clutter" => clutter(),
         "maze" => maze(7),
         "crossing" => crossing(),
-        "random" => random(seed),
+        "field" => field(),
+        "field-blocked" => field_blocked(),
+        "random" => random_sized(seed, size),
         _ => return Err(SimError::UnknownBuiltin(name.to_string())),
     };
     s.validate()?;
@@ -556,12 +577,123 @@ pub fn maze(n: usize) -> Scenario {
     s
 }
 
+/// The large field: flat 60 × 60 m, 60 boxes (10 cm – 1.2 m tall) and posts scattered at
+/// least 1.5 m from the survey's lanes, and a lawn-mower survey of 12 waypoints: six 50 m
+/// lanes 10 m apart and a last 25 m leg (375 m).
+pub fn field() -> Scenario {
+    let mut s = empty("field", describe("field"), [-30.0, -30.0], [30.0, 30.0]);
+    s.terrain.reflectivity = 14;
+    let mut wps = Vec::new();
+    for (k, x) in [-25.0, -15.0, -5.0, 5.0, 15.0, 25.0]
+        .into_iter()
+        .enumerate()
+    {
+        let (a, b) = if k % 2 == 0 {
+            (-25.0, 25.0)
+        } else {
+            (25.0, -25.0)
+        };
+        if k > 0 {
+            wps.push([x, a]);
+        }
+        wps.push([x, b]);
+    }
+    wps.push([0.0, -25.0]);
+    s.mission = Mission {
+        start: [-25.0, -27.0, 90.0],
+        waypoints: wps,
+        speed_mps: 1.0,
+    };
+    let r = route(&s.mission);
+    let mut rng = ChaCha8Rng::seed_from_u64(0xF1E1D);
+    let mut n = 0;
+    while n < 60 {
+        let c = [rng.gen_range(-29.0..29.0), rng.gen_range(-29.0..29.0)];
+        let refl = rng.gen_range(8..90);
+        let (shape, rad) = if rng.gen_bool(0.7) {
+            let size = [
+                rng.gen_range(0.25..1.2),
+                rng.gen_range(0.25..1.2),
+                rng.gen_range(0.1..1.2),
+            ];
+            (
+                Shape::Box {
+                    center: c,
+                    size,
+                    yaw_deg: rng.gen_range(0.0..180.0),
+                    bottom: 0.0,
+                },
+                0.5 * size[0].hypot(size[1]),
+            )
+        } else {
+            let r = rng.gen_range(0.05..0.25);
+            (
+                Shape::Cylinder {
+                    center: c,
+                    radius: r,
+                    height: rng.gen_range(0.6..1.8),
+                    bottom: 0.0,
+                },
+                r,
+            )
+        };
+        if poly_dist(c, &r) < rad + 1.5 {
+            continue;
+        }
+        n += 1;
+        let name = match shape {
+            Shape::Box { .. } => format!("box {n}"),
+            _ => format!("post {n}"),
+        };
+        s.objects.push(obj(&name, refl, shape));
+    }
+    clear_driven_path(&mut s, 0.35, footprint);
+    s
+}
+
+/// [`field`] with two waypoints on objects, as an operator placing them by hand might: a
+/// 92 cm box whose west face lies 0.25 m west of waypoint 9, and a 25 cm box whose west face
+/// touches waypoint 6.
+pub fn field_blocked() -> Scenario {
+    let mut s = field();
+    s.name = "field-blocked".into();
+    s.description = describe("field-blocked").into();
+    let w9 = s.mission.waypoints[8];
+    let w6 = s.mission.waypoints[5];
+    s.objects.push(boxo(
+        "bin crate (92 cm)",
+        40,
+        [w9[0] + 0.46 - 0.25, w9[1]],
+        [0.92, 0.92, 0.92],
+        0.0,
+    ));
+    s.objects.push(boxo(
+        "low box (25 cm)",
+        40,
+        [w6[0] + 0.125, w6[1]],
+        [0.25, 0.25, 0.25],
+        0.0,
+    ));
+    s
+}
+
 /// Random terrain and objects.
 pub fn random(seed: u64) -> Scenario {
+    random_sized(seed, None)
+}
+
+/// [`random`] in a square of `size` m (else 24–50 m from the seed), with as many objects per
+/// square metre as the seeded sizes have on average and a waypoint per 8 m of side (at least
+/// 5). `random:SEED` is unchanged by the size option.
+pub fn random_sized(seed: u64, size: Option<f64>) -> Scenario {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let half = rng.gen_range(12.0..25.0);
+    let drawn: f64 = rng.gen_range(12.0..25.0);
+    let half = size.map_or(drawn, |z| z / 2.0);
     let mut s = empty("random", describe("random"), [-half, -half], [half, half]);
-    s.name = format!("random:{seed}");
+    s.name = match size {
+        Some(z) => format!("random:{seed}:{z}"),
+        None => format!("random:{seed}"),
+    };
     s.terrain.slope = [rng.gen_range(-0.04..0.04), rng.gen_range(-0.04..0.04)];
     s.terrain.roughness = rng.gen_range(0.0..0.08);
     s.terrain.seed = seed;
@@ -576,10 +708,14 @@ pub fn random(seed: u64) -> Scenario {
     let start = [rng.gen_range(-inner..inner), rng.gen_range(-inner..inner)];
     let mut wps: Vec<[f64; 2]> = Vec::new();
     let mut last = start;
-    while wps.len() < 5 {
+    let (n_wps, spacing) = match size {
+        Some(z) => (((z / 8.0).round() as usize).max(5), (z / 6.0).max(4.0)),
+        None => (5, 4.0),
+    };
+    while wps.len() < n_wps {
         let p = [rng.gen_range(-inner..inner), rng.gen_range(-inner..inner)];
         let d = ((p[0] - last[0]).powi(2) + (p[1] - last[1]).powi(2)).sqrt();
-        if d > 4.0 {
+        if d > spacing {
             wps.push(p);
             last = p;
         }
@@ -593,9 +729,15 @@ pub fn random(seed: u64) -> Scenario {
         speed_mps: rng.gen_range(0.6..1.8),
     };
     let r = route(&s.mission);
-    let n_obj = rng.gen_range(20..80);
+    let mut n_obj = rng.gen_range(20..80);
+    if size.is_some() {
+        // the seeded worlds' mean density: 50 objects on (2 × 18.5 m)²
+        let per_m2 = 50.0 / (37.0f64 * 37.0);
+        let scaled = f64::from(n_obj as u32) / 50.0 * per_m2 * (2.0 * half).powi(2);
+        n_obj = (scaled.round() as usize).clamp(1, 5000);
+    }
     let mut tries = 0;
-    while s.objects.len() < n_obj && tries < 10_000 {
+    while s.objects.len() < n_obj && tries < 100 * n_obj.max(100) {
         tries += 1;
         let c = [rng.gen_range(-half..half), rng.gen_range(-half..half)];
         let refl = rng.gen_range(5..100);

@@ -67,12 +67,25 @@ fn drive(sc: &Scenario) -> (bool, Option<(f64, String)>) {
 
 #[test]
 fn every_builtin_mission_is_drivable() {
-    for name in BUILTINS.iter().copied().chain(["random:2", "random:99"]) {
+    for name in BUILTINS
+        .iter()
+        .copied()
+        .chain(["random:2", "random:99", "random:3:70"])
+    {
         let sc = builtin(name, 1).unwrap();
         let (ok, hit) = drive(&sc);
         if name == "crossing" {
             // made so: the crate lies on the straight route (the planner must go around it)
             assert_eq!(hit.map(|h| h.1), Some("crate".to_string()), "{name}");
+            continue;
+        }
+        if name == "field-blocked" {
+            // made so: the straight lanes run into the box at waypoint 6 first
+            assert_eq!(
+                hit.map(|h| h.1),
+                Some("low box (25 cm)".to_string()),
+                "{name}"
+            );
             continue;
         }
         assert!(hit.is_none(), "{name}: the mission runs into {hit:?}");
@@ -150,4 +163,44 @@ fn ground_truth_surface_distance_of_a_hit_is_zero() {
     }
     assert!(n > 300);
     let _ = prim_surface_distance;
+}
+
+#[test]
+fn the_field_is_large_with_a_long_survey_and_random_worlds_take_a_size() {
+    let sc = builtin("field", 1).unwrap();
+    assert_eq!((sc.area.min, sc.area.max), ([-30.0, -30.0], [30.0, 30.0]));
+    assert!(sc.objects.len() >= 50, "{} objects", sc.objects.len());
+    let m = &sc.mission;
+    assert_eq!(m.waypoints.len(), 12);
+    let mut len = 0.0;
+    let mut last = [m.start[0], m.start[1]];
+    for w in &m.waypoints {
+        len += (w[0] - last[0]).hypot(w[1] - last[1]);
+        last = *w;
+    }
+    assert!(len >= 300.0, "{len} m");
+    // the blocked variant: waypoint 9 0.25 m inside a 92 cm box, waypoint 6 on a 25 cm box's face
+    let b = builtin("field-blocked", 1).unwrap();
+    assert_eq!(b.mission.waypoints, m.waypoints);
+    let world = lidarnav_sim::World::new(&b);
+    let n = b.objects.len() as u16;
+    let at = |w: [f64; 2], id: u16| {
+        world
+            .object_prims(id)
+            .iter()
+            .any(|p| inside(p, DVec3::new(w[0], w[1], 0.1)))
+    };
+    assert!(at(m.waypoints[8], n - 1));
+    let w6 = m.waypoints[5];
+    assert!(!at([w6[0] - 0.01, w6[1]], n) && at(w6, n) && at([w6[0] + 0.01, w6[1]], n));
+    // random:SEED:SIZE: the size, objects per square metre of the seeded worlds, more waypoints
+    let r = builtin("random:4:80", 1).unwrap();
+    assert_eq!((r.area.min, r.area.max), ([-40.0, -40.0], [40.0, 40.0]));
+    assert_eq!(r.mission.waypoints.len(), 10);
+    assert!(r.objects.len() > 100, "{}", r.objects.len());
+    assert_eq!(
+        builtin("random:4", 1).unwrap(),
+        builtin("random", 4).unwrap()
+    );
+    assert!(builtin("random:4:5", 1).is_err() && builtin("random:4:x", 1).is_err());
 }
