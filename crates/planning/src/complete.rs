@@ -34,7 +34,7 @@ use lidarnav_core::geom::wrap_angle;
 use lidarnav_core::Pose2;
 use serde::{Deserialize, Serialize};
 use std::cmp::Ordering;
-use std::collections::{BinaryHeap, VecDeque};
+use std::collections::{BinaryHeap, HashMap, VecDeque};
 
 /// The 16 lattice directions, counter-clockwise from +x (their headings are not evenly
 /// spaced: atan(1/2) = 26.6°, 45°, 63.4°, …).
@@ -436,9 +436,9 @@ fn lattice(
         Some(((((j - jmin) as usize * nx) + (i - imin) as usize) * HEADINGS + k) as u32)
     };
     let hfn = |p: &Pose2| ((p.x - goal.x).hypot(p.y - goal.y) - goal.radius).max(0.0);
-    let mut g = vec![f64::INFINITY; states];
-    let mut parent = vec![NONE; states];
-    let mut closed = vec![false; states];
+    // per reached state: (cost so far, parent, closed) — a map, so memory follows the
+    // states reached (a 60 m field holds 1.5 M lattice states, 6 M at half resolution)
+    let mut node: HashMap<u32, (f64, u32, bool)> = HashMap::new();
     let mut open = BinaryHeap::new();
     for k in 0..HEADINGS {
         let Some(st) = index(0, 0, k) else { continue };
@@ -447,8 +447,7 @@ fn lattice(
             continue;
         }
         let c = cfg.yaw_weight * wrap_angle(p.yaw - start.yaw).abs();
-        g[st as usize] = c;
-        parent[st as usize] = FROM_START;
+        node.insert(st, (c, FROM_START, false));
         open.push(Open {
             f: c + hfn(&p),
             g: c,
@@ -458,17 +457,17 @@ fn lattice(
     let mut expansions = 0usize;
     while let Some(Open { g: gc, state, .. }) = open.pop() {
         let su = state as usize;
-        if closed[su] || gc > g[su] {
-            continue;
+        match node.get_mut(&state) {
+            Some(n) if !n.2 && gc <= n.0 => n.2 = true,
+            _ => continue,
         }
-        closed[su] = true;
         let p = pose_of(state);
         if goal.contains(&p) {
             let mut chain = vec![p];
-            let mut cur = parent[su];
+            let mut cur = node.get(&state).map_or(NONE, |n| n.1);
             while cur != FROM_START && cur != NONE {
                 chain.push(pose_of(cur));
-                cur = parent[cur as usize];
+                cur = node.get(&cur).map_or(NONE, |n| n.1);
             }
             chain.push(start);
             chain.reverse();
@@ -501,17 +500,15 @@ fn lattice(
             turn((k + HEADINGS - 1) % HEADINGS),
         ] {
             let Some(n) = next else { continue };
-            let nu = n as usize;
             let ng = gc + cost;
-            if closed[nu] || ng >= g[nu] {
+            if node.get(&n).is_some_and(|m| m.2 || ng >= m.0) {
                 continue;
             }
             let q = pose_of(n);
             if checker.motion_collides(p, q) {
                 continue;
             }
-            g[nu] = ng;
-            parent[nu] = state;
+            node.insert(n, (ng, state, false));
             open.push(Open {
                 f: ng + hfn(&q),
                 g: ng,
