@@ -94,7 +94,7 @@ pub struct LoopPlannerConfig {
     pub seed: u64,
     /// Lattice states the complete search (`lidarnav_planning::complete`) may expand when
     /// the sampler finds no path while the rover stands; the budget doubles with every
-    /// failed retry, up to 16 times this.
+    /// failed retry, up to 4 times this (a search blocks the stopped rover's tick).
     pub complete_expansions: usize,
 }
 
@@ -109,7 +109,7 @@ impl Default for LoopPlannerConfig {
             retry_s: 0.3,
             retry_max_s: default_retry_max_s(),
             seed: 1,
-            complete_expansions: 100_000,
+            complete_expansions: 30_000,
         }
     }
 }

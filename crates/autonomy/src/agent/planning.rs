@@ -207,7 +207,7 @@ impl Agent {
     /// budget (not in a quick replan), the complete search in the planner view and then the
     /// plain-margin view either finds the path (`tight` says in which view), proves that
     /// none exists, or stays undecided within its budget, which doubles with every failed
-    /// retry (up to 16×).
+    /// retry (up to 4×).
     fn search_harder(
         &mut self,
         start: Pose2,
@@ -218,15 +218,35 @@ impl Agent {
     ) -> Result<Vec<Pose2>, StopReason> {
         let waypoint = self.wp + 1;
         let at = [goal.x, goal.y];
-        match &e {
-            // RRT* tried the plain-margin view already
-            PlanError::GoalInCollision(_) if !goal_has_free_pose(&self.tight, &goal) => {
+        if matches!(e, PlanError::GoalInCollision(_) | PlanError::NoPath { .. }) {
+            // RRT* tried the plain-margin view already; an object whose inside was never
+            // seen leaves unknown (free) space there, so a goal inside one is occupied when
+            // an occupied voxel lies within its disk and no pose of the disk is free in the
+            // conservative view (occupied or unseen all round)
+            let block = goal_blockers(&self.tight, &goal);
+            let res = self.tight.grid().resolution();
+            let on_goal = block.voxels > 0
+                && (block.nearest[0] - goal.x).hypot(block.nearest[1] - goal.y)
+                    <= goal.radius + res / 2.0;
+            let seen_free = || goal_has_free_pose(&self.checker, &goal);
+            if !goal_has_free_pose(&self.tight, &goal) {
                 return Err(StopReason::GoalOccupied {
                     waypoint,
                     goal: at,
-                    block: goal_blockers(&self.tight, &goal),
-                })
+                    block,
+                    unseen: false,
+                });
             }
+            if on_goal && !seen_free() {
+                return Err(StopReason::GoalOccupied {
+                    waypoint,
+                    goal: at,
+                    block,
+                    unseen: true,
+                });
+            }
+        }
+        match &e {
             PlanError::GoalInCollision(_) | PlanError::NoPath { .. } if !quick => {}
             _ => return Err(StopReason::NoPath { waypoint, error: e }),
         }
@@ -235,7 +255,7 @@ impl Agent {
             .cfg
             .planner
             .complete_expansions
-            .saturating_mul(1 << self.failed_retries.min(4));
+            .saturating_mul(1 << self.failed_retries.min(2));
         let mut verdict = None;
         for in_tight in [false, true] {
             if *tight && !in_tight {
@@ -257,6 +277,7 @@ impl Agent {
                 waypoint,
                 goal: at,
                 block,
+                unseen: false,
             },
             Some(Reach::NoPath { proof, .. }) => StopReason::NoPathExists {
                 waypoint,

@@ -13,11 +13,14 @@ pub enum StopReason {
     /// The planner found no collision-free path to waypoint `waypoint` (counted from 1).
     NoPath { waypoint: usize, error: PlanError },
     /// Every pose of waypoint `waypoint`'s goal disk collides, even with the plain margin:
-    /// `block` names the occupied voxels that a box at the goal would touch.
+    /// `block` names the occupied voxels that a box at the goal would touch. `unseen`: an
+    /// occupied voxel lies within the disk and the disk's other poses are unseen space (the
+    /// inside of an object, which the LiDAR never sees) — occupied as far as seen.
     GoalOccupied {
         waypoint: usize,
         goal: [f64; 2],
         block: GoalBlock,
+        unseen: bool,
     },
     /// The complete search proved that no path reaches waypoint `waypoint` in the known map
     /// (even with the plain margin; unknown space counted as free).
@@ -150,10 +153,11 @@ impl fmt::Display for StopReason {
                 waypoint,
                 goal,
                 block,
+                unseen,
             } => write!(
                 f,
                 "waypoint {waypoint} ({:.2}, {:.2}) is occupied: {} occupied voxels within \
-                 {:.2} m, centred at ({:.2}, {:.2}), the nearest at ({:.2}, {:.2})",
+                 {:.2} m, centred at ({:.2}, {:.2}), the nearest at ({:.2}, {:.2}){}",
                 goal[0],
                 goal[1],
                 block.voxels,
@@ -161,7 +165,12 @@ impl fmt::Display for StopReason {
                 block.centre[0],
                 block.centre[1],
                 block.nearest[0],
-                block.nearest[1]
+                block.nearest[1],
+                if *unseen {
+                    "; the rest of its disk is unseen (inside the object)"
+                } else {
+                    ""
+                }
             ),
             StopReason::NoPathExists {
                 waypoint,

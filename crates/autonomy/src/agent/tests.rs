@@ -21,6 +21,16 @@ fn agent_on_mission(
     wps: Vec<[f64; 2]>,
     wall: impl Fn(f64, f64) -> bool,
 ) -> (Agent, HostTime) {
+    agent_with_cells(x, wps, |px, py| Some(wall(px, py)))
+}
+
+/// [`agent_on_mission`] where `cell(x, y)` is `Some(occupied)` for a seen column, `None` for
+/// one never seen (neither its floor nor anything above it: the inside of an object).
+fn agent_with_cells(
+    x: f64,
+    wps: Vec<[f64; 2]>,
+    cell: impl Fn(f64, f64) -> Option<bool>,
+) -> (Agent, HostTime) {
     // the reference rover (core's defaults) in an 8 × 6 m area plus a metre, as the
     // experiments' `agent_config_for` makes it for such a scenario
     let settings = loop_settings(
@@ -43,10 +53,13 @@ fn agent_on_mission(
     for i in n(-4.0)..n(4.0) {
         for j in n(-3.0)..n(3.0) {
             let (px, py) = ((f64::from(i) + 0.5) * res, (f64::from(j) + 0.5) * res);
+            let Some(wall) = cell(px, py) else {
+                cols.push((i, j));
+                continue;
+            };
             cols.extend(a.ground_map.add(px, py, 0.0));
             for k in 0..5 {
                 let pz = (f64::from(k) + 0.5) * res;
-                let wall = wall(px, py);
                 let key = a.tree.key_map().dpoint_to_key([px, py, pz]).unwrap();
                 for _ in 0..4 {
                     a.tree.update_node_hit(key, wall, false);
@@ -283,6 +296,27 @@ fn an_occupied_waypoint_is_named_at_once_and_one_touching_an_object_is_reached()
         "{block:?}"
     );
     assert!(r.to_string().contains("is occupied"), "{r}");
+    // a 1.2 m crate with only its faces seen (its inside unknown, so free to the planner's
+    // views, and room for the box in there): occupied as far as seen, at once — not a
+    // search through its unseen inside
+    let faces = |px: f64, py: f64| {
+        if (1.6..2.4).contains(&px) && (1.0..1.8).contains(&py) {
+            None
+        } else {
+            Some((1.4..2.6).contains(&px) && (0.8..2.0).contains(&py))
+        }
+    };
+    let (mut a, now) = agent_with_cells(-1.0, vec![[1.65, 1.4]], faces);
+    assert!(!a.tight.collides(Pose2::new(1.9, 1.4, 0.0)));
+    a.replan(now, false, false);
+    let AgentState::Stopped(r) = &a.state else {
+        panic!("{:?}", a.state)
+    };
+    assert!(
+        matches!(r, StopReason::GoalOccupied { unseen: true, .. }),
+        "{r}"
+    );
+    assert!(r.to_string().contains("unseen"), "{r}");
     // a waypoint touching the crate's side (its disk reaches the crate): reached
     let (mut a, now) = agent_in(-1.0, [1.5, 1.4], crate_);
     a.replan(now, false, false);
