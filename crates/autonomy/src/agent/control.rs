@@ -92,7 +92,14 @@ impl Agent {
             self.turns_left = MAX_TURN_ESCAPES;
             if self.wp >= self.mission.waypoints.len() {
                 self.state = AgentState::Done;
-                self.event(now, EventKind::Done, "every waypoint reached".into());
+                let detail = match self.metrics.skipped.len() {
+                    0 => "every waypoint reached".to_string(),
+                    n => format!(
+                        "mission over: {} waypoints reached, {n} skipped",
+                        self.metrics.waypoints_reached
+                    ),
+                };
+                self.event(now, EventKind::Done, detail);
                 return DriveCommand::STOP;
             }
             self.replan(now, false, false);

@@ -408,6 +408,12 @@ fn skip_goes_on_with_the_mission_and_lists_both_skipped_waypoints() {
         (2, "no_path_exists")
     );
     assert_eq!(a.metrics.waypoints_reached, 1);
+    let done = a
+        .events
+        .iter()
+        .rfind(|e| e.kind == EventKind::Done)
+        .unwrap();
+    assert_eq!(done.detail, "mission over: 1 waypoints reached, 2 skipped");
     assert_eq!(a.metrics.waits, 2);
     assert!(a.metrics.waiting_s >= 3.9, "{}", a.metrics.waiting_s);
     // each said once: one stop and one waiting event per waypoint
