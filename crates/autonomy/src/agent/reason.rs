@@ -416,6 +416,57 @@ mod tests {
     }
 
     #[test]
+    fn why_a_plan_fails_is_a_kind_and_words() {
+        let block = GoalBlock {
+            voxels: 14,
+            centre: [14.97, 24.79],
+            nearest: [14.9, 24.9],
+            within_m: 0.83,
+        };
+        let occupied = StopReason::GoalOccupied {
+            waypoint: 9,
+            goal: [15.0, 25.0],
+            block,
+            unseen: false,
+        };
+        assert_eq!(occupied.kind(), "goal_occupied");
+        assert_eq!(
+            occupied.to_string(),
+            "waypoint 9 (15.00, 25.00) is occupied: 14 occupied voxels within 0.83 m, centred \
+             at (14.97, 24.79), the nearest at (14.90, 24.90)"
+        );
+        let none = StopReason::NoPathExists {
+            waypoint: 2,
+            goal: [1.0, 2.0],
+            proof: NoPathProof::Footprint,
+        };
+        assert_eq!(
+            (none.kind(), none.cause()),
+            ("no_path_exists", Some("footprint"))
+        );
+        assert!(none
+            .to_string()
+            .starts_with("no path exists in the known map to waypoint 2"));
+        let budget = StopReason::SearchBudget {
+            waypoint: 2,
+            sampler: PlanError::NoPath {
+                iterations: 6000,
+                seconds: 0.25,
+                nodes: 10,
+            },
+            expansions: 30_000,
+        };
+        assert_eq!(budget.kind(), "search_budget");
+        assert!(budget.to_string().contains("one may exist"), "{budget}");
+        assert!(occupied.is_unreachable() && none.is_unreachable() && !budget.is_unreachable());
+        assert_eq!(
+            [occupied.waypoint(), none.waypoint(), budget.waypoint()],
+            [Some(9), Some(2), Some(2)]
+        );
+        assert_eq!(StopReason::EveryPlanBlocked.waypoint(), None);
+    }
+
+    #[test]
     fn events_serialise_as_before() {
         let e = Event {
             t: 1.5,
