@@ -55,6 +55,11 @@ impl Agent {
                         }
                     }
                 }
+                // a waypoint that cannot be reached: the mission policy (hold, skip, move)
+                self.unreachable_policy(now);
+                if matches!(self.state, AgentState::Done) {
+                    return DriveCommand::STOP;
+                }
                 if self.state != AgentState::Driving {
                     return self.back_out(now, pose);
                 }
@@ -117,7 +122,14 @@ impl Agent {
             self.turns_left = MAX_TURN_ESCAPES;
             if self.wp >= self.mission.waypoints.len() {
                 self.state = AgentState::Done;
-                self.event(now, EventKind::Done, "every waypoint reached".into());
+                let detail = match self.metrics.skipped.len() {
+                    0 => "every waypoint reached".to_string(),
+                    n => format!(
+                        "mission over: {} waypoints reached, {n} skipped",
+                        self.metrics.waypoints_reached
+                    ),
+                };
+                self.event(now, EventKind::Done, detail);
                 return DriveCommand::STOP;
             }
             self.replan(now, false, false);

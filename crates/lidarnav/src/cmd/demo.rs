@@ -33,6 +33,10 @@ pub fn run(ctx: &Ctx, args: Args) -> anyhow::Result<()> {
         max_time: args.max_time,
         no_recording: false,
         car: Default::default(),
+        on_unreachable: crate::cmd::experiment::Unreachable::Skip,
+        patience: 5.0,
+        cloud: crate::cmd::experiment::CloudOut::Las,
+        cloud_voxel: 0.0,
         gcs: args.gcs,
     };
     let r = on_the_fly(ctx, &a)?;

@@ -76,8 +76,68 @@ pub struct OnTheFlyArgs {
     /// reverse where the rover cannot turn.
     #[arg(long, value_enum, default_value_t = LoopCar::Straight)]
     pub car: LoopCar,
+    /// What to do with a waypoint that cannot be reached (occupied, or no path in the known
+    /// map): skip it after --patience (the experiments' default), hold for an operator, or
+    /// move it to the nearest free pose within 1 m.
+    #[arg(long, value_enum, default_value_t = Unreachable::Skip)]
+    pub on_unreachable: Unreachable,
+    /// How long an unreachable verdict must stand before the waypoint is skipped, s.
+    #[arg(long, default_value_t = 5.0)]
+    pub patience: f64,
+    /// The georeferenced cloud: cloud.laz (compressed LAS 1.4, the default), cloud.las
+    /// (uncompressed, as `lidarnav cloud` writes it), or none. run.mcap keeps every byte
+    /// either way.
+    #[arg(long, value_enum, default_value_t = CloudOut::Laz)]
+    pub cloud: CloudOut,
+    /// Keep only the first point of each cube of this size in the cloud, m (0: every point):
+    /// the cloud then grows with the area, not with the time.
+    #[arg(long, default_value_t = 0.0)]
+    pub cloud_voxel: f64,
     #[command(flatten)]
     pub gcs: crate::gcs::GcsArgs,
+}
+
+/// `--cloud`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CloudOut {
+    Laz,
+    Las,
+    None,
+}
+
+impl CloudOut {
+    /// The file name, if any.
+    pub fn file_name(self) -> Option<&'static str> {
+        match self {
+            CloudOut::Laz => Some("cloud.laz"),
+            CloudOut::Las => Some("cloud.las"),
+            CloudOut::None => None,
+        }
+    }
+}
+
+/// `--on-unreachable` (lidarnav_autonomy::OnUnreachable).
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Unreachable {
+    Hold,
+    Skip,
+    Move,
+}
+
+impl OnTheFlyArgs {
+    /// The mission policy these options ask for.
+    pub fn mission_policy(&self) -> lidarnav_autonomy::MissionPolicy {
+        use lidarnav_autonomy::OnUnreachable;
+        lidarnav_autonomy::MissionPolicy {
+            on_unreachable: match self.on_unreachable {
+                Unreachable::Hold => OnUnreachable::Hold,
+                Unreachable::Skip => OnUnreachable::Skip,
+                Unreachable::Move => OnUnreachable::Move,
+            },
+            patience_s: self.patience,
+            ..Default::default()
+        }
+    }
 }
 
 #[derive(clap::Args, Debug, Clone)]
@@ -115,11 +175,11 @@ pub fn run(ctx: &Ctx, args: Args) -> anyhow::Result<()> {
 }
 
 /// What a run writes while it runs: run.mcap (every sensor byte, plus the agent's pose,
-/// plan, point clouds and map on Foxglove channels), cloud.las, and the same Foxglove
-/// topics live (`--foxglove`).
+/// plan, point clouds and map on Foxglove channels), cloud.laz (or cloud.las, thinned or not),
+/// and the same Foxglove topics live (`--foxglove`).
 struct Outputs {
     rec: Option<RecordWriter>,
-    cloud: Box<dyn CloudWriter>,
+    cloud: Option<Box<dyn CloudWriter>>,
     cloud_path: PathBuf,
     cadence: Cadence,
     fox: Option<crate::foxglove::FoxgloveLive>,
@@ -129,8 +189,14 @@ impl Outputs {
     fn create(
         out: &Path,
         record: bool,
+        cloud: CloudOut,
+        cloud_voxel: f64,
         fox: Option<crate::foxglove::FoxgloveLive>,
     ) -> anyhow::Result<Outputs> {
+        anyhow::ensure!(
+            cloud_voxel.is_finite() && cloud_voxel >= 0.0,
+            "--cloud-voxel must be a size ≥ 0 m, not {cloud_voxel}"
+        );
         std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
         let rec = if record {
             let p = out.join("run.mcap");
@@ -138,13 +204,24 @@ impl Outputs {
         } else {
             None
         };
-        let cloud_path = out.join("cloud.las");
+        let cloud_path = out.join(cloud.file_name().unwrap_or("cloud.laz"));
         let wopts = WriteOptions {
             fields: Fields::ALL,
             ..Default::default()
         };
-        let cloud = create_writer(&cloud_path, &wopts)
-            .with_context(|| format!("creating {}", cloud_path.display()))?;
+        let cloud = match cloud.file_name() {
+            Some(_) => {
+                let w = create_writer(&cloud_path, &wopts)
+                    .with_context(|| format!("creating {}", cloud_path.display()))?;
+                Some(if cloud_voxel > 0.0 {
+                    Box::new(lidarnav_cloudio::VoxelThin::new(w, cloud_voxel))
+                        as Box<dyn CloudWriter>
+                } else {
+                    w
+                })
+            }
+            None => None,
+        };
         Ok(Outputs {
             rec,
             cloud,
@@ -162,9 +239,15 @@ impl Outputs {
     }
 
     fn observe(&mut self, v: &TickView) -> Result<(), ExperimentError> {
-        self.cloud.write_points(v.new_points).map_err(|e| {
-            ExperimentError::Output(format!("cloud.las: {}", lidarnav_core::error_chain(&e)))
-        })?;
+        if let Some(c) = self.cloud.as_mut() {
+            c.write_points(v.new_points).map_err(|e| {
+                ExperimentError::Output(format!(
+                    "{}: {}",
+                    self.cloud_path.display(),
+                    lidarnav_core::error_chain(&e)
+                ))
+            })?;
+        }
         self.record(v)
             .map_err(|e| ExperimentError::Output(format!("run.mcap: {e:#}")))
     }
@@ -206,9 +289,10 @@ impl Outputs {
     }
 
     fn finish(mut self) -> anyhow::Result<()> {
-        self.cloud
-            .finish()
-            .with_context(|| format!("finishing {}", self.cloud_path.display()))?;
+        if let Some(c) = self.cloud.as_mut() {
+            c.finish()
+                .with_context(|| format!("finishing {}", self.cloud_path.display()))?;
+        }
         if let Some(mut w) = self.rec.take() {
             w.finish().context("finishing run.mcap")?;
         }
@@ -223,6 +307,7 @@ pub fn on_the_fly(ctx: &Ctx, a: &OnTheFlyArgs) -> anyhow::Result<RunResult> {
     let mut cfg = agent_config_for(&sc);
     cfg.planner.seed = a.seed;
     cfg.planner.car = a.car.into();
+    cfg.mission = a.mission_policy();
     let mission = Mission::new(sc.mission.waypoints.clone(), 0.35)?;
     let agent = Agent::new(cfg, mission).context("setting up the agent")?;
     drive(ctx, &sc, agent, a, None)
@@ -237,7 +322,13 @@ fn drive(
     prepared_map: Option<lidarnav_experiment::map_quality::MapQuality>,
 ) -> anyhow::Result<RunResult> {
     let fox = crate::foxglove::start(&a.gcs.foxglove, &Topic::SIMULATED)?;
-    let outs = std::cell::RefCell::new(Outputs::create(&a.out, !a.no_recording, fox)?);
+    let outs = std::cell::RefCell::new(Outputs::create(
+        &a.out,
+        !a.no_recording,
+        a.cloud,
+        a.cloud_voxel,
+        fox,
+    )?);
     let pb = ctx.progress((a.max_time * 10.0) as u64, "simulated s");
     let mut progress = |t: f64, state: &lidarnav_autonomy::AgentState| {
         pb.set_position((t * 10.0) as u64);
@@ -301,6 +392,7 @@ pub fn prepared(ctx: &Ctx, p: &PreparedArgs) -> anyhow::Result<RunResult> {
     let mut cfg = agent_config_for(&sc);
     cfg.planner.seed = a.seed;
     cfg.planner.car = a.car.into();
+    cfg.mission = a.mission_policy();
     let mission = Mission::new(sc.mission.waypoints.clone(), 0.35)?;
     let mut agent = Agent::new(cfg, mission.clone()).context("setting up the agent")?;
     let pb = ctx.progress(stations.len() as u64 * 2, "survey parts recorded / mapped");
@@ -433,13 +525,36 @@ pub fn print_summary(ctx: &Ctx, r: &RunResult, out: &Path) {
             m.reaction_ms.p99_ms, m.reaction_ms.count
         )
     };
+    let skipped: Vec<String> = m
+        .skipped_waypoints
+        .iter()
+        .map(|w| {
+            let obj = w.object.as_ref().map_or(String::new(), |o| {
+                format!(", the true object #{} {:?}", o.id, o.name)
+            });
+            format!("{} ({}{obj})", w.waypoint, w.kind)
+        })
+        .collect();
+    let skipped = if skipped.is_empty() {
+        String::new()
+    } else {
+        format!(
+            "; skipped waypoints {} after {:.1} s of waiting",
+            skipped.join(", "),
+            m.waiting_s
+        )
+    };
+    let cloud = ["cloud.laz", "cloud.las"]
+        .into_iter()
+        .find(|f| out.join(f).is_file())
+        .map_or(String::new(), |f| format!("{f}, "));
     ctx.summary(m, || {
         format!(
-            "{}: {} — {} of {} waypoints reached, {} collisions (ground truth), minimum clearance {:.2} m, \
+            "{}: {} — {} of {} waypoints reached{skipped}, {} collisions (ground truth), minimum clearance {:.2} m, \
              {:.1} m driven in {:.1} s of mission time, {} replans, {} stops; map updates p50 {:.1} ms / p99 {:.1} ms, \
              planning p50 {:.1} ms / p99 {:.1} ms, {}; \
              {:.1} s simulated in {:.1} s wall time.\n\
-             outputs in {}: metrics.json, map.bt (opens in Octovis), cloud.las, run.mcap, figure.png",
+             outputs in {}: metrics.json, map.bt (opens in Octovis), {cloud}run.mcap, figure.png",
             m.scenario,
             if m.success { "success" } else { "FAILED" },
             m.waypoints_reached,
