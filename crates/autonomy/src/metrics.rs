@@ -115,12 +115,12 @@ impl Latency {
             None => {
                 self.samples.push(secs);
                 if self.samples.len() > EXACT_SAMPLES {
-                    self.to_histogram();
+                    self.spill_into_histogram();
                 }
             }
         }
     }
-    fn to_histogram(&mut self) {
+    fn spill_into_histogram(&mut self) {
         let mut h = self.hist.take().unwrap_or_default();
         for &x in &self.samples {
             h.push(x);
@@ -143,7 +143,7 @@ impl Latency {
             self.samples.extend_from_slice(&other.samples);
             return;
         }
-        self.to_histogram();
+        self.spill_into_histogram();
         if let Some(h) = self.hist.as_mut() {
             for &x in &other.samples {
                 h.push(x);
