@@ -19,8 +19,9 @@ if ! "$PY" -c 'import velodyne_decoder, numpy' 2>/dev/null; then
   echo "SKIP: velodyne-decoder (PyPI) is not installable here"; exit 0
 fi
 export CARGO_TARGET_DIR=${CARGO_TARGET_DIR:-target}
-cargo build --quiet --release -p lidarnav-velodyne --example velodyne_tool
-TOOL="$CARGO_TARGET_DIR/release/examples/velodyne_tool"
+# dev profile: `cargo test --workspace` built this example already (no release build in CI)
+cargo build --quiet -p lidarnav-velodyne --example velodyne_tool
+TOOL="$CARGO_TARGET_DIR/debug/examples/velodyne_tool"
 W=$(mktemp -d); trap 'rm -rf "$W"' EXIT
 gunzip -c test-data/velodyne/sample_velodyne_vlp16_gps.pcap.gz > "$W/mrpt.pcap"
 gunzip -c test-data/velodyne/nebula_vlp16_dual.pcap.gz > "$W/nebula.pcap"
