@@ -415,13 +415,6 @@ impl Agent {
     /// `None` when free, `Some(true)` when it is blocked by something occupied (replan),
     /// `Some(false)` when it only runs over floor not seen yet (wait).
     fn horizon_blocked(&self, pose: Pose2, poses: &[Pose2]) -> Option<bool> {
-        // at least 1.2 m, and always 0.4 m more than the braking distance at cruise speed
-        let v = self
-            .cfg
-            .follower
-            .cruise_speed_mps
-            .min(self.cfg.vehicle.max_speed_mps);
-        let brake = v * v / (2.0 * self.cfg.vehicle.max_accel_mps2.max(0.1));
         // along the plan itself, from the rover's projection onto its current segment: the
         // chord from the rover to a later plan pose is not where the plan goes (after a turn
         // it cuts the corner the plan keeps clear of, and refusing every new plan for it
@@ -439,7 +432,7 @@ impl Agent {
             }
             _ => pose,
         };
-        let mut left = (brake + 0.4).max(1.2);
+        let mut left = self.horizon_m();
         for p in poses.iter().skip(self.seg + 1) {
             let d = from.distance(p);
             let to = if d > left && d > 0.0 {
