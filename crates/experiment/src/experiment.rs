@@ -856,7 +856,8 @@ pub fn figure(r: &RunResult) -> Result<Vec<u8>, ExperimentError> {
         r.metrics.mission_time_s,
         r.metrics.replans
     ));
-    c.legend(&[
+    // the people's entries only where there are people (a legend lists what is drawn)
+    let mut legend = vec![
         ("map: obstacle (early)", Color::ramp(0.0)),
         ("map: obstacle (late)", Color::ramp(1.0)),
         ("true obstacle outline", Color::BLACK),
@@ -865,13 +866,18 @@ pub fn figure(r: &RunResult) -> Result<Vec<u8>, ExperimentError> {
             "false occupied voxel (no object there)",
             Color(230, 30, 200, 255),
         ),
-        ("person's path", MOVER_PATH),
-        ("ghost: false voxel on a person's path", GHOST),
+    ];
+    if !r.scenario.movers.is_empty() {
+        legend.push(("person's path", MOVER_PATH));
+        legend.push(("ghost: false voxel on a person's path", GHOST));
+    }
+    legend.extend([
         ("plans (last bold)", Color::PURPLE),
         ("driven trajectory", Color::BLUE),
         ("waypoints", Color::RED),
         ("start", Color::GREEN),
     ]);
+    c.legend(&legend);
     Ok(c.encode_png()?)
 }
 
